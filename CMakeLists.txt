@@ -1,0 +1,42 @@
+cmake_minimum_required(VERSION 3.25)
+project(demark VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")
+
+option(DEM_BUILD_TESTS "Build the Boost.Test suite" ON)
+option(DEM_BUILD_BENCHMARKS "Build the benchmarks" ON)
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(HDF5 REQUIRED COMPONENTS C)
+find_package(SUNDIALS 6.4 REQUIRED)
+find_package(tomlplusplus REQUIRED)
+find_package(CLI11 REQUIRED)
+
+# the code version written into every state file
+execute_process(COMMAND git describe --always --dirty
+                WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}
+                OUTPUT_VARIABLE DEM_GIT_VERSION OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+if(NOT DEM_GIT_VERSION)
+  set(DEM_GIT_VERSION "unknown")
+endif()
+
+add_library(dem_warnings INTERFACE)
+target_compile_options(dem_warnings INTERFACE -Wall -Wextra -Wpedantic)
+
+add_subdirectory(src)
+add_subdirectory(models)
+add_subdirectory(integrators)
+add_subdirectory(src/app)
+if(DEM_BUILD_BENCHMARKS)
+  add_subdirectory(benchmarks)
+endif()
+if(DEM_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

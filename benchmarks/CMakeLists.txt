@@ -1,0 +1,1 @@
+# benchmarks: not run by ctest; each prints its figures (see README "Results").

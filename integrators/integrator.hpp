@@ -1,0 +1,32 @@
+// integrator.hpp — common interface of every time stepper (Verlet, ERKStep, ARKStep).
+//
+// An Integrator owns the state vector y and the time; it drives an OdeSystem through ode_system.hpp only.
+// Rebuilds of the neighbour list happen between accepted steps, inside advance_to().
+#pragma once
+
+#include <memory>
+#include <vector>
+
+#include "config.hpp"
+#include "ode_system.hpp"
+#include "run_stats.hpp"
+
+namespace dem {
+
+class Integrator {
+ public:
+  virtual ~Integrator() = default;
+  /// Advance to exactly t_out (the last step is shortened). Throws IntegrationError on failure; the state
+  /// then stays at the last accepted step.
+  virtual void advance_to(double t_out) = 0;
+  virtual double time() const = 0;
+  /// The state at time(); its size follows system.size() (rebuilds may change it).
+  virtual const std::vector<double>& state() const = 0;
+  virtual RunStats stats() const = 0;
+};
+
+/// Build the integrator named by settings.method for system, starting from (t0, y0).
+std::unique_ptr<Integrator> make_integrator(OdeSystem& system, const IntegratorSettings& settings,
+                                            const NeighborSettings& neighbor, double t0, std::vector<double> y0);
+
+}  // namespace dem

@@ -1,0 +1,12 @@
+# dem_core: infrastructure (layout, contact store, neighbour list, config, HDF5 state files). No SUNDIALS.
+add_library(dem_core
+  contact_store.cpp
+  neighbor_list.cpp
+  config.cpp
+  state_file.cpp
+  lattice.cpp
+)
+target_include_directories(dem_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(dem_core PUBLIC Eigen3::Eigen PRIVATE ${HDF5_C_LIBRARIES} tomlplusplus::tomlplusplus dem_warnings)
+target_include_directories(dem_core PRIVATE ${HDF5_C_INCLUDE_DIRS})
+target_compile_definitions(dem_core PUBLIC DEM_CODE_VERSION="${DEM_GIT_VERSION}")

@@ -1,0 +1,41 @@
+// bed.hpp — a granular bed as stored and exchanged: every grain (mobile and fixed), its contact history,
+// the time. This is what state files hold (state_file.hpp) and what a model is built from.
+//
+// Units of SPEC §1. Positions are unwrapped (x is not folded into the periodic box).
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "contact_store.hpp"
+
+namespace dem {
+
+enum class Species : std::int32_t { Small = 0, Large = 1 };
+
+struct Bed {
+  int dim = 2;
+  double time = 0.0;
+  std::vector<std::int64_t> grain_id;   ///< global id (n_grains); unique, not necessarily 0..N−1 in order
+  std::vector<std::int32_t> species;    ///< Species (n_grains)
+  std::vector<std::uint8_t> fixed;      ///< 1 = basal grain, not in the ODE state (n_grains)
+  Eigen::VectorXd radius;               ///< a_i = σ_i/2 (n_grains) [σ_s]
+  Eigen::VectorXd mass;                 ///< m_i (n_grains) [m_s]
+  Eigen::VectorXd inertia;              ///< I_i (n_grains) [m_s σ_s²]
+  Eigen::MatrixXd x;                    ///< position (dim × n_grains) [σ_s], unwrapped
+  Eigen::MatrixXd v;                    ///< velocity (dim × n_grains)
+  Eigen::MatrixXd w;                    ///< spin (spin_dim × n_grains); zero for frictionless scenes
+  ContactHistory contacts;              ///< ζ per pair key (dim × n_contacts)
+
+  Eigen::Index n_grains() const { return radius.size(); }
+  int spin_dim() const { return dim == 2 ? 1 : 3; }
+  Eigen::Index n_mobile() const {
+    Eigen::Index n = 0;
+    for (auto f : fixed) n += f ? 0 : 1;
+    return n;
+  }
+};
+
+}  // namespace dem

@@ -1,0 +1,84 @@
+// config.hpp — scene configuration: TOML text → validated SceneConfig.
+//
+// Every key has SPEC §1's default (see README "Config keys"). Unknown keys, wrong types and values out of
+// range throw dem::ConfigError naming the key and the value, e.g.
+//   config error: key 'contact.friction' = -1: must be >= 0
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "ode_system.hpp"
+#include "params.hpp"
+
+namespace dem {
+
+/// Where the initial bed comes from.
+struct BedSpec {
+  std::string source = "lattice";  ///< "lattice" (SPEC P0) or the path of a state file to start from
+  int n_grains = 800;              ///< N (even: half small, half large)
+  std::uint64_t seed = 1;          ///< random species permutation (P0); identifies the bed
+  double lattice_factor = 1.01;    ///< l_c = lattice_factor · σ_l
+  int sites_x = 0;                 ///< lattice sites along x (and y in 3D); 0 = 200 (2D) or 13 (3D)
+};
+
+/// Time integrator and its settings.
+struct IntegratorSettings {
+  std::string method = "verlet";   ///< verlet | verlet_continuous | erk | imex | dirk
+  double dt = 0.0;                 ///< fixed step; 0 = t_c,ss/50 (Verlet) [time]
+  std::string table;               ///< ARKODE table name; empty = method default
+  double rtol = 1e-6;
+  double atol_x = 1e-8;            ///< absolute tolerances per block [σ_s], [velocity], [1/time], [σ_s]
+  double atol_v = 1e-10;
+  double atol_w = 1e-10;
+  double atol_xi = 1e-8;
+  double h_init = 0.0;             ///< 0 = ARKODE's estimate
+  double h_max = 0.0;              ///< 0 = no limit
+  long max_steps = 100000000;      ///< per advance call
+  bool fixed_step = false;         ///< ARKODE fixed-step mode with step dt
+  bool root_events = false;        ///< locate contact onset/release (δ = 0) with root finding
+  std::string linear_solver = "klu";  ///< klu | spgmr
+  TermMask implicit_terms = kDefaultImplicitTerms;
+  bool post_step_truncation = false;  ///< ARKODE: apply E13a in the post-step hook (voids error control)
+};
+
+/// Neighbour list (cell list with a skin).
+struct NeighborSettings {
+  double skin = 0.3;               ///< slots cover pairs within cut-off + skin [σ_s]
+  int rebuild_every = 0;           ///< 0 = when a displacement exceeds skin/2; n > 0 = every n steps
+};
+
+/// Run control: horizon, stopping test S(tol) (§8.0), outputs.
+struct RunSettings {
+  double t_end = 1e7;
+  bool stop_at_rest = true;        ///< end early once S(stop_tolerance) holds
+  double stop_tolerance = 1e-10;
+  double check_interval = 10.0;    ///< Δt_chk
+  std::string output = "bed.h5";   ///< final state file
+  double checkpoint_interval = 600.0;  ///< wall seconds between checkpoints (0 = never)
+  double progress_interval = 10.0;     ///< wall seconds between progress lines on stderr
+  double overlap_warn = 0.1;       ///< warn when the largest overlap exceeds this [σ_s] (SPEC §12.1)
+  double overlap_limit = 0.5;      ///< rhs returns "recoverable" above this overlap [σ_s]
+};
+
+struct SceneConfig {
+  PhysicsParams physics;
+  BedSpec bed;
+  IntegratorSettings integrator;
+  NeighborSettings neighbor;
+  RunSettings run;
+  std::string text;                ///< the TOML text it was parsed from (after overrides)
+};
+
+/// Parse and validate. `origin` names the source in messages (a file name or "<string>").
+SceneConfig parse_config(const std::string& text, const std::string& origin = "<string>");
+/// Read a file and parse it; FileError if it cannot be read.
+SceneConfig load_config(const std::string& path);
+/// Apply "key=value" overrides (dotted keys, TOML values) to TOML text, returning the new text.
+std::string apply_overrides(const std::string& text, const std::vector<std::string>& assignments);
+/// The default scene of the README quick start, as TOML text.
+std::string default_config_text();
+
+}  // namespace dem

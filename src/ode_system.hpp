@@ -1,0 +1,99 @@
+// ode_system.hpp — the one interface between models/ and integrators/.
+//
+// Protocol (enforced by every integrator):
+//  1. rhs() and the other evaluation methods are pure in (t, y): no history update, no neighbour rebuild,
+//     no I/O. They may be called at stage states and at states of rejected steps.
+//  2. Return codes follow ARKODE's ARKRhsFn: 0 ok, > 0 recoverable (the integrator must cut the step and
+//     retry), < 0 fatal. They never throw (a trampoline would turn an exception into −1 anyway).
+//  3. size() and layout() are fixed between rebuilds. rebuild() may only be called between accepted
+//     steps; it may change the size and the slot order of y and bumps topology_version().
+//  4. Terms are split by TermMask for IMEX: f = f_E + f_I with each physical term in exactly one part.
+#pragma once
+
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "state_layout.hpp"
+
+namespace dem {
+
+/// Physical terms of the right-hand side, each written once in models/ and assigned to a part by mask.
+enum Term : unsigned {
+  kTermKinematics = 1u << 0,       ///< dx/dt = v (E4)
+  kTermNormalSpring = 1u << 1,     ///< E8 and the plate's Kδ (E18)
+  kTermNormalDashpot = 1u << 2,    ///< E9 and the plate's dashpot (E18)
+  kTermTangential = 1u << 3,       ///< E11–E16: tangential force, torques and dζ/dt
+  kTermGravity = 1u << 4,          ///< −m g' ẑ
+  kTermDragLinear = 1u << 5,       ///< −B1 v (E20, the part linear in v)
+  kTermDragQuadratic = 1u << 6,    ///< B2 |w| w (E20)
+  kTermFluidForcing = 1u << 7,     ///< +B1 v_f0 f(φ) r̂_f (E20, the part independent of v)
+  kTermAll = 0xffu,
+};
+using TermMask = unsigned;
+
+/// SPEC §11 default IMEX split: contact springs, dashpots, tangential springs, linear drag and the
+/// kinematics implicit; gravity, fluid forcing and quadratic drag explicit.
+constexpr TermMask kDefaultImplicitTerms =
+    kTermKinematics | kTermNormalSpring | kTermNormalDashpot | kTermTangential | kTermDragLinear;
+
+/// Rhs return codes (ARKODE convention).
+enum RhsStatus : int { kRhsOk = 0, kRhsRecoverable = 1, kRhsFatal = -1 };
+
+/// Compressed sparse column pattern of an n × n Jacobian (fixed between rebuilds, diagonal always stored).
+struct CscPattern {
+  Eigen::Index n = 0;
+  std::vector<std::int64_t> col_ptr;   ///< n + 1
+  std::vector<std::int64_t> row_idx;   ///< nnz, sorted within each column
+  Eigen::Index nnz() const { return static_cast<Eigen::Index>(row_idx.size()); }
+};
+
+/// What a rebuild did.
+struct RebuildResult {
+  bool rebuilt = false;
+  Eigen::Index old_size = 0;
+  Eigen::Index new_size = 0;
+};
+
+class OdeSystem {
+ public:
+  virtual ~OdeSystem() = default;
+
+  virtual Eigen::Index size() const = 0;
+  virtual const StateLayout& layout() const = 0;
+  /// Incremented by every rebuild that changes the slot set or the size of y.
+  virtual std::uint64_t topology_version() const = 0;
+
+  /// ydot = f(t, y) restricted to the terms in mask (E4–E26). Pure.
+  virtual int rhs_terms(double t, const double* y, double* ydot, TermMask mask) = 0;
+  /// ydot = f(t, y), all terms.
+  int rhs(double t, const double* y, double* ydot) { return rhs_terms(t, y, ydot, kTermAll); }
+
+  /// Jacobian ∂f_mask/∂y: pattern fixed between rebuilds; values written in pattern order.
+  virtual const CscPattern& jacobian_pattern(TermMask /*mask*/) {
+    throw std::logic_error("this OdeSystem has no analytic Jacobian");
+  }
+  virtual int jacobian_values(double /*t*/, const double* /*y*/, TermMask /*mask*/, double* /*values*/) {
+    throw std::logic_error("this OdeSystem has no analytic Jacobian");
+  }
+  /// Jv = (∂f_mask/∂y) v. Default: not available.
+  virtual int jacobian_times(double /*t*/, const double* /*y*/, const double* /*v*/, TermMask /*mask*/,
+                             double* /*jv*/) {
+    throw std::logic_error("this OdeSystem has no Jacobian-vector product");
+  }
+
+  /// Between accepted steps only: rebuild the neighbour list if needed (or if force) and remap y in place.
+  /// y is resized when the slot count changes. Zeroes the ζ of slots that are not in contact.
+  virtual RebuildResult rebuild(double t, std::vector<double>& y, bool force) = 0;
+
+  /// Velocity-Verlet steps 3–4 fused (SPEC §11): ζ += dt·u at y (x_{n+1}, v_{n+½}, ω_{n+½}), then
+  /// project ζ ⟂ n, apply E13a (Discrete) or nothing (Continuous: u already follows E13b), delete ζ of
+  /// separated pairs (E14), and return ydot = f(t, y) at the updated ζ. Modifies the xi block of y.
+  virtual int verlet_history_and_rhs(double t, double dt, double* y, double* ydot, bool discrete_coulomb) = 0;
+
+  /// Names of the blocks for diagnostics, e.g. "grain 17 (id 203) x".
+  virtual std::string describe_component(Eigen::Index k) const = 0;
+};
+
+}  // namespace dem

@@ -1,0 +1,103 @@
+// params.hpp — physical parameters of a scene, in the units of SPEC §1 (σ_s = m_s = K = 1), with SPEC's
+// defaults, and the derived pair constants (E3, E10, E27–E28).
+//
+// The structs only hold numbers; config.cpp fills and validates them (dem::ConfigError names the key).
+#pragma once
+
+#include <cmath>
+#include <string>
+
+namespace dem {
+
+enum class Restitution { Paper, Exact };        ///< E10 γ as printed (e ≈ 4.8e-5) or inverted exactly (e = e_n)
+enum class RollingTerm { Weighted, Mean };      ///< E12 W_ij = (a_iω_i + a_jω_j)/σ_ij, or ½(ω_i + ω_j)
+enum class CoulombForm { Discrete, Continuous };  ///< E13a (clip after a step) or E13b (sweeping process)
+
+/// Contact, gravity and grain parameters (SPEC §1, §3, §4).
+struct ContactParams {
+  double stiffness = 1.0;                 ///< K, normal spring [Kσ_s per σ_s]
+  double tangential_stiffness = 1.0 / 3;  ///< K_t
+  double restitution_coefficient = 0.05;  ///< e_n ∈ (0, 1]
+  Restitution restitution = Restitution::Paper;
+  double friction = 1.0;                  ///< μ ≥ 0 (grain–grain); 0 drops spins and ζ from the state
+  double wall_friction = -1.0;            ///< μ_wall; < 0 means "same as μ" (E18)
+  RollingTerm rolling_term = RollingTerm::Weighted;
+  bool fixed_real_mass = false;           ///< fixed grains act with their true mass instead of ∞ (§4)
+
+  double mu_wall() const { return wall_friction < 0 ? friction : wall_friction; }
+  /// E10: γ_ij m_ij = c_ij, the dashpot coefficient of a pair with reduced mass m_ij.
+  double dashpot(double reduced_mass) const {
+    const double ln_e = std::log(restitution_coefficient);
+    const double t_c = M_PI * std::sqrt(reduced_mass / stiffness);
+    double gamma = -2.0 * ln_e / t_c;
+    if (restitution == Restitution::Exact) gamma *= M_PI / std::sqrt(M_PI * M_PI + ln_e * ln_e);
+    return gamma * reduced_mass;
+  }
+};
+
+/// Fluid model (SPEC §5). With v_f0 = 0 the packing fraction φ_i is not needed; with ν = 0 there is no drag.
+struct FluidParams {
+  double viscosity = 0.1;        ///< ν
+  double shields = 0.0;          ///< Θ; sets v_f0 through E28
+  double flow_angle_deg = 0.0;   ///< α (2D: 0 or 180 only)
+  double b = 9.0;                ///< exponent of f(φ) (E25, E26)
+  double phi_m_2d = 0.5;
+  double phi_t_3d = 0.38;
+  double phi_m_3d = 0.5;
+  bool clamp_3d = true;          ///< E26 clamp at 0 (C)
+};
+
+/// The bottom plate (E17): z_b(t) = z0 sin(ω_b t) while vibrating (t < vibration_end), else 0.
+struct PlateParams {
+  bool vibrate = false;
+  double amplitude = 1.0;        ///< z0
+  double frequency = 1.0;        ///< ω_b
+  double vibration_end = 0.0;    ///< t_end (P1: the first (2k+1)π/ω_b ≥ T_b); 0 = derived from duration
+  double duration = 1000.0;      ///< T_b
+
+  bool active(double t) const { return vibrate && t < vibration_end; }
+  double height(double t) const { return active(t) ? amplitude * std::sin(frequency * t) : 0.0; }
+  double velocity(double t) const { return active(t) ? amplitude * frequency * std::cos(frequency * t) : 0.0; }
+  /// the largest height the plate reaches (for neighbour-list margins)
+  double max_height() const { return vibrate ? amplitude : 0.0; }
+  /// P1: the first t ≥ T_b with z_b = 0 and ż_b < 0, i.e. (2k+1)π/ω_b
+  static double end_time(double duration, double frequency) {
+    const double k = std::ceil((duration * frequency / M_PI - 1.0) / 2.0);
+    return (2.0 * k + 1.0) * M_PI / frequency;
+  }
+};
+
+/// Grain species and gravity (SPEC §1).
+struct GrainParams {
+  double size_ratio = 0.0;       ///< σ_l/σ_s; 0 = dimension default (1.4 in 2D, 1.2 in 3D)
+  double gravity = 1e-4;         ///< g'
+  double ratio(int dim) const { return size_ratio > 0 ? size_ratio : (dim == 2 ? 1.4 : 1.2); }
+};
+
+/// Everything physical about a scene.
+struct PhysicsParams {
+  int dim = 2;
+  GrainParams grains;
+  ContactParams contact;
+  FluidParams fluid;
+  PlateParams plate;
+  double box_length = 0.0;       ///< L_x (= L_y in 3D), periodic (E19)
+
+  /// E1: ρ_g = m_s/(πσ_s²/4) in 2D, m_s/(πσ_s³/6) in 3D. E2: ρ_f = (2/3)ρ_g.
+  double fluid_density() const { return (2.0 / 3.0) * (dim == 2 ? 4.0 / M_PI : 6.0 / M_PI); }
+  /// E3: B1 = 3πρ_fνσ
+  double drag_linear(double sigma) const { return 3.0 * M_PI * fluid_density() * fluid.viscosity * sigma; }
+  /// E3: B2 = πρ_fσ²/20 in 3D, 0 in 2D
+  double drag_quadratic(double sigma) const {
+    return dim == 3 ? M_PI * fluid_density() * sigma * sigma / 20.0 * (fluid.viscosity > 0 ? 1.0 : 0.0) : 0.0;
+  }
+  /// E28: v_f0 from Θ, cancellation-free; uses the small grain (σ_s = m_s = 1).
+  double flow_speed() const {
+    const double c = 1.5 * fluid.shields * 1.0 * grains.gravity;
+    const double b1 = drag_linear(1.0), b2 = drag_quadratic(1.0);
+    if (c == 0.0) return 0.0;
+    return 2.0 * c / (b1 + std::sqrt(b1 * b1 + 4.0 * b2 * c));
+  }
+};
+
+}  // namespace dem

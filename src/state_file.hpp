@@ -1,0 +1,45 @@
+// state_file.hpp — HDF5 state files: a Bed plus everything needed to know how it was made.
+//
+// Layout (documented in README "State files"):
+//   /                      attrs: format="demark-state", format_version=1, code_version, dim, time,
+//                                 plate_height, plate_velocity
+//   /config                string dataset: the scene TOML text (after CLI overrides)
+//   /parameters            group; one double attribute per numeric parameter (dotted config key)
+//   /grains/id             int64 (N)        /grains/species  int32 (N)   /grains/fixed uint8 (N)
+//   /grains/radius, mass, inertia  double (N)
+//   /grains/x, v           double (N × dim) unwrapped positions, velocities
+//   /grains/w              double (N × spin_dim)
+//   /contacts/first, second  int64 (M)      /contacts/xi double (M × dim)
+//   /integrator            attrs: name, and every setting as a string attribute
+//   /integrator/stats      one double attribute per counter, in RunStats order (attribute "order" lists them)
+// Writes are atomic: the file is written as <path>.tmp and renamed over <path>.
+#pragma once
+
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "bed.hpp"
+#include "run_stats.hpp"
+
+namespace dem {
+
+struct StateFileMeta {
+  std::string code_version;
+  std::string config_text;
+  double plate_height = 0.0;
+  double plate_velocity = 0.0;
+  std::vector<std::pair<std::string, double>> parameters;          ///< flattened numeric parameters
+  std::vector<std::pair<std::string, std::string>> integrator_settings;
+  RunStats stats;
+};
+
+/// Write atomically (tmp file + rename). Throws FileError naming the path on any HDF5 failure; the
+/// previous file at `path`, if any, is then left untouched.
+void write_state_file(const std::string& path, const Bed& bed, const StateFileMeta& meta);
+
+/// Read back bit for bit. Throws FileError naming the path if it is missing, not HDF5, or not a valid
+/// demark state (missing dataset, wrong shape, inconsistent sizes).
+Bed read_state_file(const std::string& path, StateFileMeta* meta = nullptr);
+
+}  // namespace dem
