@@ -83,6 +83,15 @@ class OdeSystem {
     throw std::logic_error("this OdeSystem has no Jacobian-vector product");
   }
 
+  /// Number of root functions for contact-event location (integrator.root_events): one per neighbour-pair
+  /// slot. Fixed between rebuilds. Default: none.
+  virtual int n_root_functions() const { return 0; }
+  /// g[k] = δ_k(t, y), the overlap of slot k (> 0 in contact, < 0 apart), k < n_root_functions(). Pure;
+  /// 0 ok, < 0 fatal. Default: not available.
+  virtual int root_functions(double /*t*/, const double* /*y*/, double* /*g*/) {
+    throw std::logic_error("this OdeSystem has no root functions");
+  }
+
   /// Between accepted steps only: rebuild the neighbour list if needed (or if force) and remap y in place.
   /// y is resized when the slot count changes. Zeroes the ζ of slots that are not in contact.
   virtual RebuildResult rebuild(double t, std::vector<double>& y, bool force) = 0;
