@@ -1,0 +1,125 @@
+// velocity_verlet.cpp — SPEC §11 kick–drift–kick on an OdeSystem:
+//   1. v += (h/2) a_v, ω += (h/2) a_ω          (dynamic blocks, forces of the previous step)
+//   2. x += h v                                 (kinematic block, half-step velocity)
+//   3–4. ζ += h u(x_{n+1}, v_{n+½}, ω_{n+½}); project; E13a (or E13b in u); forces at the new state
+//        — one fused model call, verlet_history_and_rhs()
+//   5. v += (h/2) a_v, ω += (h/2) a_ω
+// The velocity-dependent terms (dashpot, drag, ζ rate) see v_{n+½}: first order in them, as in LAMMPS.
+// The neighbour list is rebuilt after step 5 when the model asks for it (or every rebuild_every steps).
+#include "velocity_verlet.hpp"
+
+#include <chrono>
+#include <cmath>
+
+#include "errors.hpp"
+
+namespace dem {
+
+namespace {
+
+class VelocityVerlet final : public Integrator {
+ public:
+  VelocityVerlet(OdeSystem& system, const IntegratorSettings& settings, const NeighborSettings& neighbor, double t0,
+                 std::vector<double> y0)
+      : system_(system), discrete_(settings.method == "verlet"), dt_(settings.dt),
+        rebuild_every_(neighbor.rebuild_every), t_origin_(t0), t_(t0), y_(std::move(y0)) {
+    if (!(dt_ > 0) || !std::isfinite(dt_))
+      throw ConfigError(error_message("key 'integrator.dt' = ", dt_, ": Verlet needs a step > 0"));
+    if (static_cast<Eigen::Index>(y_.size()) != system_.size())
+      throw IntegrationError(error_message("Verlet: state has ", y_.size(), " entries, system expects ", system_.size()));
+    stats_.integrator = settings.method;
+    for (const char* c : {"steps", "force_evals", "rebuilds", "wall_time_s"}) stats_.set(c, 0.0);
+    a_.resize(y_.size());
+    // forces at the initial state (h = 0: ζ is only projected and, for E13a, clipped)
+    system_.verlet_history_and_rhs(t_, 0.0, y_.data(), a_.data(), discrete_);
+    stats_.add("force_evals", 1);
+    good_y_ = y_;
+    good_t_ = t_;
+  }
+
+  void advance_to(double t_out) override {
+    const auto start = std::chrono::steady_clock::now();
+    while (t_ < t_out) {
+      const double remaining = t_out - t_;
+      const bool last = remaining <= dt_ * (1.0 + 1e-12);
+      const double t_new = last ? t_out : t_origin_ + static_cast<double>(n_since_origin_ + 1) * dt_;
+      step(t_new - t_, t_new);
+      ++n_since_origin_;
+      if (last) {  // land exactly on t_out and count steps from there
+        t_origin_ = t_out;
+        n_since_origin_ = 0;
+      }
+    }
+    stats_.add("wall_time_s", std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+  }
+
+  double time() const override { return t_; }
+  const std::vector<double>& state() const override { return y_; }
+  RunStats stats() const override { return stats_; }
+
+ private:
+  void step(double h, double t_new) {
+    const StateLayout& l = system_.layout();
+    double* y = y_.data();
+    const double* a = a_.data();
+    const Eigen::Index v0 = l.v.offset, w_end = l.w.end(), nx = l.x.size;
+    for (Eigen::Index k = v0; k < w_end; ++k) y[k] += 0.5 * h * a[k];          // 1. kick
+    for (Eigen::Index k = 0; k < nx; ++k) y[l.x.offset + k] += h * y[v0 + k];  // 2. drift
+    t_ = t_new;
+    system_.verlet_history_and_rhs(t_, h, y, a_.data(), discrete_);           // 3–4.
+    a = a_.data();
+    for (Eigen::Index k = v0; k < w_end; ++k) y[k] += 0.5 * h * a[k];          // 5. kick
+    stats_.add("steps", 1);
+    stats_.add("force_evals", 1);
+    ++n_steps_;
+    check_health(l);
+    const bool force = rebuild_every_ > 0 && n_steps_ % rebuild_every_ == 0;
+    const RebuildResult r = system_.rebuild(t_, y_, force);
+    if (r.rebuilt) {
+      stats_.add("rebuilds", 1);
+      a_.resize(y_.size());  // the v and w blocks keep their place; the forces stay valid
+      good_y_ = y_;
+      good_t_ = t_;
+    }
+  }
+
+  // every 1000 steps: a non-finite state is fatal; remember the last healthy state for the error report
+  void check_health(const StateLayout& l) {
+    if (n_steps_ % 1000 != 0) return;
+    for (Eigen::Index k = 0; k < l.size(); ++k)
+      if (!std::isfinite(y_[k])) {
+        const std::string what = error_message("Verlet: non-finite state at t = ", t_, " (",
+                                               system_.describe_component(k), "), step ", dt_,
+                                               "; state reset to the last healthy one, t = ", good_t_);
+        y_ = good_y_;  // same size: good_y_ is refreshed at every rebuild
+        t_ = good_t_;
+        throw IntegrationError(what);
+      }
+    good_y_ = y_;
+    good_t_ = t_;
+  }
+
+  OdeSystem& system_;
+  bool discrete_;
+  double dt_;
+  int rebuild_every_;
+  double t_origin_;                 ///< t = t_origin + n·dt, so that time does not drift by roundoff
+  long long n_since_origin_ = 0;
+  long long n_steps_ = 0;
+  double t_;
+  std::vector<double> y_;
+  std::vector<double> a_;           ///< ydot at the current state (forces for the next half kick)
+  std::vector<double> good_y_;      ///< last state that passed the health check
+  double good_t_ = 0.0;
+  RunStats stats_;
+};
+
+}  // namespace
+
+std::unique_ptr<Integrator> make_verlet_integrator(OdeSystem& system, const IntegratorSettings& settings,
+                                                   const NeighborSettings& neighbor, double t0,
+                                                   std::vector<double> y0) {
+  return std::make_unique<VelocityVerlet>(system, settings, neighbor, t0, std::move(y0));
+}
+
+}  // namespace dem

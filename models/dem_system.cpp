@@ -1,0 +1,515 @@
+// dem_system.cpp — implementation of DemSystem<D> (see dem_system.hpp for the model choices).
+#include "dem_system.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+#include "errors.hpp"
+#include "fluid_drag.hpp"
+#include "neighbor_list.hpp"
+
+namespace dem {
+
+template <int D>
+DemSystem<D>::DemSystem(const PhysicsParams& physics, const Bed& bed, const ModelOptions& options)
+    : physics_(physics), options_(options), bed_(bed) {
+  if (bed.dim != D) throw ConfigError(error_message("bed has dim ", bed.dim, ", model expects ", D));
+  if (!(physics.box_length > 0))
+    throw ConfigError(error_message("key 'scene.box_length' = ", physics.box_length, ": must be > 0"));
+  const Eigen::Index n = bed.n_grains();
+  fixed_x_ = bed.x;
+  state_index_.assign(static_cast<std::size_t>(n), -1);
+  for (Eigen::Index g = 0; g < n; ++g)
+    if (!bed.fixed[g]) {
+      state_index_[g] = static_cast<std::int32_t>(mobile_grain_.size());
+      mobile_grain_.push_back(static_cast<std::int32_t>(g));
+    }
+  const Eigen::Index nm = static_cast<Eigen::Index>(mobile_grain_.size());
+  const ContactParams& c = physics.contact;
+  friction_ = c.friction > 0 || c.mu_wall() > 0;
+  drag_ = physics.fluid.viscosity > 0;
+  flow_speed_ = drag_ ? physics.flow_speed() : 0.0;
+  flow_ = flow_speed_ != 0.0;
+  const double alpha = physics.fluid.flow_angle_deg * M_PI / 180.0;
+  flow_dir_ = Vec::Zero();
+  flow_dir_[0] = std::cos(alpha);
+  if (D == 3) flow_dir_[1] = std::sin(alpha);
+  a_large_ = 0.5 * physics.grains.ratio(D);
+  grain_law_ = {c.tangential_stiffness, c.stiffness, c.friction};
+  plate_law_ = {c.tangential_stiffness, c.stiffness, c.mu_wall()};
+
+  mass_.resize(nm), inv_mass_.resize(nm), inv_inertia_.resize(nm), drag_b1_.resize(nm), drag_b2_.resize(nm);
+  test_radius_.resize(nm);
+  for (Eigen::Index k = 0; k < nm; ++k) {
+    const Eigen::Index g = mobile_grain_[k];
+    mass_[k] = bed.mass[g];
+    inv_mass_[k] = 1.0 / bed.mass[g];
+    inv_inertia_[k] = 1.0 / bed.inertia[g];
+    drag_b1_[k] = physics.drag_linear(2.0 * bed.radius[g]);
+    drag_b2_[k] = physics.drag_quadratic(2.0 * bed.radius[g]);
+    test_radius_[k] = bed.radius[g] + a_large_;  // R_i = (σ_i + σ_l)/2 (E22)
+  }
+  phi_.assign(static_cast<std::size_t>(nm), 0.0);
+
+  build_slots(bed.x);
+  const Eigen::MatrixXd xi = remap_history(bed.contacts, slot_keys_, D);
+  initial_state_.assign(static_cast<std::size_t>(layout_.size()), 0.0);
+  double* y = initial_state_.data();
+  for (Eigen::Index k = 0; k < nm; ++k) {
+    const Eigen::Index g = mobile_grain_[k];
+    for (int a = 0; a < D; ++a) {
+      y[layout_.x.offset + D * k + a] = bed.x(a, g);
+      y[layout_.v.offset + D * k + a] = bed.v(a, g);
+    }
+    if (friction_)
+      for (int a = 0; a < kS; ++a) y[layout_.w.offset + kS * k + a] = bed.w.rows() == kS ? bed.w(a, g) : 0.0;
+  }
+  if (friction_)
+    for (Eigen::Index s = 0; s < layout_.n_slots; ++s)
+      for (int a = 0; a < D; ++a) y[layout_.xi.offset + D * s + a] = xi(a, s);
+}
+
+template <int D>
+Eigen::MatrixXd DemSystem<D>::all_positions(const double* y) const {
+  Eigen::MatrixXd x = fixed_x_;
+  for (std::size_t k = 0; k < mobile_grain_.size(); ++k)
+    for (int a = 0; a < D; ++a) x(a, mobile_grain_[k]) = y[layout_.x.offset + D * k + a];
+  return x;
+}
+
+template <int D>
+void DemSystem<D>::build_slots(const Eigen::MatrixXd& x_all) {
+  const ContactParams& c = physics_.contact;
+  NeighborQuery q;
+  q.dim = D;
+  q.box_length = physics_.box_length;
+  q.skin = options_.skin;
+  q.extra = flow_ ? a_large_ : 0.0;  // the φ test region reaches a_i + a_l + a_j (E22)
+  const std::vector<NeighborPair> pairs = find_neighbor_pairs(q, x_all, bed_.radius, bed_.fixed);
+
+  auto reduced_mass = [&](Eigen::Index gi, Eigen::Index gj) {
+    if (bed_.fixed[gi] && !c.fixed_real_mass) return bed_.mass[gj];
+    if (bed_.fixed[gj] && !c.fixed_real_mass) return bed_.mass[gi];
+    return bed_.mass[gi] * bed_.mass[gj] / (bed_.mass[gi] + bed_.mass[gj]);
+  };
+  slots_.clear();
+  phi_pairs_.clear();
+  for (const NeighborPair& p : pairs) {
+    Eigen::Index gi = p.i, gj = p.j;
+    Vec shift = p.shift.template head<D>();
+    if (flow_) phi_pairs_.push_back({state_index_[gi], state_index_[gj], p.i, p.j, shift});
+    const double sigma = bed_.radius[gi] + bed_.radius[gj];
+    if ((x_all.col(gi) - x_all.col(gj) + shift).norm() >= sigma + options_.skin) continue;
+    if (bed_.grain_id[gi] > bed_.grain_id[gj]) {  // first = the lower global id (contact_store.hpp)
+      std::swap(gi, gj);
+      shift = -shift;
+    }
+    Slot s;
+    s.i = state_index_[gi], s.j = state_index_[gj];
+    s.gi = static_cast<std::int32_t>(gi), s.gj = static_cast<std::int32_t>(gj);
+    s.shift = shift;
+    s.a_i = bed_.radius[gi], s.a_j = bed_.radius[gj], s.sigma = sigma;
+    s.dashpot = c.dashpot(reduced_mass(gi, gj));
+    s.mu = c.friction;
+    slots_.push_back(s);
+  }
+  // plate slots: mobile grains within the skin of the plate's highest position
+  const double reach = physics_.plate.max_height() + options_.skin;
+  for (std::size_t k = 0; k < mobile_grain_.size(); ++k) {
+    const Eigen::Index g = mobile_grain_[k];
+    if (x_all(kUp, g) - bed_.radius[g] >= reach) continue;
+    Slot s;
+    s.i = static_cast<std::int32_t>(k), s.gi = static_cast<std::int32_t>(g);
+    s.a_i = bed_.radius[g];
+    s.sigma = s.a_i;
+    s.dashpot = c.dashpot(bed_.mass[g]);
+    s.mu = c.mu_wall();
+    s.plate = true;
+    slots_.push_back(s);
+  }
+  auto key_of = [&](const Slot& s) {
+    return s.plate ? make_plate_key(bed_.grain_id[s.gi]) : make_grain_pair_key(bed_.grain_id[s.gi], bed_.grain_id[s.gj]);
+  };
+  std::sort(slots_.begin(), slots_.end(), [&](const Slot& a, const Slot& b) { return key_of(a) < key_of(b); });
+  slot_keys_.resize(slots_.size());
+  for (std::size_t k = 0; k < slots_.size(); ++k) slot_keys_[k] = key_of(slots_[k]);
+
+  layout_ = StateLayout::make(D, static_cast<Eigen::Index>(mobile_grain_.size()),
+                              static_cast<Eigen::Index>(slots_.size()), friction_);
+  x_at_build_.resize(D, static_cast<Eigen::Index>(mobile_grain_.size()));
+  for (std::size_t k = 0; k < mobile_grain_.size(); ++k) x_at_build_.col(k) = x_all.col(mobile_grain_[k]);
+  ++topology_version_;
+}
+
+template <int D>
+RebuildResult DemSystem<D>::rebuild(double t, std::vector<double>& y, bool force) {
+  RebuildResult result;
+  result.old_size = layout_.size();
+  result.new_size = layout_.size();
+  const double* yx = y.data() + layout_.x.offset;
+  double max_d2 = 0.0;
+  for (Eigen::Index k = 0; k < layout_.n_mobile; ++k)
+    max_d2 = std::max(max_d2, (Eigen::Map<const Vec>(yx + D * k) - x_at_build_.col(k)).squaredNorm());
+  const double half_skin = 0.5 * options_.skin;
+  if (!force && max_d2 <= half_skin * half_skin) return result;
+
+  // keep ζ of the pairs in contact; separated pairs restart from 0 (E14)
+  ContactHistory old;
+  if (friction_) {
+    old.xi.resize(D, layout_.n_slots);
+    Eigen::Index m = 0;
+    for (Eigen::Index s = 0; s < layout_.n_slots; ++s) {
+      if (slot_overlap(s, t, y.data()) <= 0.0) continue;
+      old.keys.push_back(slot_keys_[s]);
+      for (int a = 0; a < D; ++a) old.xi(a, m) = y[layout_.xi.offset + D * s + a];
+      ++m;
+    }
+    old.xi.conservativeResize(D, m);
+  }
+  const StateLayout before = layout_;
+  build_slots(all_positions(y.data()));
+  y.resize(static_cast<std::size_t>(layout_.size()));  // x, v, w blocks keep their place
+  if (friction_) {
+    const Eigen::MatrixXd xi = remap_history(old, slot_keys_, D);
+    for (Eigen::Index s = 0; s < layout_.n_slots; ++s)
+      for (int a = 0; a < D; ++a) y[layout_.xi.offset + D * s + a] = xi(a, s);
+  }
+  (void)before;
+  result.rebuilt = true;
+  result.new_size = layout_.size();
+  return result;
+}
+
+template <int D>
+double DemSystem<D>::slot_overlap(Eigen::Index k, double t, const double* y) const {
+  const Slot& s = slots_[k];
+  const Vec xi = position(s.i, s.gi, y);
+  if (s.plate) return s.a_i - (xi[kUp] - physics_.plate.height(t));
+  return s.sigma - (xi - position(s.j, s.gj, y) + s.shift).norm();
+}
+
+// The contact loop: forces and torques are accumulated into the v and w blocks of ydot (scaled by 1/m, 1/I
+// in body_forces). kVerlet = true is SPEC §11 steps 3–4: ζ ← ζ + dt·u, projected, truncated (E13a) or not,
+// then the force uses the new ζ; the updated ζ is written to xi (the xi block of y).
+template <int D>
+template <bool kVerlet>
+int DemSystem<D>::contact_pass(double t, const double* y, double* ydot, TermMask mask, double dt, bool discrete,
+                               double* xi_out) {
+  const double k_n = physics_.contact.stiffness;
+  const bool spring = mask & kTermNormalSpring, dashpot = mask & kTermNormalDashpot;
+  const bool tangential = friction_ && (mask & kTermTangential);
+  const bool weighted = physics_.contact.rolling_term == RollingTerm::Weighted;
+  const double z_b = physics_.plate.height(t), vz_b = physics_.plate.velocity(t);
+  const double overlap_limit = options_.overlap_limit;
+  const Eigen::Index ov = layout_.v.offset, ow = layout_.w.offset, oxi = layout_.xi.offset;
+  Vec up = Vec::Zero();
+  up[kUp] = 1.0;
+
+  auto vel = [&](std::int32_t i) { return i >= 0 ? Vec(Eigen::Map<const Vec>(y + ov + D * i)) : Vec(Vec::Zero()); };
+  auto spin = [&](std::int32_t i) {
+    return (friction_ && i >= 0) ? Spin(Eigen::Map<const Spin>(y + ow + kS * i)) : Spin(Spin::Zero());
+  };
+
+  for (std::size_t k = 0; k < slots_.size(); ++k) {
+    const Slot& s = slots_[k];
+    const Vec x_i = position(s.i, s.gi, y);
+    Vec n = up, r = up, v_ij = vel(s.i);
+    double delta, r_len = 0.0;
+    if (s.plate) {
+      delta = s.a_i - (x_i[kUp] - z_b);  // half-space: defined at any height (E18)
+      v_ij[kUp] -= vz_b;
+    } else {
+      r = x_i - position(s.j, s.gj, y) + s.shift;
+      const double r2 = r.squaredNorm();
+      delta = s.sigma * s.sigma - r2;  // sign of δ without the sqrt
+      if (delta > 0.0) {
+        r_len = std::sqrt(r2);
+        delta = s.sigma - r_len;
+        n = r / r_len;
+        v_ij -= vel(s.j);
+      }
+    }
+    if (delta <= 0.0) {  // not in contact: no force, dζ/dt = 0; Verlet deletes the contact (E14)
+      if (kVerlet && friction_) Eigen::Map<Vec>(xi_out + D * k).setZero();
+      continue;
+    }
+    if (!kVerlet && delta > overlap_limit) return kRhsRecoverable;
+    const double v_n = v_ij.dot(n);
+    double f_n = 0.0;
+    if (spring) f_n += models::NormalHookeDashpot::spring(k_n, delta);
+    if (dashpot) f_n += models::NormalHookeDashpot::dashpot(s.dashpot, v_n);
+    Vec force = f_n * n;
+    Spin torque_i = Spin::Zero(), torque_j = Spin::Zero();
+
+    if (tangential && s.mu > 0.0) {
+      const models::TangentialCundallStrack<D>& law = s.plate ? plate_law_ : grain_law_;
+      Vec zeta = Eigen::Map<const Vec>(y + oxi + D * k);
+      Vec zeta_t = zeta - zeta.dot(n) * n;
+      // E12: tangential slip of the contact point; the plate has infinite radius and no spin (E18)
+      Vec u;
+      if (s.plate) {
+        u = v_ij - v_n * n - Dim<D>::cross(Spin(s.a_i * spin(s.i)), n);
+      } else {
+        const Spin w_ij = weighted ? Spin((s.a_i * spin(s.i) + s.a_j * spin(s.j)) / s.sigma)
+                                   : Spin(0.5 * (spin(s.i) + spin(s.j)));
+        u = v_ij - v_n * n - Dim<D>::cross(w_ij, r) - (zeta_t.dot(v_ij) / r_len) * n;  // last: ζ turns with n
+      }
+      if (!kVerlet || !discrete) law.sweep(zeta_t, delta, v_n, u);  // E13b
+      if (kVerlet) {
+        zeta += dt * u;
+        zeta -= zeta.dot(n) * n;
+        if (discrete) law.truncate(delta, zeta);  // E13a
+        Eigen::Map<Vec>(xi_out + D * k) = zeta;
+        zeta_t = zeta;
+      } else {
+        Eigen::Map<Vec>(ydot + oxi + D * k) = u;
+      }
+      const Vec f_t = law.force(zeta_t, delta);
+      force += f_t;
+      // E15–E16: T = (a/σ_ij) F^t × r_ij on both grains (for the plate, a_i F^t × ẑ)
+      if (s.plate) {
+        torque_i = s.a_i * Dim<D>::cross(f_t, n);
+      } else {
+        const Spin lever = Dim<D>::cross(f_t, r);
+        torque_i = (s.a_i / s.sigma) * lever;
+        torque_j = (s.a_j / s.sigma) * lever;
+      }
+    }
+    if (s.i >= 0) {
+      Eigen::Map<Vec>(ydot + ov + D * s.i) += force;
+      if (friction_) Eigen::Map<Spin>(ydot + ow + kS * s.i) += torque_i;
+    }
+    if (s.j >= 0) {
+      Eigen::Map<Vec>(ydot + ov + D * s.j) -= force;
+      if (friction_) Eigen::Map<Spin>(ydot + ow + kS * s.j) += torque_j;
+    }
+  }
+  return kRhsOk;
+}
+
+template <int D>
+void DemSystem<D>::compute_packing_fractions(const double* y) {
+  // E22: self term (d = 0) plus the part of every neighbour inside the test region of radius R_i
+  for (Eigen::Index k = 0; k < layout_.n_mobile; ++k) {
+    const double a = bed_.radius[mobile_grain_[k]];
+    phi_[k] = models::test_region_overlap(D, test_radius_[k], a, 0.0);
+  }
+  for (const PhiPair& p : phi_pairs_) {
+    const double d = (position(p.i, p.gi, y) - position(p.j, p.gj, y) + p.shift).norm();
+    if (p.i >= 0) phi_[p.i] += models::test_region_overlap(D, test_radius_[p.i], bed_.radius[p.gj], d);
+    if (p.j >= 0) phi_[p.j] += models::test_region_overlap(D, test_radius_[p.j], bed_.radius[p.gi], d);
+  }
+  for (Eigen::Index k = 0; k < layout_.n_mobile; ++k) phi_[k] /= models::test_region_size(D, test_radius_[k]);
+}
+
+// Per-grain terms and the conversion of forces and torques to accelerations (E4–E6, E20, gravity).
+template <int D>
+void DemSystem<D>::body_forces(double /*t*/, const double* y, double* ydot, TermMask mask) {
+  const Eigen::Index nm = layout_.n_mobile;
+  const Eigen::Index ox = layout_.x.offset, ov = layout_.v.offset, ow = layout_.w.offset;
+  if (mask & kTermKinematics) std::copy(y + ov, y + ov + D * nm, ydot + ox);  // E4
+  const bool gravity = mask & kTermGravity;
+  const bool linear = drag_ && (mask & kTermDragLinear);
+  const bool forcing = flow_ && (mask & kTermFluidForcing);
+  const bool quadratic = drag_ && physics_.dim == 3 && (mask & kTermDragQuadratic);
+  if (flow_ && (forcing || quadratic)) compute_packing_fractions(y);
+  const double g = physics_.grains.gravity;
+  for (Eigen::Index k = 0; k < nm; ++k) {
+    Eigen::Map<Vec> f(ydot + ov + D * k);
+    const Eigen::Map<const Vec> v(y + ov + D * k);
+    if (gravity) f[kUp] -= mass_[k] * g;
+    // E20: F_f = B1 w + B2|w|w with w = v_f0 f(φ) r̂_f − v, split into −B1 v, B1 v_f0 f r̂_f and B2|w|w
+    if (drag_) {
+      const Vec fluid = flow_ ? Vec(flow_speed_ * models::flow_profile(D, physics_.fluid, phi_[k]) * flow_dir_)
+                              : Vec(Vec::Zero());
+      if (linear) f -= drag_b1_[k] * v;
+      if (forcing) f += drag_b1_[k] * fluid;
+      if (quadratic) {
+        const Vec w = fluid - v;
+        f += drag_b2_[k] * w.norm() * w;
+      }
+    }
+    f *= inv_mass_[k];
+    if (friction_) Eigen::Map<Spin>(ydot + ow + kS * k) *= inv_inertia_[k];
+  }
+}
+
+template <int D>
+int DemSystem<D>::rhs_terms(double t, const double* y, double* ydot, TermMask mask) {
+  std::fill(ydot, ydot + layout_.size(), 0.0);
+  // a stage state that moved beyond skin/2 could miss pairs: ask the integrator for a shorter step
+  const double half_skin2 = 0.25 * options_.skin * options_.skin;
+  for (Eigen::Index k = 0; k < layout_.n_mobile; ++k)
+    if ((Eigen::Map<const Vec>(y + layout_.x.offset + D * k) - x_at_build_.col(k)).squaredNorm() > half_skin2)
+      return kRhsRecoverable;
+  const int status = contact_pass<false>(t, y, ydot, mask, 0.0, false, nullptr);
+  if (status != kRhsOk) return status;
+  body_forces(t, y, ydot, mask);
+  double sum = 0.0;
+  for (Eigen::Index k = layout_.v.offset; k < layout_.xi.end(); ++k) sum += ydot[k];
+  return std::isfinite(sum) ? kRhsOk : kRhsFatal;
+}
+
+template <int D>
+int DemSystem<D>::verlet_history_and_rhs(double t, double dt, double* y, double* ydot, bool discrete) {
+  std::fill(ydot, ydot + layout_.size(), 0.0);
+  contact_pass<true>(t, y, ydot, kTermAll, dt, discrete, y + layout_.xi.offset);
+  body_forces(t, y, ydot, kTermAll);
+  return kRhsOk;
+}
+
+template <int D>
+std::string DemSystem<D>::describe_component(Eigen::Index k) const {
+  std::ostringstream os;
+  auto grain = [&](Eigen::Index m) { os << "grain id " << bed_.grain_id[mobile_grain_[m]]; };
+  if (k < layout_.v.offset) grain(k / D), os << " x[" << k % D << "]";
+  else if (k < layout_.w.offset) grain((k - layout_.v.offset) / D), os << " v[" << (k - layout_.v.offset) % D << "]";
+  else if (k < layout_.xi.offset) grain((k - layout_.w.offset) / kS), os << " w[" << (k - layout_.w.offset) % kS << "]";
+  else {
+    const PairKey& key = slot_keys_[(k - layout_.xi.offset) / D];
+    os << "contact (" << key.first << ", " << (key.is_plate() ? std::string("plate") : std::to_string(key.second))
+       << ") xi[" << (k - layout_.xi.offset) % D << "]";
+  }
+  return os.str();
+}
+
+template <int D>
+Bed DemSystem<D>::bed_at(double t, const double* y) const {
+  Bed bed = bed_;
+  bed.time = t;
+  bed.x = fixed_x_;
+  bed.v.setZero(D, bed_.n_grains());
+  bed.w.setZero(kS, bed_.n_grains());
+  for (Eigen::Index k = 0; k < layout_.n_mobile; ++k) {
+    const Eigen::Index g = mobile_grain_[k];
+    for (int a = 0; a < D; ++a) {
+      bed.x(a, g) = y[layout_.x.offset + D * k + a];
+      bed.v(a, g) = y[layout_.v.offset + D * k + a];
+    }
+    if (friction_)
+      for (int a = 0; a < kS; ++a) bed.w(a, g) = y[layout_.w.offset + kS * k + a];
+  }
+  // every slot with a nonzero ζ, so that a model rebuilt from this bed reproduces y exactly
+  bed.contacts.keys.clear();
+  bed.contacts.xi.resize(D, layout_.n_slots);
+  Eigen::Index m = 0;
+  for (Eigen::Index s = 0; s < layout_.n_slots && friction_; ++s) {
+    const Eigen::Map<const Vec> z(y + layout_.xi.offset + D * s);
+    if (z.isZero(0.0)) continue;
+    bed.contacts.keys.push_back(slot_keys_[s]);
+    bed.contacts.xi.col(m++) = z;
+  }
+  bed.contacts.xi.conservativeResize(D, m);
+  return bed;
+}
+
+template <int D>
+bool DemSystem<D>::at_rest(double t, const double* y, double tol) {
+  const BedDiagnostics d = diagnostics(t, y);
+  return d.max_force < tol && d.max_torque < tol && d.max_speed < tol && d.max_spin < tol;
+}
+
+template <int D>
+Eigen::Index DemSystem<D>::active_contacts(double t, const double* y) const {
+  Eigen::Index n = 0;
+  for (Eigen::Index s = 0; s < layout_.n_slots; ++s) n += slot_overlap(s, t, y) > 0.0 ? 1 : 0;
+  return n;
+}
+
+template <int D>
+BedDiagnostics DemSystem<D>::diagnostics(double t, const double* y) {
+  BedDiagnostics d;
+  d.n_grains = bed_.n_grains();
+  d.n_mobile = layout_.n_mobile;
+  d.n_fixed = d.n_grains - d.n_mobile;
+  d.n_slots = layout_.n_slots;
+  scratch_.assign(static_cast<std::size_t>(layout_.size()), 0.0);
+  const double overlap_limit = options_.overlap_limit;
+  options_.overlap_limit = std::numeric_limits<double>::infinity();  // diagnose, do not refuse
+  contact_pass<false>(t, y, scratch_.data(), kTermAll, 0.0, false, nullptr);
+  body_forces(t, y, scratch_.data(), kTermAll);
+  options_.overlap_limit = overlap_limit;
+  for (Eigen::Index k = 0; k < layout_.n_mobile; ++k) {
+    const Eigen::Map<const Vec> v(y + layout_.v.offset + D * k), a(scratch_.data() + layout_.v.offset + D * k);
+    d.kinetic_energy += 0.5 * mass_[k] * v.squaredNorm();
+    d.max_speed = std::max(d.max_speed, v.norm());
+    d.max_force = std::max(d.max_force, mass_[k] * a.norm());
+    if (friction_) {
+      const Eigen::Map<const Spin> w(y + layout_.w.offset + kS * k), al(scratch_.data() + layout_.w.offset + kS * k);
+      d.kinetic_energy += 0.5 / inv_inertia_[k] * w.squaredNorm();
+      d.max_spin = std::max(d.max_spin, w.norm());
+      d.max_torque = std::max(d.max_torque, al.norm() / inv_inertia_[k]);
+    }
+  }
+  const double k_n = physics_.contact.stiffness, k_t = physics_.contact.tangential_stiffness;
+  for (Eigen::Index s = 0; s < layout_.n_slots; ++s) {
+    const double delta = slot_overlap(s, t, y);
+    if (delta <= 0.0) continue;
+    (slots_[s].plate ? d.n_plate_contacts : d.n_contacts) += 1;
+    d.max_overlap = std::max(d.max_overlap, delta);
+    d.elastic_energy += 0.5 * k_n * delta * delta;
+    if (friction_) {
+      const Slot& sl = slots_[s];
+      Vec n = Vec::Zero();
+      if (sl.plate) n[kUp] = 1.0;
+      else n = (position(sl.i, sl.gi, y) - position(sl.j, sl.gj, y) + sl.shift).normalized();
+      const Eigen::Map<const Vec> z(y + layout_.xi.offset + D * s);
+      d.elastic_energy += 0.5 * k_t * (z - z.dot(n) * n).squaredNorm();
+    }
+  }
+  const Bed bed = bed_at(t, y);
+  d.bed_height = probe_bed_height(bed, physics_.box_length);
+  double grains = 0.0;
+  for (Eigen::Index g = 0; g < bed.n_grains(); ++g)
+    grains += D == 2 ? M_PI * bed.radius[g] * bed.radius[g] : 4.0 / 3.0 * M_PI * std::pow(bed.radius[g], 3);
+  const double base = D == 2 ? physics_.box_length : physics_.box_length * physics_.box_length;
+  d.packing_fraction = d.bed_height > 0 ? grains / (base * d.bed_height) : 0.0;
+  return d;
+}
+
+double probe_bed_height(const Bed& bed, double box_length, std::vector<Eigen::Index>* surface, double probe_radius) {
+  const int dim = bed.dim, up = dim - 1;
+  const Eigen::Index n_b = std::max<Eigen::Index>(1, std::llround(box_length / probe_radius));
+  const double width = box_length / static_cast<double>(n_b);
+  const Eigen::Index n_bins = dim == 2 ? n_b : n_b * n_b;
+  double sum = 0.0;
+  std::vector<Eigen::Index> hit;
+  for (Eigen::Index b = 0; b < n_bins; ++b) {
+    const double p[2] = {(static_cast<double>(b % n_b) + 0.5) * width, (static_cast<double>(b / n_b) + 0.5) * width};
+    double z_hit = -std::numeric_limits<double>::infinity();
+    Eigen::Index best = -1;
+    for (Eigen::Index j = 0; j < bed.n_grains(); ++j) {
+      double d2 = 0.0;
+      for (int a = 0; a < dim - 1; ++a) {
+        double d = p[a] - bed.x(a, j);
+        d += minimum_image_shift(d, box_length);
+        d2 += d * d;
+      }
+      const double reach = bed.radius[j] + probe_radius;
+      if (d2 >= reach * reach) continue;
+      const double z = bed.x(up, j) + std::sqrt(reach * reach - d2);  // E32
+      if (z > z_hit) z_hit = z, best = j;
+    }
+    if (best < 0) continue;
+    sum += z_hit - probe_radius;
+    if (surface && !bed.fixed[best]) hit.push_back(best);
+  }
+  if (surface) {
+    std::sort(hit.begin(), hit.end());
+    hit.erase(std::unique(hit.begin(), hit.end()), hit.end());
+    *surface = hit;
+  }
+  return sum / static_cast<double>(n_bins);
+}
+
+std::unique_ptr<DemModel> DemModel::create(const PhysicsParams& physics, const Bed& bed, const ModelOptions& options) {
+  if (physics.dim == 2) return std::make_unique<DemSystem<2>>(physics, bed, options);
+  if (physics.dim == 3) return std::make_unique<DemSystem<3>>(physics, bed, options);
+  throw ConfigError(error_message("key 'scene.dim' = ", physics.dim, ": must be 2 or 3"));
+}
+
+template class DemSystem<2>;
+template class DemSystem<3>;
+
+}  // namespace dem

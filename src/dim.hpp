@@ -28,10 +28,6 @@ struct Dim<2> {
   static Vec cross(const Spin& w, const Vec& r) { return Vec(w[0] * r[1], -w[0] * r[0]); }
   /// (a × b)·ŷ
   static Spin cross(const Vec& a, const Vec& b) { return Spin(a[1] * b[0] - a[0] * b[1]); }
-  /// Moment of inertia of a disk of mass m and diameter σ: m σ²/8 (SPEC §1)
-  static double inertia(double m, double sigma) { return m * sigma * sigma / 8.0; }
-  /// Mass ∝ σ² (disk area), with m_s = 1 at σ_s = 1
-  static double mass(double sigma) { return sigma * sigma; }
 };
 
 template <>
@@ -42,10 +38,6 @@ struct Dim<3> {
   using Vec = Eigen::Matrix<double, 3, 1>;
   using Spin = Eigen::Matrix<double, 3, 1>;
   static Vec cross(const Vec& a, const Vec& b) { return a.cross(b); }
-  /// Moment of inertia of a sphere: m σ²/10 (SPEC §1, T6)
-  static double inertia(double m, double sigma) { return m * sigma * sigma / 10.0; }
-  /// Mass ∝ σ³ (sphere volume), with m_s = 1 at σ_s = 1
-  static double mass(double sigma) { return sigma * sigma * sigma; }
 };
 
 }  // namespace dem

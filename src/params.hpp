@@ -67,6 +67,11 @@ struct PlateParams {
   }
 };
 
+/// SPEC §1: mass ∝ σ^d (disk area, sphere volume) with m_s = 1 at σ_s = 1.
+inline double grain_mass(int dim, double sigma) { return dim == 2 ? sigma * sigma : sigma * sigma * sigma; }
+/// SPEC §1 (T6): I = mσ²/8 (disk), mσ²/10 (sphere).
+inline double grain_inertia(int dim, double mass, double sigma) { return mass * sigma * sigma / (dim == 2 ? 8.0 : 10.0); }
+
 /// Grain species and gravity (SPEC §1).
 struct GrainParams {
   double size_ratio = 0.0;       ///< σ_l/σ_s; 0 = dimension default (1.4 in 2D, 1.2 in 3D)
