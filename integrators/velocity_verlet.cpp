@@ -41,7 +41,7 @@ class VelocityVerlet final : public Integrator {
     const auto start = std::chrono::steady_clock::now();
     while (t_ < t_out) {
       const double remaining = t_out - t_;
-      const bool last = remaining <= dt_ * (1.0 + 1e-12);
+      const bool last = remaining <= dt_ * (1.0 + 1e-6);  // never leave a sliver step
       const double t_new = last ? t_out : t_origin_ + static_cast<double>(n_since_origin_ + 1) * dt_;
       step(t_new - t_, t_new);
       ++n_since_origin_;

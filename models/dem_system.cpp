@@ -195,7 +195,7 @@ double DemSystem<D>::slot_overlap(Eigen::Index k, double t, const double* y) con
 template <int D>
 template <bool kVerlet>
 int DemSystem<D>::contact_pass(double t, const double* y, double* ydot, TermMask mask, double dt, bool discrete,
-                               double* xi_out) {
+                               double* xi_out, bool check_overlap) {
   const double k_n = physics_.contact.stiffness;
   const bool spring = mask & kTermNormalSpring, dashpot = mask & kTermNormalDashpot;
   const bool tangential = friction_ && (mask & kTermTangential);
@@ -234,7 +234,7 @@ int DemSystem<D>::contact_pass(double t, const double* y, double* ydot, TermMask
       if (kVerlet && friction_) Eigen::Map<Vec>(xi_out + D * k).setZero();
       continue;
     }
-    if (!kVerlet && delta > overlap_limit) return kRhsRecoverable;
+    if (check_overlap && delta > overlap_limit) return kRhsRecoverable;
     const double v_n = v_ij.dot(n);
     double f_n = 0.0;
     if (spring) f_n += models::NormalHookeDashpot::spring(k_n, delta);
@@ -343,7 +343,7 @@ int DemSystem<D>::rhs_terms(double t, const double* y, double* ydot, TermMask ma
   for (Eigen::Index k = 0; k < layout_.n_mobile; ++k)
     if ((Eigen::Map<const Vec>(y + layout_.x.offset + D * k) - x_at_build_.col(k)).squaredNorm() > half_skin2)
       return kRhsRecoverable;
-  const int status = contact_pass<false>(t, y, ydot, mask, 0.0, false, nullptr);
+  const int status = contact_pass<false>(t, y, ydot, mask, 0.0, false, nullptr, true);
   if (status != kRhsOk) return status;
   body_forces(t, y, ydot, mask);
   double sum = 0.0;
@@ -354,7 +354,7 @@ int DemSystem<D>::rhs_terms(double t, const double* y, double* ydot, TermMask ma
 template <int D>
 int DemSystem<D>::verlet_history_and_rhs(double t, double dt, double* y, double* ydot, bool discrete) {
   std::fill(ydot, ydot + layout_.size(), 0.0);
-  contact_pass<true>(t, y, ydot, kTermAll, dt, discrete, y + layout_.xi.offset);
+  contact_pass<true>(t, y, ydot, kTermAll, dt, discrete, y + layout_.xi.offset, false);
   body_forces(t, y, ydot, kTermAll);
   return kRhsOk;
 }
@@ -406,8 +406,29 @@ Bed DemSystem<D>::bed_at(double t, const double* y) const {
 
 template <int D>
 bool DemSystem<D>::at_rest(double t, const double* y, double tol) {
-  const BedDiagnostics d = diagnostics(t, y);
+  BedDiagnostics d;
+  motion_extremes(t, y, d);
   return d.max_force < tol && d.max_torque < tol && d.max_speed < tol && d.max_spin < tol;
+}
+
+// largest |F|, |T|, |v|, |ω| and the kinetic energy, from a fresh rhs evaluation (SPEC §8.0, §11)
+template <int D>
+void DemSystem<D>::motion_extremes(double t, const double* y, BedDiagnostics& d) {
+  scratch_.assign(static_cast<std::size_t>(layout_.size()), 0.0);
+  contact_pass<false>(t, y, scratch_.data(), kTermAll, 0.0, false, nullptr, false);
+  body_forces(t, y, scratch_.data(), kTermAll);
+  for (Eigen::Index k = 0; k < layout_.n_mobile; ++k) {
+    const Eigen::Map<const Vec> v(y + layout_.v.offset + D * k), a(scratch_.data() + layout_.v.offset + D * k);
+    d.kinetic_energy += 0.5 * mass_[k] * v.squaredNorm();
+    d.max_speed = std::max(d.max_speed, v.norm());
+    d.max_force = std::max(d.max_force, mass_[k] * a.norm());
+    if (friction_) {
+      const Eigen::Map<const Spin> w(y + layout_.w.offset + kS * k), al(scratch_.data() + layout_.w.offset + kS * k);
+      d.kinetic_energy += 0.5 / inv_inertia_[k] * w.squaredNorm();
+      d.max_spin = std::max(d.max_spin, w.norm());
+      d.max_torque = std::max(d.max_torque, al.norm() / inv_inertia_[k]);
+    }
+  }
 }
 
 template <int D>
@@ -424,24 +445,7 @@ BedDiagnostics DemSystem<D>::diagnostics(double t, const double* y) {
   d.n_mobile = layout_.n_mobile;
   d.n_fixed = d.n_grains - d.n_mobile;
   d.n_slots = layout_.n_slots;
-  scratch_.assign(static_cast<std::size_t>(layout_.size()), 0.0);
-  const double overlap_limit = options_.overlap_limit;
-  options_.overlap_limit = std::numeric_limits<double>::infinity();  // diagnose, do not refuse
-  contact_pass<false>(t, y, scratch_.data(), kTermAll, 0.0, false, nullptr);
-  body_forces(t, y, scratch_.data(), kTermAll);
-  options_.overlap_limit = overlap_limit;
-  for (Eigen::Index k = 0; k < layout_.n_mobile; ++k) {
-    const Eigen::Map<const Vec> v(y + layout_.v.offset + D * k), a(scratch_.data() + layout_.v.offset + D * k);
-    d.kinetic_energy += 0.5 * mass_[k] * v.squaredNorm();
-    d.max_speed = std::max(d.max_speed, v.norm());
-    d.max_force = std::max(d.max_force, mass_[k] * a.norm());
-    if (friction_) {
-      const Eigen::Map<const Spin> w(y + layout_.w.offset + kS * k), al(scratch_.data() + layout_.w.offset + kS * k);
-      d.kinetic_energy += 0.5 / inv_inertia_[k] * w.squaredNorm();
-      d.max_spin = std::max(d.max_spin, w.norm());
-      d.max_torque = std::max(d.max_torque, al.norm() / inv_inertia_[k]);
-    }
-  }
+  motion_extremes(t, y, d);
   const double k_n = physics_.contact.stiffness, k_t = physics_.contact.tangential_stiffness;
   for (Eigen::Index s = 0; s < layout_.n_slots; ++s) {
     const double delta = slot_overlap(s, t, y);

@@ -72,7 +72,9 @@ class DemSystem final : public DemModel {
   };
 
   template <bool kVerlet>
-  int contact_pass(double t, const double* y, double* ydot, TermMask mask, double dt, bool discrete, double* xi);
+  int contact_pass(double t, const double* y, double* ydot, TermMask mask, double dt, bool discrete, double* xi,
+                   bool check_overlap);
+  void motion_extremes(double t, const double* y, BedDiagnostics& d);
   void body_forces(double t, const double* y, double* ydot, TermMask mask);
   void compute_packing_fractions(const double* y);
   void build_slots(const Eigen::MatrixXd& x_all);

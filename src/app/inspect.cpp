@@ -1,0 +1,47 @@
+// inspect.cpp — `demark inspect FILE`: counts, bed height, packing fraction, energies, largest overlap.
+#include "inspect.hpp"
+
+#include <cstdio>
+
+#include "dem_model.hpp"
+#include "errors.hpp"
+#include "run_scene.hpp"
+#include "state_file.hpp"
+
+namespace dem {
+
+int inspect_state(const std::string& path) {
+  StateFileMeta meta;
+  const Bed bed = read_state_file(path, &meta);
+  SceneConfig config;
+  try {
+    config = parse_config(meta.config_text, path + ":/config");
+  } catch (const ConfigError& e) {
+    throw FileError(error_message("state file '", path, "': its /config does not parse: ", e.what()));
+  }
+  config.physics.box_length = resolve_box_length(config, &meta);
+  ModelOptions options;
+  options.skin = config.neighbor.skin;
+  std::unique_ptr<DemModel> model = DemModel::create(config.physics, bed, options);
+  const std::vector<double> y = model->initial_state();
+  const BedDiagnostics d = model->diagnostics(bed.time, y.data());
+  std::printf("file             %s\n", path.c_str());
+  std::printf("code version     %s\n", meta.code_version.c_str());
+  std::printf("dimension        %d\n", bed.dim);
+  std::printf("time             %.9g\n", bed.time);
+  std::printf("grains           %lld (mobile %lld, fixed %lld)\n", static_cast<long long>(d.n_grains),
+              static_cast<long long>(d.n_mobile), static_cast<long long>(d.n_fixed));
+  std::printf("contacts         %lld grain-grain, %lld plate (stored histories %lld)\n",
+              static_cast<long long>(d.n_contacts), static_cast<long long>(d.n_plate_contacts),
+              static_cast<long long>(bed.contacts.size()));
+  std::printf("bed height       %.6f\n", d.bed_height);
+  std::printf("packing fraction %.6f\n", d.packing_fraction);
+  std::printf("kinetic energy   %.6e\n", d.kinetic_energy);
+  std::printf("elastic energy   %.6e\n", d.elastic_energy);
+  std::printf("max overlap      %.6e\n", d.max_overlap);
+  std::printf("max |F|, |v|     %.3e, %.3e\n", d.max_force, d.max_speed);
+  std::printf("%s", meta.stats.format().c_str());
+  return 0;
+}
+
+}  // namespace dem

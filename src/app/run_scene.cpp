@@ -1,0 +1,197 @@
+#include "run_scene.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+
+#include "dem_model.hpp"
+#include "errors.hpp"
+#include "integrator.hpp"
+#include "lattice.hpp"
+
+namespace dem {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+std::vector<std::pair<std::string, std::string>> integrator_settings(const SceneConfig& c) {
+  const IntegratorSettings& s = c.integrator;
+  auto num = [](double v) { return error_message(v); };
+  return {{"method", s.method},         {"dt", num(s.dt)},
+          {"table", s.table},           {"rtol", num(s.rtol)},
+          {"atol_x", num(s.atol_x)},    {"atol_v", num(s.atol_v)},
+          {"atol_w", num(s.atol_w)},    {"atol_xi", num(s.atol_xi)},
+          {"h_init", num(s.h_init)},    {"h_max", num(s.h_max)},
+          {"fixed_step", s.fixed_step ? "true" : "false"},
+          {"root_events", s.root_events ? "true" : "false"},
+          {"linear_solver", s.linear_solver},
+          {"implicit_terms", num(s.implicit_terms)},
+          {"skin", num(c.neighbor.skin)},   {"rebuild_every", num(c.neighbor.rebuild_every)}};
+}
+
+StateFileMeta make_meta(const SceneConfig& config, const DemModel& model, double t, const RunStats& stats) {
+  StateFileMeta meta;
+  meta.code_version = DEM_CODE_VERSION;
+  meta.config_text = config.text;
+  meta.plate_height = model.physics().plate.height(t);
+  meta.plate_velocity = model.physics().plate.velocity(t);
+  meta.parameters = flatten_parameters(config);
+  meta.integrator_settings = integrator_settings(config);
+  meta.stats = stats;
+  return meta;
+}
+
+std::string format_duration(double s) {
+  if (!std::isfinite(s)) return "?";
+  char buf[64];
+  if (s < 120) std::snprintf(buf, sizeof buf, "%.0fs", s);
+  else if (s < 7200) std::snprintf(buf, sizeof buf, "%.1fmin", s / 60);
+  else std::snprintf(buf, sizeof buf, "%.1fh", s / 3600);
+  return buf;
+}
+
+}  // namespace
+
+double default_time_step(const PhysicsParams& physics) {
+  return M_PI * std::sqrt(0.5 / physics.contact.stiffness) / 50.0;
+}
+
+double resolve_box_length(const SceneConfig& config, const StateFileMeta* from_file) {
+  if (config.physics.box_length > 0) return config.physics.box_length;
+  if (from_file)
+    for (const auto& [key, value] : from_file->parameters)
+      if (key == "scene.box_length" && value > 0) return value;
+  return lattice_box_length(config);
+}
+
+std::vector<std::pair<std::string, double>> flatten_parameters(const SceneConfig& c) {
+  const PhysicsParams& p = c.physics;
+  return {{"scene.dim", p.dim},
+          {"scene.box_length", p.box_length},
+          {"bed.n_grains", c.bed.n_grains},
+          {"bed.seed", static_cast<double>(c.bed.seed)},
+          {"bed.lattice_factor", c.bed.lattice_factor},
+          {"grains.size_ratio", p.grains.ratio(p.dim)},
+          {"grains.gravity", p.grains.gravity},
+          {"contact.stiffness", p.contact.stiffness},
+          {"contact.tangential_stiffness", p.contact.tangential_stiffness},
+          {"contact.restitution_coefficient", p.contact.restitution_coefficient},
+          {"contact.restitution_exact", p.contact.restitution == Restitution::Exact ? 1.0 : 0.0},
+          {"contact.friction", p.contact.friction},
+          {"contact.wall_friction", p.contact.mu_wall()},
+          {"contact.rolling_term_mean", p.contact.rolling_term == RollingTerm::Mean ? 1.0 : 0.0},
+          {"contact.fixed_real_mass", p.contact.fixed_real_mass ? 1.0 : 0.0},
+          {"fluid.viscosity", p.fluid.viscosity},
+          {"fluid.shields", p.fluid.shields},
+          {"fluid.flow_speed", p.flow_speed()},
+          {"fluid.flow_angle_deg", p.fluid.flow_angle_deg},
+          {"fluid.b", p.fluid.b},
+          {"fluid.phi_m_2d", p.fluid.phi_m_2d},
+          {"fluid.phi_t_3d", p.fluid.phi_t_3d},
+          {"fluid.phi_m_3d", p.fluid.phi_m_3d},
+          {"fluid.clamp_3d", p.fluid.clamp_3d ? 1.0 : 0.0},
+          {"plate.vibrate", p.plate.vibrate ? 1.0 : 0.0},
+          {"plate.amplitude", p.plate.amplitude},
+          {"plate.frequency", p.plate.frequency},
+          {"plate.vibration_end", p.plate.vibration_end},
+          {"run.stop_tolerance", c.run.stop_tolerance}};
+}
+
+int run_scene(SceneConfig config, const RunOptions& options) {
+  // 1. the initial bed
+  Bed bed;
+  StateFileMeta file_meta;
+  const bool from_file = !options.resume.empty() || config.bed.source != "lattice";
+  if (!options.resume.empty()) bed = read_state_file(options.resume, &file_meta);
+  else if (config.bed.source != "lattice") bed = read_state_file(config.bed.source, &file_meta);
+  else bed = make_lattice_bed(config);
+  if (bed.dim != config.physics.dim)
+    throw ConfigError(error_message("key 'scene.dim' = ", config.physics.dim, ": the initial bed is ", bed.dim, "D"));
+  config.physics.box_length = resolve_box_length(config, from_file ? &file_meta : nullptr);
+  if (config.integrator.dt <= 0) config.integrator.dt = default_time_step(config.physics);
+
+  ModelOptions model_options;
+  model_options.skin = config.neighbor.skin;
+  model_options.overlap_limit = config.run.overlap_limit;
+  std::unique_ptr<DemModel> model = DemModel::create(config.physics, bed, model_options);
+  std::unique_ptr<Integrator> integrator =
+      make_integrator(*model, config.integrator, config.neighbor, bed.time, model->initial_state());
+
+  const std::string output = config.run.output;
+  const std::string checkpoint = output + ".checkpoint.h5";
+  const std::string failed = output + ".failed.h5";
+  auto save = [&](const std::string& path) {
+    const double t = integrator->time();
+    write_state_file(path, model->bed_at(t, integrator->state().data()), make_meta(config, *model, t, integrator->stats()));
+  };
+
+  const double t0 = integrator->time(), t_end = config.run.t_end;
+  if (!options.quiet)
+    std::fprintf(stderr, "demark: %dD, %lld grains (%lld mobile), %s, dt = %.4g, from t = %.6g to %.6g%s\n",
+                 config.physics.dim, static_cast<long long>(bed.n_grains()), static_cast<long long>(bed.n_mobile()),
+                 config.integrator.method.c_str(), config.integrator.dt, t0, t_end,
+                 config.run.stop_at_rest ? " or rest" : "");
+  const Clock::time_point start = Clock::now();
+  Clock::time_point last_progress = start, last_checkpoint = start;
+  bool at_rest = false;
+  double max_overlap_seen = 0.0;
+  bool warned_overlap = false;
+  try {
+    while (integrator->time() < t_end) {
+      const double t_next = std::min(t_end, integrator->time() + config.run.check_interval);
+      integrator->advance_to(t_next);
+      const double t = integrator->time();
+      const double* y = integrator->state().data();
+      at_rest = model->at_rest(t, y, config.run.stop_tolerance);
+      const double wall = seconds_since(start);
+      if (!options.quiet && (seconds_since(last_progress) >= config.run.progress_interval || at_rest || t >= t_end)) {
+        const BedDiagnostics d = model->diagnostics(t, y);
+        max_overlap_seen = std::max(max_overlap_seen, d.max_overlap);
+        if (!warned_overlap && d.max_overlap > config.run.overlap_warn) {
+          std::fprintf(stderr, "demark: warning: overlap %.3g exceeds run.overlap_warn = %.3g (SPEC §12.1)\n",
+                       d.max_overlap, config.run.overlap_warn);
+          warned_overlap = true;
+        }
+        const double rate = (t - t0) / std::max(wall, 1e-9);
+        std::fprintf(stderr, "  t = %-11.6g  rate = %.4g t.u./s  ETA %s  KE = %.3e  |F|max = %.2e  |v|max = %.2e  overlap %.3g\n",
+                     t, rate, format_duration((t_end - t) / rate).c_str(), d.kinetic_energy, d.max_force, d.max_speed,
+                     d.max_overlap);
+        last_progress = Clock::now();
+      }
+      if (config.run.checkpoint_interval > 0 && seconds_since(last_checkpoint) >= config.run.checkpoint_interval) {
+        save(checkpoint);
+        last_checkpoint = Clock::now();
+      }
+      if (at_rest && config.run.stop_at_rest) break;
+    }
+  } catch (const IntegrationError& e) {
+    std::fprintf(stderr, "demark: integration failed: %s\n", e.what());
+    save(failed);
+    std::fprintf(stderr, "demark: last good state (t = %.9g) written to %s; %s left untouched\n", integrator->time(),
+                 failed.c_str(), output.c_str());
+    return 2;
+  }
+  save(output);
+  std::error_code ec;
+  std::filesystem::remove(checkpoint, ec);  // the output supersedes it
+
+  const double t = integrator->time();
+  const BedDiagnostics d = model->diagnostics(t, integrator->state().data());
+  const RunStats stats = integrator->stats();
+  std::printf("t = %.6g (%s), wall %.3f s\n", t, at_rest ? "at rest: S(tol) holds" : "not at rest", seconds_since(start));
+  std::printf("grains %lld (mobile %lld), contacts %lld + %lld on the plate, bed height %.4f, packing %.4f\n",
+              static_cast<long long>(d.n_grains), static_cast<long long>(d.n_mobile),
+              static_cast<long long>(d.n_contacts), static_cast<long long>(d.n_plate_contacts), d.bed_height,
+              d.packing_fraction);
+  std::printf("kinetic energy %.6e, elastic energy %.6e, max overlap %.6e\n", d.kinetic_energy, d.elastic_energy,
+              d.max_overlap);
+  std::printf("%s", stats.format().c_str());
+  std::printf("state written to %s\n", output.c_str());
+  return 0;
+}
+
+}  // namespace dem

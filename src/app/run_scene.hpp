@@ -1,0 +1,28 @@
+// run_scene.hpp — the `demark run` driver: build the bed, integrate with progress, S(tol) checks,
+// checkpoints and atomic output; on failure save the last good state next to the output.
+#pragma once
+
+#include <string>
+
+#include "bed.hpp"
+#include "config.hpp"
+#include "state_file.hpp"
+
+namespace dem {
+
+struct RunOptions {
+  std::string resume;   ///< state file to continue from (a checkpoint or a previous output); empty = start fresh
+  bool quiet = false;   ///< no progress lines
+};
+
+/// Exit status: 0 done (at rest or t_end reached), 2 integration failure (state saved), throws on bad input.
+int run_scene(SceneConfig config, const RunOptions& options);
+
+/// The box length: configured, or from the lattice (P0), or the one stored with a bed read from a file.
+double resolve_box_length(const SceneConfig& config, const StateFileMeta* from_file);
+/// Fixed step for Verlet when integrator.dt = 0: t_c,ss/50 = π√(m_ss/K)/50 with m_ss = 1/2 (SPEC §11).
+double default_time_step(const PhysicsParams& physics);
+/// Numeric parameters under their config keys, for the state file's /parameters group.
+std::vector<std::pair<std::string, double>> flatten_parameters(const SceneConfig& config);
+
+}  // namespace dem
