@@ -1,0 +1,84 @@
+// test_support.hpp — small beds and runners shared by the tests.
+#pragma once
+
+#include <memory>
+#include <vector>
+
+#include "bed.hpp"
+#include "dem_model.hpp"
+#include "integrator.hpp"
+#include "params.hpp"
+
+namespace dem::test {
+
+/// Physics with no gravity, no fluid, frictionless, large periodic box (isolated few-grain problems).
+inline PhysicsParams isolated_physics(int dim) {
+  PhysicsParams p;
+  p.dim = dim;
+  p.box_length = 100.0;
+  p.grains.gravity = 0.0;
+  p.fluid.viscosity = 0.0;
+  p.contact.friction = 0.0;
+  return p;
+}
+
+/// An empty bed of the given dimension; add grains with add_grain().
+inline Bed empty_bed(int dim) {
+  Bed b;
+  b.dim = dim;
+  b.radius.resize(0), b.mass.resize(0), b.inertia.resize(0);
+  b.x.resize(dim, 0), b.v.resize(dim, 0), b.w.resize(dim == 2 ? 1 : 3, 0);
+  b.contacts.xi.resize(dim, 0);
+  return b;
+}
+
+/// Append a grain of diameter sigma (mass and inertia from SPEC §1) at x with velocity v; returns its index.
+inline Eigen::Index add_grain(Bed& b, double sigma, const Eigen::VectorXd& x, const Eigen::VectorXd& v,
+                              bool fixed = false, std::int64_t id = -1) {
+  const Eigen::Index n = b.n_grains();
+  b.grain_id.push_back(id >= 0 ? id : n);
+  b.species.push_back(sigma > 1.0 ? 1 : 0);
+  b.fixed.push_back(fixed ? 1 : 0);
+  b.radius.conservativeResize(n + 1), b.mass.conservativeResize(n + 1), b.inertia.conservativeResize(n + 1);
+  b.radius[n] = 0.5 * sigma;
+  b.mass[n] = grain_mass(b.dim, sigma);
+  b.inertia[n] = grain_inertia(b.dim, b.mass[n], sigma);
+  b.x.conservativeResize(b.dim, n + 1), b.v.conservativeResize(b.dim, n + 1);
+  b.w.conservativeResize(b.spin_dim(), n + 1);
+  b.x.col(n) = x, b.v.col(n) = v, b.w.col(n).setZero();
+  return n;
+}
+
+/// Vector helper: vec({1, 2}) or vec({1, 2, 3}).
+inline Eigen::VectorXd vec(std::initializer_list<double> c) {
+  Eigen::VectorXd v(static_cast<Eigen::Index>(c.size()));
+  Eigen::Index k = 0;
+  for (double x : c) v[k++] = x;
+  return v;
+}
+
+/// A model plus an integrator on it.
+struct Run {
+  std::unique_ptr<DemModel> model;
+  std::unique_ptr<Integrator> integrator;
+  const double* y() const { return integrator->state().data(); }
+  Bed bed() const { return model->bed_at(integrator->time(), y()); }
+};
+
+inline Run make_run(const PhysicsParams& p, const Bed& bed, IntegratorSettings s, NeighborSettings n = {},
+                    ModelOptions o = {}) {
+  Run r;
+  o.skin = n.skin;
+  r.model = DemModel::create(p, bed, o);
+  r.integrator = make_integrator(*r.model, s, n, bed.time, r.model->initial_state());
+  return r;
+}
+
+inline IntegratorSettings verlet(double dt, bool discrete = true) {
+  IntegratorSettings s;
+  s.method = discrete ? "verlet" : "verlet_continuous";
+  s.dt = dt;
+  return s;
+}
+
+}  // namespace dem::test
