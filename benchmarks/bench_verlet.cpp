@@ -1,0 +1,62 @@
+// bench_verlet.cpp — Verlet throughput on a saved bed, in ns per grain-step (one thread).
+//
+//   bench_verlet STATE.h5 [--steps N] [--repeats R] [--method verlet|verlet_continuous]
+// Each repeat restarts from the saved state and advances N steps of dt = t_c,ss/50 (SPEC §11) with the
+// scene's own physics (from the file's /config). Prints every repeat and the median, min and max.
+#include <CLI/CLI.hpp>
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+
+#include "dem_model.hpp"
+#include "errors.hpp"
+#include "integrator.hpp"
+#include "run_scene.hpp"
+#include "state_file.hpp"
+
+int main(int argc, char** argv) {
+  CLI::App app{"Verlet throughput (ns per grain-step) on a saved bed"};
+  std::string path, method = "verlet";
+  long steps = 20000;
+  int repeats = 5;
+  app.add_option("state", path, "HDF5 state file (a settled bed)")->required()->check(CLI::ExistingFile);
+  app.add_option("--steps", steps, "steps per repeat");
+  app.add_option("--repeats", repeats, "repeats (median reported)");
+  app.add_option("--method", method, "verlet or verlet_continuous");
+  CLI11_PARSE(app, argc, argv);
+  try {
+    dem::StateFileMeta meta;
+    const dem::Bed bed = dem::read_state_file(path, &meta);
+    dem::SceneConfig config = dem::parse_config(meta.config_text, path + ":/config");
+    config.physics.box_length = dem::resolve_box_length(config, &meta);
+    config.integrator.method = method;
+    config.integrator.dt = dem::default_time_step(config.physics);
+    dem::ModelOptions options;
+    options.skin = config.neighbor.skin;
+    std::vector<double> ns_per_grain_step;
+    long long contacts = 0, rebuilds = 0;
+    for (int r = 0; r < repeats; ++r) {
+      auto model = dem::DemModel::create(config.physics, bed, options);
+      auto integrator = dem::make_integrator(*model, config.integrator, config.neighbor, bed.time, model->initial_state());
+      contacts = model->active_contacts(bed.time, integrator->state().data());
+      const auto t0 = std::chrono::steady_clock::now();
+      integrator->advance_to(bed.time + static_cast<double>(steps) * config.integrator.dt);
+      const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      rebuilds = static_cast<long long>(integrator->stats().get("rebuilds"));
+      ns_per_grain_step.push_back(1e9 * s / (static_cast<double>(steps) * static_cast<double>(bed.n_mobile())));
+      std::printf("repeat %d: %.2f ns/grain-step\n", r + 1, ns_per_grain_step.back());
+    }
+    std::vector<double> sorted = ns_per_grain_step;
+    std::sort(sorted.begin(), sorted.end());
+    std::printf("%s: %dD, %lld mobile grains, %lld contacts (incl. plate), mu = %g, dt = %.5g, %ld steps x %d, "
+                "rebuilds/repeat %lld\n",
+                method.c_str(), bed.dim, static_cast<long long>(bed.n_mobile()), contacts,
+                config.physics.contact.friction, config.integrator.dt, steps, repeats, rebuilds);
+    std::printf("ns per grain-step: median %.2f  min %.2f  max %.2f\n", sorted[sorted.size() / 2], sorted.front(),
+                sorted.back());
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "bench_verlet: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}
