@@ -1,0 +1,234 @@
+// test_invariance.cpp — contact history survives neighbour-list rebuilds and grain reordering (STYLE §3, §7
+// "invariance"). A 50-grain bidisperse pile (2D and 3D, μ = 1, ν = 0.1, g' = 1e-4) starts on a lattice just
+// above the plate with overlapping large grains and random velocities, so that within a few hundred Verlet
+// steps (dt = t_c,ss/50) it has many active, partly sliding contacts. Then
+//  (a) rebuild every step (rebuild_every = 1), every 50 steps and automatically (skin/2 criterion) give the
+//      same trajectory: ζ lives in slots keyed by global ids (PairKey) and a rebuild only zeroes the ζ of
+//      separated pairs, which Verlet has already zeroed (E14);
+//  (b) shuffling the bed arrays (each grain keeping its global id) gives the same trajectory per grain id;
+//  (c) both again with verlet_continuous (E13b).
+// Meaningfulness checks (d): rebuilds happened, some contact sat on the Coulomb cap |ζ| = 3μδ (sliding), the
+// pile had many active contacts, and restarting with the history dropped halfway changes the trajectory by far
+// more than the tolerance — so a rebuild that lost ζ would fail (a). Measured: all comparisons (a)–(c) are
+// bitwise identical (max |dx| = 0): slots are sorted by PairKey, so even the force summation order does not
+// depend on the array order.
+//
+// Tolerance 1e-9 σ_s: the runs evaluate identical floating-point expressions except possibly the order of
+// force accumulation after a permutation (roundoff 1e-16 per step, amplified by the pile's contact dynamics
+// over ~18 time units). Measured differences are printed.
+#define BOOST_TEST_MODULE test_invariance
+#include <boost/test/unit_test.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <numeric>
+#include <random>
+
+#include "dem_system.hpp"
+#include "test_support.hpp"
+
+using namespace dem;
+using namespace dem::test;
+
+namespace {
+
+constexpr int kGrains = 50;
+constexpr int kSteps = 400;        // 400 × 0.0444 = 17.8 time units
+constexpr double kTolerance = 1e-9;
+
+double verlet_dt() { return M_PI * std::sqrt(0.5) / 50.0; }  // t_c,ss/50 = 0.04443
+
+PhysicsParams pile_physics(int dim) {
+  PhysicsParams p;
+  p.dim = dim;
+  p.grains.gravity = 1e-4;
+  p.fluid.viscosity = 0.1;
+  p.contact.friction = 1.0;
+  p.box_length = dim == 2 ? 13.0 : 6.5;  // 10 sites per row (2D); 5 × 5 sites per layer (3D)
+  return p;
+}
+
+/// 50 grains on a square lattice of spacing 1.3 from the plate up (large–large neighbours overlap by 0.1,
+/// large grains in the bottom row touch the plate by 0.05), random species, random velocities of size ~0.05
+/// biased downwards, random spins. Ids are 1000 + 7k so that they differ from the array indices.
+Bed pile(int dim, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const double spacing = 1.3;
+  const int per_row = dim == 2 ? 10 : 5;
+  Bed b = empty_bed(dim);
+  for (int k = 0; k < kGrains; ++k) {
+    const double sigma = (rng() % 2) ? 1.4 : 1.0;
+    Eigen::VectorXd x(dim), v(dim);
+    if (dim == 2) {
+      x << (k % per_row + 0.5) * spacing, 0.65 + (k / per_row) * spacing;
+      v << 0.05 * u(rng), 0.03 * u(rng) - 0.03;
+    } else {
+      const int layer = k / (per_row * per_row), in_layer = k % (per_row * per_row);
+      x << (in_layer % per_row + 0.5) * spacing, (in_layer / per_row + 0.5) * spacing, 0.65 + layer * spacing;
+      v << 0.05 * u(rng), 0.05 * u(rng), 0.03 * u(rng) - 0.03;
+    }
+    const Eigen::Index g = add_grain(b, sigma, x, v, false, 1000 + 7 * k);
+    for (int a = 0; a < b.spin_dim(); ++a) b.w(a, g) = 0.05 * u(rng);
+  }
+  return b;
+}
+
+/// The same grains in a random array order; every property travels with its grain (and its id).
+Bed permuted(const Bed& b, unsigned seed) {
+  std::vector<Eigen::Index> order(static_cast<std::size_t>(b.n_grains()));
+  std::iota(order.begin(), order.end(), 0);
+  std::mt19937 rng(seed);
+  std::shuffle(order.begin(), order.end(), rng);
+  Bed p = b;
+  for (std::size_t k = 0; k < order.size(); ++k) {
+    const Eigen::Index src = order[k], dst = static_cast<Eigen::Index>(k);
+    p.grain_id[k] = b.grain_id[src];
+    p.species[k] = b.species[src];
+    p.fixed[k] = b.fixed[src];
+    p.radius[dst] = b.radius[src];
+    p.mass[dst] = b.mass[src];
+    p.inertia[dst] = b.inertia[src];
+    p.x.col(dst) = b.x.col(src);
+    p.v.col(dst) = b.v.col(src);
+    p.w.col(dst) = b.w.col(src);
+  }
+  return p;
+}
+
+struct Trajectory {
+  std::vector<std::map<std::int64_t, Eigen::VectorXd>> x;  ///< per step: grain id → position
+  double rebuilds = 0;
+  int max_active = 0;             ///< largest number of active contacts (grain and plate) at a step
+  int max_sliding = 0;            ///< largest number of contacts on the Coulomb cap at a step
+  int steps_with_sliding = 0;
+};
+
+/// Contacts with δ > 0 on the Coulomb cap: |ζ| ≥ (1 − 1e-6)·3μδ. E13a puts ζ exactly on the cap; under E13b
+/// it stays within O(dt²) of it while sliding; a sticking contact this close to the cap is a coincidence.
+template <int D>
+std::pair<int, int> active_and_sliding(DemSystem<D>& m, double t, const double* y) {
+  const StateLayout& l = m.layout();
+  const double cap_factor = 3.0 * m.physics().contact.friction;
+  int active = 0, sliding = 0;
+  for (Eigen::Index s = 0; s < l.n_slots; ++s) {
+    const double delta = m.slot_overlap(s, t, y);
+    if (delta <= 0) continue;
+    ++active;
+    const double z = Eigen::Map<const Eigen::Matrix<double, D, 1>>(y + l.xi.offset + D * s).norm();
+    if (z >= (1.0 - 1e-6) * cap_factor * delta) ++sliding;
+  }
+  return {active, sliding};
+}
+
+template <int D>
+Trajectory run(const Bed& bed, const std::string& method, int rebuild_every, int steps = kSteps) {
+  NeighborSettings n;
+  n.rebuild_every = rebuild_every;
+  Run r = make_run(pile_physics(D), bed, verlet(verlet_dt(), method == "verlet"), n);
+  auto& model = dynamic_cast<DemSystem<D>&>(*r.model);
+  Trajectory tr;
+  const double dt = verlet_dt(), t0 = bed.time;
+  for (int k = 1; k <= steps; ++k) {
+    r.integrator->advance_to(t0 + k * dt);
+    const Bed now = r.bed();
+    std::map<std::int64_t, Eigen::VectorXd> xs;
+    for (Eigen::Index g = 0; g < now.n_grains(); ++g) xs[now.grain_id[g]] = now.x.col(g);
+    tr.x.push_back(std::move(xs));
+    const auto [active, sliding] = active_and_sliding<D>(model, r.integrator->time(), r.y());
+    tr.max_active = std::max(tr.max_active, active);
+    tr.max_sliding = std::max(tr.max_sliding, sliding);
+    tr.steps_with_sliding += sliding > 0 ? 1 : 0;
+  }
+  tr.rebuilds = r.integrator->stats().get("rebuilds");
+  return tr;
+}
+
+/// Largest |x_a − x_b| over all steps and grain ids.
+double max_difference(const Trajectory& a, const Trajectory& b) {
+  BOOST_REQUIRE(a.x.size() == b.x.size());
+  double m = 0.0;
+  for (std::size_t k = 0; k < a.x.size(); ++k) {
+    BOOST_REQUIRE(a.x[k].size() == b.x[k].size());
+    for (const auto& [id, xa] : a.x[k]) {
+      const auto it = b.x[k].find(id);
+      BOOST_REQUIRE(it != b.x[k].end());
+      m = std::max(m, (xa - it->second).cwiseAbs().maxCoeff());
+    }
+  }
+  return m;
+}
+
+template <int D>
+void check_invariance(const std::string& method) {
+  const Bed bed = pile(D, 7);
+  const Trajectory every1 = run<D>(bed, method, 1);
+  const Trajectory every50 = run<D>(bed, method, 50);
+  const Trajectory automatic = run<D>(bed, method, 0);
+  const Trajectory shuffled = run<D>(permuted(bed, 99), method, 0);
+
+  const double d50 = max_difference(every1, every50), dauto = max_difference(every1, automatic);
+  const double dperm = max_difference(automatic, shuffled);
+  BOOST_TEST_MESSAGE(D << "D " << method << ": rebuilds every1 " << every1.rebuilds << ", every50 "
+                        << every50.rebuilds << ", auto " << automatic.rebuilds << "; max active contacts "
+                        << every1.max_active << ", max sliding " << every1.max_sliding << " (steps with sliding "
+                        << every1.steps_with_sliding << "/" << kSteps << ")");
+  BOOST_TEST_MESSAGE(D << "D " << method << ": max |dx| every1 vs every50 " << d50 << ", every1 vs auto " << dauto
+                        << ", auto vs permuted " << dperm);
+
+  // (d) the comparison exercises history: rebuilds happened, with many contacts, some of them sliding
+  BOOST_TEST(every1.rebuilds == kSteps);
+  BOOST_TEST(every50.rebuilds >= kSteps / 50);
+  BOOST_TEST(automatic.rebuilds > 0);
+  BOOST_TEST(automatic.rebuilds < every50.rebuilds);  // automatic is really a different rebuild schedule
+  BOOST_TEST(every1.max_active >= 3 * kGrains / 5);  // many contacts (measured 34 in 2D, 53 in 3D)
+  BOOST_TEST(every1.max_sliding > 0);
+
+  // (a), (b)
+  BOOST_TEST(d50 <= kTolerance);
+  BOOST_TEST(dauto <= kTolerance);
+  BOOST_TEST(dperm <= kTolerance);
+}
+
+/// Control: restart at mid-horizon from the bed (contact history included) and from the same bed with the
+/// history dropped. Keeping it reproduces the straight run; dropping it changes the trajectory by far more than
+/// kTolerance, so a rebuild that lost ζ could not pass check_invariance().
+template <int D>
+void check_history_matters(const std::string& method) {
+  const Bed bed = pile(D, 7);
+  const int half = kSteps / 2;
+  NeighborSettings n;
+  Run r = make_run(pile_physics(D), bed, verlet(verlet_dt(), method == "verlet"), n);
+  r.integrator->advance_to(half * verlet_dt());
+  Bed mid = r.bed();
+  BOOST_TEST(mid.contacts.size() > 0);
+  Bed forgotten = mid;
+  forgotten.contacts.keys.clear();
+  forgotten.contacts.xi.resize(D, 0);
+  const Trajectory kept = run<D>(mid, method, 0, half), lost = run<D>(forgotten, method, 0, half);
+  r.integrator->advance_to(kSteps * verlet_dt());
+  const Bed end = r.bed();
+  double d_kept = 0.0;
+  for (Eigen::Index g = 0; g < end.n_grains(); ++g)
+    d_kept = std::max(d_kept, (end.x.col(g) - kept.x.back().at(end.grain_id[g])).cwiseAbs().maxCoeff());
+  const double d_lost = max_difference(kept, lost);
+  BOOST_TEST_MESSAGE(D << "D " << method << ": restart with history vs straight run " << d_kept
+                        << "; with history dropped at t = " << mid.time << " (" << mid.contacts.size()
+                        << " stored ζ) vs kept " << d_lost);
+  // A Verlet restart is not bitwise: the first force evaluation (integrator constructor) uses v_n in the
+  // dashpot and drag where the straight run used v_{n+1/2}, an O(c·dt·|a|·dt) kick (measured 2.3e-6 / 2.8e-6
+  // after 200 steps; exactly 0 with e_n = 1 and ν = 0). Bound it with a ~10× margin; dropping ζ must cost
+  // at least 100× more.
+  BOOST_TEST(d_kept <= 3e-5);
+  BOOST_TEST(d_lost > 100.0 * std::max(d_kept, kTolerance));
+}
+
+}  // namespace
+
+BOOST_AUTO_TEST_CASE(invariance_2d_verlet) { check_invariance<2>("verlet"); }
+BOOST_AUTO_TEST_CASE(invariance_3d_verlet) { check_invariance<3>("verlet"); }
+BOOST_AUTO_TEST_CASE(invariance_2d_verlet_continuous) { check_invariance<2>("verlet_continuous"); }
+BOOST_AUTO_TEST_CASE(invariance_3d_verlet_continuous) { check_invariance<3>("verlet_continuous"); }
+BOOST_AUTO_TEST_CASE(history_matters_2d) { check_history_matters<2>("verlet"); }
+BOOST_AUTO_TEST_CASE(history_matters_3d) { check_history_matters<3>("verlet_continuous"); }
