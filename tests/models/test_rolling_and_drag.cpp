@@ -99,7 +99,12 @@ BOOST_AUTO_TEST_CASE(slide_to_roll) {
   }
 }
 
-// R6, 2D with flow: Θ = 0.5 → v_f0 = 9.375e-5 (E28); no gravity, far from the plate (z = 50). The grain sees
+// v_f0 is defined through the Shields number, v_f0 ∝ Θ g' (E27–E28): with g' = 0 there is no flow. "Flow without
+// gravity" is therefore run with g' = 1e-12 and Θ scaled up by 1e8 (same v_f0 as Θ = 0.5 at g' = 1e-4); the
+// remaining weight changes v by ≤ m g'/B1 ≈ 2e-12, i.e. ≤ 1e-9 of the velocity scales below.
+constexpr double kTinyGravity = 1e-12, kShieldsScale = 1e8;
+
+// R6, 2D with flow: Θ = 0.5 (scaled) → v_f0 = 9.375e-5 (E28), far from the plate (z = 50). The grain sees
 // u = v_f0 f(φ_self) x̂ with φ_self = (σ/(σ + σ_l))² (E22 self term; f = 18.87 (s), 9.49 (l)). E54 for each
 // component (z: u = 0). Errors relative to |v0 − u| (v) and (m/B1)|v0 − u| (x), over 6 drag times.
 BOOST_AUTO_TEST_CASE(drag_relaxation_2d_flow) {
@@ -110,9 +115,12 @@ BOOST_AUTO_TEST_CASE(drag_relaxation_2d_flow) {
     auto run_errors = [&](double dt, double& ev, double& ex) {
       PhysicsParams p = isolated_physics(2);
       p.fluid.viscosity = 0.1;
-      p.fluid.shields = 0.5;
+      p.fluid.shields = 0.5 * kShieldsScale;
+      p.grains.gravity = kTinyGravity;
+      BOOST_TEST(p.flow_speed() == 9.375e-5, tt::tolerance(1e-9));
       const double m = grain_mass(2, sigma), B1 = p.drag_linear(sigma), tau = m / B1;
       const double u = p.flow_speed() * std::exp(-9.0 * (self_phi(2, sigma, 1.4) - 0.5));  // E25
+      BOOST_TEST(u > 8e-4);  // 18.87 (s) or 9.49 (l) × v_f0: the flow is on
       const Eigen::Vector2d uu(u, 0.0), v0(-1e-3, 5e-4), x0(50.0, 50.0);
       Bed bed = empty_bed(2);
       add_grain(bed, sigma, x0, v0);
@@ -174,7 +182,7 @@ BOOST_AUTO_TEST_CASE(drag_settling_2d) {
 }
 
 // R6, 3D along r̂_f (α = 30°) without gravity, with B2: E56/E57 with w = u − v, starting at v0 = −0.5 r̂_f
-// (w0 ≈ 0.5, so the quadratic drag matters: b2 w0/b1 ≈ 0.08). Θ = 0.5 → v_f0 = 6.2499e-5; f_3D self = 19.37 (s),
+// (w0 ≈ 0.5, so the quadratic drag matters: b2 w0/b1 ≈ 0.08). Θ = 0.5 (scaled, as above) → v_f0 = 6.2499e-5; f_3D self = 19.37 (s),
 // 14.51 (l). Errors relative to w0 (v) and w0/b1 (x), over 5 drag times; the motion stays along r̂_f.
 BOOST_AUTO_TEST_CASE(drag_relaxation_3d_quadratic) {
   FluidParams fp;
@@ -184,7 +192,9 @@ BOOST_AUTO_TEST_CASE(drag_relaxation_3d_quadratic) {
     auto run_errors = [&](double dt, double& ev, double& ex, double& side) {
       PhysicsParams p = isolated_physics(3);
       p.fluid.viscosity = 0.1;
-      p.fluid.shields = 0.5;
+      p.fluid.shields = 0.5 * kShieldsScale;
+      p.grains.gravity = kTinyGravity;
+      BOOST_TEST(p.flow_speed() == 6.2499e-5, tt::tolerance(1e-5));
       p.fluid.flow_angle_deg = 30.0;
       const Eigen::Vector3d r_f(std::cos(M_PI / 6), std::sin(M_PI / 6), 0.0);
       const double m = grain_mass(3, sigma), b1 = p.drag_linear(sigma) / m, b2 = p.drag_quadratic(sigma) / m;
@@ -218,6 +228,6 @@ BOOST_AUTO_TEST_CASE(drag_relaxation_3d_quadratic) {
     // Without B2 the error would be ≈ b2 w0/b1 ≈ 8%, so the quadratic term is tested.
     check_order("E56 w(t)", ev1, ev2, 3e-3);
     check_order("E57 x(t)", ex1, ex2, 7e-3);
-    BOOST_TEST(s2 < 1e-13);  // only roundoff leaves r̂_f (|v| ≤ 0.5, eps-level per step)
+    BOOST_TEST(s2 < 1e-9);  // off r̂_f only the residual weight (≤ 1e-10 relative to w0) and roundoff
   }
 }
