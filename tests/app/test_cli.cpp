@@ -1,0 +1,236 @@
+// test_cli.cpp — the `demark` command line (src/app/main.cpp, STYLE §8) run as a child process (DEM_BINARY):
+//  - bad input (unknown key, out-of-range value, wrong type, missing config file, inspect of a missing,
+//    garbage or truncated state file) gives a one-line error on stderr naming the key and value or the file,
+//    and a non-zero exit status;
+//  - a failed run leaves a pre-existing output file untouched and writes nothing else;
+//  - a tiny good run, inspect and --resume work; --help of every subcommand exits 0.
+// Every run sets run.output inside a private temp dir and a short run.t_end, so a check that wrongly passes
+// validation cannot write into the working directory or run the 800-grain default scene for long.
+#define BOOST_TEST_MODULE test_cli
+#include <boost/test/unit_test.hpp>
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <sstream>
+#include <string>
+#include <vector>
+
+namespace fs = std::filesystem;
+
+namespace {
+
+/// A fresh directory under the system temp dir, removed with everything in it at scope exit.
+class TempDir {
+ public:
+  TempDir() {
+    static int counter = 0;
+    std::random_device rd;
+    path_ = fs::temp_directory_path() /
+            ("demark_test_cli_" + std::to_string(::getpid()) + "_" + std::to_string(counter++) + "_" + std::to_string(rd()));
+    fs::create_directories(path_);
+  }
+  ~TempDir() {
+    std::error_code ec;
+    fs::remove_all(path_, ec);
+  }
+  TempDir(const TempDir&) = delete;
+  TempDir& operator=(const TempDir&) = delete;
+  std::string file(const std::string& name) const { return (path_ / name).string(); }
+  const fs::path& path() const { return path_; }
+
+ private:
+  fs::path path_;
+};
+
+std::string read_text(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+void write_text(const std::string& path, const std::string& text) {
+  std::ofstream out(path, std::ios::binary);
+  out << text;
+}
+
+struct Result {
+  int status = -1;   ///< exit status (−1 if killed by a signal)
+  std::string out, err;
+};
+
+/// Run `demark ARGS` through the shell (ARGS is shell text), capturing stdout and stderr in files of dir.
+Result demark(const TempDir& dir, const std::string& args) {
+  static int counter = 0;
+  const std::string out = dir.file("stdout_" + std::to_string(counter)), err = dir.file("stderr_" + std::to_string(counter));
+  ++counter;
+  const std::string cmd = std::string("'") + DEM_BINARY + "' " + args + " >'" + out + "' 2>'" + err + "'";
+  const int raw = std::system(cmd.c_str());
+  Result r;
+  r.status = (raw != -1 && WIFEXITED(raw)) ? WEXITSTATUS(raw) : -1;
+  r.out = read_text(out);
+  r.err = read_text(err);
+  fs::remove(out), fs::remove(err);
+  BOOST_TEST_MESSAGE("demark " << args << "\n  -> status " << r.status << ", stderr: " << r.err);
+  return r;
+}
+
+std::size_t count_lines(const std::string& s) { return static_cast<std::size_t>(std::count(s.begin(), s.end(), '\n')); }
+
+/// A non-zero exit, and stderr is exactly one line that contains every piece of `names`.
+void expect_error(const Result& r, const std::vector<std::string>& names, bool one_line = true) {
+  BOOST_TEST(r.status != 0);
+  BOOST_TEST(r.status != -1);  // exited, not crashed
+  BOOST_TEST(!r.err.empty());
+  if (one_line) BOOST_TEST(count_lines(r.err) == 1u, "stderr has " << count_lines(r.err) << " lines: " << r.err);
+  for (const std::string& n : names) BOOST_TEST(r.err.find(n) != std::string::npos, "'" << n << "' in: " << r.err);
+}
+
+/// `--set run.output="<path>"` as shell text (TOML string in single quotes).
+std::string output_to(const std::string& path) { return "--set 'run.output=\"" + path + "\"'"; }
+
+/// The tiny good run of the brief: 40 grains, 10 sites per row, to t = 50.
+std::string tiny_run(const std::string& output) {
+  return "run --set bed.n_grains=40 --set bed.sites_x=10 --set run.t_end=50 " + output_to(output) + " --quiet";
+}
+
+/// The value printed after `label` at the start of a line of inspect's output (e.g. "time", "grains").
+std::string field(const std::string& text, const std::string& label) {
+  std::istringstream in(text);
+  std::string line;
+  while (std::getline(in, line))
+    if (line.rfind(label + " ", 0) == 0) {
+      std::istringstream ls(line.substr(label.size()));
+      std::string value;
+      ls >> value;
+      return value;
+    }
+  return "";
+}
+
+/// Bad-input runs: a short horizon and a private output, in case validation wrongly lets them through.
+std::string bad_run(const TempDir& dir, const std::string& set) {
+  return "run --quiet --set run.t_end=1 " + output_to(dir.file("never.h5")) + " --set " + set;
+}
+
+}  // namespace
+
+BOOST_AUTO_TEST_CASE(binary_exists) { BOOST_REQUIRE(fs::exists(DEM_BINARY)); }
+
+BOOST_AUTO_TEST_CASE(unknown_key) {
+  TempDir dir;
+  expect_error(demark(dir, bad_run(dir, "contact.frction=1")), {"demark:", "'contact.frction'"});
+}
+
+BOOST_AUTO_TEST_CASE(out_of_range_values) {
+  TempDir dir;
+  expect_error(demark(dir, bad_run(dir, "contact.friction=-1")), {"'contact.friction'", "= -1"});
+  expect_error(demark(dir, bad_run(dir, "contact.restitution_coefficient=0")),
+               {"'contact.restitution_coefficient'", "= 0"});
+  expect_error(demark(dir, bad_run(dir, "bed.n_grains=801")), {"'bed.n_grains'", "= 801"});
+  expect_error(demark(dir, bad_run(dir, "scene.box_length=-5")), {"'scene.box_length'", "= -5"});
+  BOOST_TEST(!fs::exists(dir.file("never.h5")));
+}
+
+BOOST_AUTO_TEST_CASE(wrong_type) {
+  TempDir dir;
+  expect_error(demark(dir, bad_run(dir, "bed.n_grains=1.5")), {"'bed.n_grains'", "1.5"});
+}
+
+// A missing config file is rejected by CLI11's ExistingFile check before main's own error handling: status 105
+// and a second line "Run with --help for more information." (main.cpp documents one line and status 1). The
+// one-line check is expected to fail until main.cpp routes CLI11 errors through the one-line format.
+BOOST_AUTO_TEST_CASE(missing_config_file_names_it) {
+  TempDir dir;
+  const std::string missing = dir.file("no_such_scene.toml");
+  expect_error(demark(dir, "run '" + missing + "' --quiet"), {missing}, false);
+}
+
+BOOST_AUTO_TEST_CASE(missing_config_file_one_line, *boost::unit_test::expected_failures(1)) {
+  TempDir dir;
+  const std::string missing = dir.file("no_such_scene.toml");
+  const Result r = demark(dir, "run '" + missing + "' --quiet");
+  BOOST_TEST(count_lines(r.err) == 1u, "stderr: " << r.err);
+}
+
+BOOST_AUTO_TEST_CASE(inspect_bad_files) {
+  TempDir dir;
+  const std::string missing = dir.file("missing.h5");
+  expect_error(demark(dir, "inspect '" + missing + "'"), {"demark:", missing});
+
+  const std::string garbage = dir.file("garbage.h5");
+  write_text(garbage, "this is not an HDF5 file\n");
+  expect_error(demark(dir, "inspect '" + garbage + "'"), {"demark:", garbage});
+
+  // a real state file cut in half
+  const std::string good = dir.file("good.h5"), cut = dir.file("truncated.h5");
+  BOOST_REQUIRE(demark(dir, tiny_run(good)).status == 0);
+  const std::string bytes = read_text(good);
+  BOOST_REQUIRE(bytes.size() > 1000u);
+  write_text(cut, bytes.substr(0, bytes.size() / 2));
+  expect_error(demark(dir, "inspect '" + cut + "'"), {"demark:", cut});
+}
+
+BOOST_AUTO_TEST_CASE(failed_run_keeps_existing_output) {
+  TempDir dir;
+  const std::string out = dir.file("out.h5"), sentinel = "sentinel: must survive a failed run\n";
+  const std::vector<std::string> bad = {
+      "--set contact.frction=1",
+      "--set contact.friction=-1",
+      "--set bed.n_grains=1.5",
+      "--resume '" + dir.file("no_such_state.h5") + "'",
+  };
+  for (const std::string& b : bad) {
+    write_text(out, sentinel);
+    const Result r = demark(dir, "run --quiet --set run.t_end=1 " + output_to(out) + " " + b);
+    BOOST_TEST(r.status != 0, b);
+    BOOST_TEST(read_text(out) == sentinel, b);
+  }
+  // nothing else was written (no temporary, checkpoint or failure file)
+  std::vector<std::string> names;
+  for (const auto& e : fs::directory_iterator(dir.path())) names.push_back(e.path().filename().string());
+  BOOST_TEST(names.size() == 1u);
+  for (const std::string& n : names) BOOST_TEST(n == "out.h5");
+}
+
+BOOST_AUTO_TEST_CASE(good_run_inspect_resume) {
+  TempDir dir;
+  const std::string a = dir.file("a.h5"), b = dir.file("b.h5");
+  const Result run = demark(dir, tiny_run(a));
+  BOOST_TEST(run.status == 0);
+  BOOST_TEST(run.err.empty(), "--quiet run printed: " << run.err);
+  BOOST_REQUIRE(fs::exists(a));
+
+  const Result ia = demark(dir, "inspect '" + a + "'");
+  BOOST_TEST(ia.status == 0);
+  BOOST_TEST(ia.out.find("grains") != std::string::npos);
+  BOOST_TEST(field(ia.out, "grains") == "40");
+  BOOST_TEST(field(ia.out, "dimension") == "2");
+  BOOST_TEST(std::stod(field(ia.out, "time")) == 50.0);  // Verlet lands exactly on t_end
+
+  const Result resumed = demark(dir, "run --resume '" + a + "' --set run.t_end=100 " + output_to(b) + " --quiet");
+  BOOST_TEST(resumed.status == 0);
+  BOOST_REQUIRE(fs::exists(b));
+  const Result ib = demark(dir, "inspect '" + b + "'");
+  BOOST_TEST(ib.status == 0);
+  BOOST_TEST(field(ib.out, "grains") == "40");
+  BOOST_TEST(std::stod(field(ib.out, "time")) == 100.0);
+  BOOST_TEST(std::stod(field(ia.out, "time")) == 50.0);
+}
+
+BOOST_AUTO_TEST_CASE(help_exits_zero) {
+  TempDir dir;
+  for (const std::string args : {"--help", "run --help", "inspect --help"}) {
+    const Result r = demark(dir, args);
+    BOOST_TEST(r.status == 0, args);
+    BOOST_TEST(r.out.find("Usage") != std::string::npos, args << " printed: " << r.out);
+  }
+  // and no subcommand at all is an error
+  BOOST_TEST(demark(dir, "").status != 0);
+}
