@@ -51,6 +51,7 @@ constexpr KeySpec kSchema[] = {
     {"bed.seed", Kind::Int},
     {"bed.lattice_factor", Kind::Float},
     {"bed.sites_x", Kind::Int},
+    {"bed.velocity_noise", Kind::Float},
     {"grains.size_ratio", Kind::Float},
     {"grains.gravity", Kind::Float},
     {"contact.stiffness", Kind::Float},
@@ -472,6 +473,8 @@ SceneConfig parse_config(const std::string& text, const std::string& origin) {
             "must be >= 1 so that lattice sites do not overlap (l_c >= sigma_l)");
   r.read("bed.sites_x", bed.sites_x);
   c.require(bed.sites_x >= 0, "bed.sites_x", std::int64_t{bed.sites_x}, "must be >= 0 (0 = dimension default)");
+  r.read("bed.velocity_noise", bed.velocity_noise);
+  c.require(bed.velocity_noise >= 0, "bed.velocity_noise", bed.velocity_noise, "must be >= 0");
 
   // [grains]
   r.read("grains.size_ratio", p.grains.size_ratio);
@@ -706,6 +709,7 @@ n_grains = 800                     # N; even for a lattice: N/2 small + N/2 larg
 seed = 1                           # seed of the random species permutation (P0); identifies the bed
 lattice_factor = 1.01              # l_c = lattice_factor * sigma_l (P0), >= 1 so sites do not overlap
 sites_x = 0                        # lattice sites along x (and y in 3D); 0 = 200 (2D) or 13 (3D)
+velocity_noise = 0.0               # initial velocity components uniform in [-s, s] (seeded; 0 = SPEC P0 at rest)
 
 [grains]
 size_ratio = 0.0                   # sigma_l/sigma_s; 0 = 1.4 (2D) or 1.2 (3D) (SPEC §1)

@@ -92,6 +92,12 @@ Bed make_lattice_bed(const SceneConfig& config) {
       bed.x(2, k) = (layer + 0.5) * l_c;
     }
   }
+  if (config.bed.velocity_noise > 0) {
+    std::mt19937_64 rng(config.bed.seed ^ 0x7e10c17eULL);
+    const double s = config.bed.velocity_noise, scale = 2.0 * s / 18446744073709551616.0;  // 2s / 2^64
+    for (int k = 0; k < n; ++k)
+      for (int a = 0; a < dim; ++a) bed.v(a, k) = static_cast<double>(rng()) * scale - s;
+  }
   return bed;
 }
 

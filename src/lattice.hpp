@@ -4,7 +4,7 @@
 // 3D: sites ((k_x + ½)l_c, (k_y + ½)l_c, (k_z + ½)l_c), filled layer by layer (sites_x², default 13²); the
 //     last, partial layer uses sites drawn at random. l_c = lattice_factor·σ_l, L = sites_x·l_c.
 // Exactly N/2 small and N/2 large grains are assigned by a random permutation (the seed identifies the bed).
-// Ids are 0..N−1 in site order; v = ω = 0; no contacts (l_c/2 > a_l).
+// Ids are 0..N−1 in site order; ω = 0 and v = 0 unless bed.velocity_noise > 0; no contacts (l_c/2 > a_l).
 #pragma once
 
 #include "bed.hpp"

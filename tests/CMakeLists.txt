@@ -7,7 +7,9 @@ function(dem_test source label)
   target_link_libraries(${name} PRIVATE dem_core dem_models dem_integrators Boost::unit_test_framework dem_warnings)
   target_compile_definitions(${name} PRIVATE BOOST_TEST_DYN_LINK
     DEM_TEST_DATA_DIR="${CMAKE_SOURCE_DIR}/data" DEM_BINARY="$<TARGET_FILE:demark>")
-  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${HDF5_C_INCLUDE_DIRS})
+  target_link_libraries(${name} PRIVATE ${HDF5_C_LIBRARIES})
+  add_dependencies(${name} demark)  # tests/app runs the binary
   add_test(NAME ${name} COMMAND ${name} --log_level=test_suite)
   set_tests_properties(${name} PROPERTIES LABELS ${label} TIMEOUT 900)
 endfunction()

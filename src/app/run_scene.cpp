@@ -124,9 +124,16 @@ int run_scene(SceneConfig config, const RunOptions& options) {
   const std::string output = config.run.output;
   const std::string checkpoint = output + ".checkpoint.h5";
   const std::string failed = output + ".failed.h5";
+  // statistics of the whole run: a resumed run adds the counters stored with the state it resumed from
+  auto run_stats = [&] {
+    RunStats s = integrator->stats();
+    if (!options.resume.empty() && file_meta.stats.integrator == s.integrator)
+      for (const auto& [name, value] : file_meta.stats.counters) s.add(name, value);
+    return s;
+  };
   auto save = [&](const std::string& path) {
     const double t = integrator->time();
-    write_state_file(path, model->bed_at(t, integrator->state().data()), make_meta(config, *model, t, integrator->stats()));
+    write_state_file(path, model->bed_at(t, integrator->state().data()), make_meta(config, *model, t, run_stats()));
   };
 
   const double t0 = integrator->time(), t_end = config.run.t_end;
@@ -181,7 +188,7 @@ int run_scene(SceneConfig config, const RunOptions& options) {
 
   const double t = integrator->time();
   const BedDiagnostics d = model->diagnostics(t, integrator->state().data());
-  const RunStats stats = integrator->stats();
+  const RunStats stats = run_stats();
   std::printf("t = %.6g (%s), wall %.3f s\n", t, at_rest ? "at rest: S(tol) holds" : "not at rest", seconds_since(start));
   std::printf("grains %lld (mobile %lld), contacts %lld + %lld on the plate, bed height %.4f, packing %.4f\n",
               static_cast<long long>(d.n_grains), static_cast<long long>(d.n_mobile),

@@ -152,7 +152,7 @@ BOOST_AUTO_TEST_CASE(missing_config_file_names_it) {
   expect_error(demark(dir, "run '" + missing + "' --quiet"), {missing}, false);
 }
 
-BOOST_AUTO_TEST_CASE(missing_config_file_one_line, *boost::unit_test::expected_failures(1)) {
+BOOST_AUTO_TEST_CASE(missing_config_file_one_line) {
   TempDir dir;
   const std::string missing = dir.file("no_such_scene.toml");
   const Result r = demark(dir, "run '" + missing + "' --quiet");
