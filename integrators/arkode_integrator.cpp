@@ -21,8 +21,10 @@
 //      rebuild_every steps since the last rebuild). If it rebuilt (or topology_version() moved):
 //      ERKStepResize/ARKStepResize(mem, y_new, 1, t, NULL, NULL) (ARKODE drops its cached derivatives),
 //      new atol vector, new sparse matrix + SUNLinSol_KLUReInit (or a new SPGMR), root functions re-init.
-//      ARKODE keeps its counters over a resize; linear-solver counters restart with the re-attached
-//      solver, so all counters are banked before and re-based after every such operation.
+//      Counters: ARKODE keeps the step counters over Resize/Reset, but the linear-solver counters restart
+//      with the re-attached solver, the Newton and root-evaluation counters inside the next Evolve call
+//      after a Resize (root evaluations also after a Reset). Every counter is therefore banked before
+//      and re-based after such operations (class Counter), so RunStats holds totals over the whole run.
 //   2. Root events (settings.root_events): g_k = δ_k of every slot (OdeSystem::root_functions). On
 //      ARK_ROOT_RETURN ARKODE returns y(t_root) by interpolation but would continue from the end of the
 //      step that crossed the root; the adapter restarts there instead (ERKStepReset/ARKStepReset at
@@ -41,16 +43,18 @@
 // Two SUNDIALS 6.4.1 behaviours the adapter works around (both found with the toy tests):
 //   a. FSAL misdetection. At the end of a step ERKStep/ARKStep reuse the last stage's RHS as f(y_{n+1})
 //      whenever the last node c_s == 1 (within 1e-10), without checking that the last stage equals the
-//      solution (A[s−1][·] == b). For tables with c_s = 1 that are not FSAL (HEUN_EULER, VERNER_8_5_6,
-//      FEHLBERG_13_7_8, every ARK*_ERK table, hence every imex pair) the next step then starts from the
-//      wrong derivative: VERNER_8_5_6 shows order ≈ 3.3 instead of 6 in fixed-step mode. The adapter
+//      solution (A[s−1][·] == b). For tables with c_s = 1 that are not FSAL (HEUN_EULER, SAYFY_ABURUB,
+//      VERNER_8_5_6, FEHLBERG_13_7_8 and every ARK*_ERK table, hence every imex pair; the DIRK tables are
+//      all stiffly accurate, so dirk is not affected) the next step then starts from the wrong
+//      derivative: VERNER_8_5_6 shows order ≈ 3.3 instead of 6 in fixed-step mode. The adapter
 //      loads such tables itself, moves c_s to 1 − kFsalShift (stage time off by 1e-9·h, far below any
 //      tolerance), and passes them with ERKStepSetTable/ARKStepSetTables, which makes ARKODE re-evaluate
 //      f(y_{n+1}) (one more RHS call per step, as the method requires).
 //   b. Stale Newton matrices with KLU. With the default ARKStepSetLSetupFrequency (20), I − γJ is kept over
-//      steps whose γ differs by up to 20 %, and the convergence-rate estimate carried over from a fresh
-//      matrix lets the first, inaccurate Newton update pass the convergence test; on a damped linear
-//      oscillator the error was 700× rtol. The klu path therefore refreshes I − γJ every step
+//      steps whose γ differs by up to 20 %, while ARKStep tests the first Newton update of a stage with the
+//      convergence rate carried over from earlier solves (fast ones, with a fresh matrix), so a first,
+//      inaccurate update passes; on a damped linear oscillator (exact J) the error was 700× rtol, with
+//      dense or KLU alike. The klu path therefore refreshes I − γJ every step
 //      (ARKStepSetLSetupFrequency = 1; J itself is still re-evaluated only when ARKODE decides); spgmr
 //      applies the exact I − γJ matrix-free and keeps the default.
 #include "arkode_integrator.hpp"
@@ -317,13 +321,21 @@ const StepperApi kArkApi{"ARKStep",
                          ARKStepGetNumErrTestFails,
                          ARKStepGetNumGEvals};
 
-/// One ARKODE counter, summed over operations that restart it (re-attached linear solvers):
-/// total = banked + (current − base).
+/// ARKODE 6.4.1 restarts some counters only inside the next Evolve call after a Resize or Reset
+/// (when it re-initialises the nonlinear solver and the root finder); measured with the toy systems.
+enum LazyReset : unsigned { kLazyOnResize = 1u << 0, kLazyOnReset = 1u << 1 };
+
+/// One ARKODE counter, summed over operations that restart it: total = banked + (current − base).
+/// Immediate restarts (re-attached linear solver, Resize of the linear-solver setup count) are covered by
+/// banking before and re-basing after the operation; lazy ones (LazyReset) by base = 0 from the next
+/// Evolve call on, the counter being frozen (pending) until then.
 struct Counter {
   std::string name;
   std::function<long(void*)> read;
+  unsigned lazy = 0;     ///< LazyReset bits
   long base = 0;
   double banked = 0.0;
+  bool pending = false;  ///< a lazy restart is due in the next Evolve call
 };
 
 /// 2×2 preconditioner block for the pair (x_k, v_k); nz indices into the CSC values (−1 = not stored).
@@ -366,6 +378,8 @@ class ArkodeIntegrator final : public Integrator {
   // counters
   void bank_counters();
   void rebase_counters();
+  void expect_lazy_reset(unsigned kind);
+  void lazy_resets_done();
 
   void* mem() const { return erk_mem_ ? erk_mem_.get() : ark_mem_.get(); }
   std::string call(const char* name) const { return api_->prefix + name; }
@@ -476,6 +490,8 @@ ArkodeIntegrator::ArkodeIntegrator(OdeSystem& system, const IntegratorSettings& 
   create_stepper(t0);
   topology_ = system_.topology_version();
   rebase_counters();
+  // the root-evaluation count is not even initialised before the first Evolve; all lazy ones start at 0
+  expect_lazy_reset(kLazyOnResize | kLazyOnReset);
 }
 
 void ArkodeIntegrator::create_stepper(double t0) {
@@ -513,7 +529,6 @@ void ArkodeIntegrator::create_stepper(double t0) {
   if (choice_.method != Method::kErk) setup_linear_solver();
   setup_roots();
 
-  std::vector<std::pair<std::string, std::function<long(void*)>>> defs;
   auto get = [](int (*f)(void*, long*)) {
     return [f](void* m) {
       long v = 0;
@@ -521,40 +536,53 @@ void ArkodeIntegrator::create_stepper(double t0) {
       return v;
     };
   };
-  defs.emplace_back("steps", get(api_->get_num_steps));
-  defs.emplace_back("attempted_steps", get(api_->get_num_step_attempts));
-  defs.emplace_back("error_test_failures", get(api_->get_num_err_test_fails));
+  struct Def {
+    std::string name;
+    std::function<long(void*)> read;
+    unsigned lazy = 0;
+  };
+  std::vector<Def> defs;
+  defs.push_back({"steps", get(api_->get_num_steps)});
+  defs.push_back({"attempted_steps", get(api_->get_num_step_attempts)});
+  defs.push_back({"error_test_failures", get(api_->get_num_err_test_fails)});
   if (choice_.method == Method::kErk) {
-    defs.emplace_back("rhs_evals_explicit", get(ERKStepGetNumRhsEvals));
+    defs.push_back({"rhs_evals_explicit", get(ERKStepGetNumRhsEvals)});
     // same columns as the implicit methods, so tables of runs line up
     for (const char* name : {"rhs_evals_implicit", "jac_evals", "newton_iters", "newton_conv_failures",
                              "lin_setups", "lin_iters"})
-      defs.emplace_back(name, [](void*) { return 0L; });
+      defs.push_back({name, [](void*) { return 0L; }});
   } else {
-    defs.emplace_back("rhs_evals_explicit", [](void* m) {
-      long fe = 0, fi = 0;
-      ARKStepGetNumRhsEvals(m, &fe, &fi);
-      return fe;
-    });
-    defs.emplace_back("rhs_evals_implicit", [](void* m) {
-      long fe = 0, fi = 0;
-      ARKStepGetNumRhsEvals(m, &fe, &fi);
-      return fi;
-    });
-    defs.emplace_back("jac_evals", get(ARKStepGetNumJacEvals));
-    defs.emplace_back("newton_iters", get(ARKStepGetNumNonlinSolvIters));
-    defs.emplace_back("newton_conv_failures", get(ARKStepGetNumNonlinSolvConvFails));
-    defs.emplace_back("step_solve_failures", get(ARKStepGetNumStepSolveFails));
-    defs.emplace_back("lin_setups", get(ARKStepGetNumLinSolvSetups));
-    defs.emplace_back("lin_iters", get(ARKStepGetNumLinIters));
-    defs.emplace_back("lin_conv_failures", get(ARKStepGetNumLinConvFails));
-    defs.emplace_back("jtimes_evals", get(ARKStepGetNumJtimesEvals));
-    defs.emplace_back("prec_evals", get(ARKStepGetNumPrecEvals));
-    defs.emplace_back("prec_solves", get(ARKStepGetNumPrecSolves));
+    defs.push_back({"rhs_evals_explicit", [](void* m) {
+                      long fe = 0, fi = 0;
+                      ARKStepGetNumRhsEvals(m, &fe, &fi);
+                      return fe;
+                    }});
+    defs.push_back({"rhs_evals_implicit", [](void* m) {
+                      long fe = 0, fi = 0;
+                      ARKStepGetNumRhsEvals(m, &fe, &fi);
+                      return fi;
+                    }});
+    defs.push_back({"jac_evals", get(ARKStepGetNumJacEvals)});
+    defs.push_back({"newton_iters", get(ARKStepGetNumNonlinSolvIters), kLazyOnResize});
+    defs.push_back({"newton_conv_failures", get(ARKStepGetNumNonlinSolvConvFails), kLazyOnResize});
+    defs.push_back({"step_solve_failures", get(ARKStepGetNumStepSolveFails)});
+    defs.push_back({"lin_setups", get(ARKStepGetNumLinSolvSetups)});
+    defs.push_back({"lin_iters", get(ARKStepGetNumLinIters)});
+    defs.push_back({"lin_conv_failures", get(ARKStepGetNumLinConvFails)});
+    defs.push_back({"jtimes_evals", get(ARKStepGetNumJtimesEvals)});
+    defs.push_back({"prec_evals", get(ARKStepGetNumPrecEvals)});
+    defs.push_back({"prec_solves", get(ARKStepGetNumPrecSolves)});
   }
-  if (settings_.root_events) defs.emplace_back("root_fn_evals", get(api_->get_num_g_evals));
+  if (settings_.root_events)
+    defs.push_back({"root_fn_evals", get(api_->get_num_g_evals), kLazyOnResize | kLazyOnReset});
   counters_.clear();
-  for (auto& d : defs) counters_.push_back(Counter{d.first, std::move(d.second)});
+  for (Def& d : defs) {
+    Counter c;
+    c.name = d.name;
+    c.read = std::move(d.read);
+    c.lazy = d.lazy;
+    counters_.push_back(std::move(c));
+  }
 }
 
 void ArkodeIntegrator::set_tolerances() {
@@ -683,6 +711,7 @@ void ArkodeIntegrator::advance_to(double t_out) {
     callback_message_.clear();
     realtype t_ret = t_;
     const int flag = api_->evolve(mem(), t_out, y_nv(), &t_ret, ARK_ONE_STEP);
+    lazy_resets_done();
 
     if (flag == ARK_UNREC_RHSFUNC_ERR) {
       // recoverable RHS failure at a trial stage: restart from the last accepted state with a smaller step
@@ -738,6 +767,7 @@ void ArkodeIntegrator::restart_at(double t, double h_init) {
   sun::check(api_->set_init_step(mem(), h_init), call("SetInitStep").c_str());
   sun::check(api_->reset(mem(), t, y_nv()), call("Reset").c_str());
   rebase_counters();
+  expect_lazy_reset(kLazyOnReset);
 }
 
 bool ArkodeIntegrator::maybe_rebuild() {
@@ -765,6 +795,7 @@ void ArkodeIntegrator::reinitialize_after_rebuild() {
   if (choice_.method != Method::kErk) setup_linear_solver();
   setup_roots();
   rebase_counters();
+  expect_lazy_reset(kLazyOnResize);
   ++resizes_;
 }
 
@@ -788,6 +819,7 @@ void ArkodeIntegrator::fail(const std::string& call_name, int flag, const std::s
 
 void ArkodeIntegrator::bank_counters() {
   for (Counter& c : counters_) {
+    if (c.pending) continue;  // frozen until the next Evolve restarts it
     const long now = c.read(mem());
     c.banked += static_cast<double>(now - c.base);
     c.base = now;
@@ -795,13 +827,27 @@ void ArkodeIntegrator::bank_counters() {
 }
 
 void ArkodeIntegrator::rebase_counters() {
-  for (Counter& c : counters_) c.base = c.read(mem());
+  for (Counter& c : counters_)
+    if (!c.pending) c.base = c.read(mem());
+}
+
+void ArkodeIntegrator::expect_lazy_reset(unsigned kind) {
+  for (Counter& c : counters_)
+    if (c.lazy & kind) {
+      c.base = 0;
+      c.pending = true;
+    }
+}
+
+void ArkodeIntegrator::lazy_resets_done() {
+  for (Counter& c : counters_) c.pending = false;
 }
 
 RunStats ArkodeIntegrator::stats() const {
   RunStats s;
   s.integrator = choice_.label;
-  for (const Counter& c : counters_) s.set(c.name, c.banked + static_cast<double>(c.read(mem()) - c.base));
+  for (const Counter& c : counters_)
+    s.set(c.name, c.pending ? c.banked : c.banked + static_cast<double>(c.read(mem()) - c.base));
   if (choice_.method != Method::kErk) s.add("jac_evals", prec_jac_evals_);  // spgmr: J for the preconditioner
   s.set("resizes", resizes_);
   s.set("root_events", root_events_);

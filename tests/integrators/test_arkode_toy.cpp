@@ -600,6 +600,7 @@ BOOST_AUTO_TEST_CASE(statistics_are_named_and_counted) {
                                          [&](const auto& c) { return c.first == name; });
         BOOST_TEST(present, "counter " << name);
       }
+      for (const auto& [name, value] : st.counters) BOOST_TEST(value >= 0, name);
       BOOST_TEST(st.get("steps") > 0);
       BOOST_TEST(st.get("attempted_steps") >= st.get("steps"));
       BOOST_TEST(st.get("wall_time_s") > 0);
@@ -645,8 +646,16 @@ BOOST_AUTO_TEST_CASE(rebuilds_resize_the_state) {
       nb.rebuild_every = 7;
       IntegratorSettings s = settings_for(c.method, 1e-8, c.ls);
       auto integ = make_integrator(toy, s, nb, 0.0, toy.initial_state());
-      for (double t = 0.5; t <= 3.0 + 1e-12; t += 0.5) integ->advance_to(t);
+      RunStats previous = integ->stats();
+      for (double t = 0.5; t <= 3.0 + 1e-12; t += 0.5) {
+        integ->advance_to(t);
+        // counters accumulate over resizes and re-attached linear solvers: never decrease
+        const RunStats now = integ->stats();
+        for (const auto& [name, value] : now.counters) BOOST_TEST(value >= previous.get(name), name);
+        previous = now;
+      }
       const RunStats st = integ->stats();
+      if (c.method != "erk") BOOST_TEST(st.get("jac_evals") >= st.get("resizes"));  // new pattern → new J
       BOOST_TEST_MESSAGE(st.format());
       const auto n_rebuilds = static_cast<double>(toy.rebuild_times().size());
       BOOST_TEST(n_rebuilds >= 5);  // 4 growing, at least one same-size reorder
@@ -763,6 +772,8 @@ BOOST_AUTO_TEST_CASE(root_events_locate_contact_onset_and_release) {
       const RunStats st = integ->stats();
       BOOST_TEST_MESSAGE(st.format());
       BOOST_TEST(st.get("root_events") == 2);
+      BOOST_TEST(st.get("root_fn_evals") >= st.get("steps"));  // g at every step end at least
+      BOOST_TEST(st.get("root_fn_evals") < 10 * st.get("attempted_steps"));
       auto near = [&](double t_event) {
         const auto& calls = ball.rebuild_calls();
         return std::any_of(calls.begin(), calls.end(), [&](double t) { return std::fabs(t - t_event) < 1e-7; });
