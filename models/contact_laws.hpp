@@ -6,15 +6,26 @@
 #pragma once
 
 #include <cmath>
+#include <type_traits>
 
 #include "dim.hpp"
 
 namespace dem::models {
 
+/// The value of a double or of an Eigen::AutoDiffScalar: branches (contact, stick/slip, sweep) are always
+/// decided on values, so the double and the AD evaluation take the same branch.
+template <class T>
+double value_of(const T& x) {
+  if constexpr (std::is_arithmetic_v<T>) return x;
+  else return x.value();
+}
+
 /// E8 + E9: normal spring Kδn and dashpot −c v_n n, returned as scalar magnitudes along n.
 struct NormalHookeDashpot {
-  static double spring(double stiffness, double delta) { return stiffness * delta; }
-  static double dashpot(double c, double v_n) { return -c * v_n; }
+  template <class T>
+  static T spring(double stiffness, const T& delta) { return T(stiffness * delta); }
+  template <class T>
+  static T dashpot(double c, const T& v_n) { return T(-c * v_n); }
 };
 
 /// E11–E13: Cundall–Strack tangential spring with Coulomb truncation.
@@ -26,27 +37,45 @@ struct TangentialCundallStrack {
   double k_n = 1.0;      ///< K (the cap uses the spring part Kδ only, SPEC E11)
   double mu = 0.0;
 
-  /// Coulomb cap on |ζ|: ρ = μKδ/K_t (E13).
-  double cap(double delta) const { return mu * k_n * delta / k_t; }
+  /// Coulomb cap on |ζ|: ρ = μKδ/K_t (E13). T is double or an Eigen::AutoDiffScalar (contact_kernel.hpp).
+  template <class T>
+  T cap(const T& delta) const {
+    return T(mu * k_n * delta / k_t);
+  }
 
-  /// E11: F^t = −K_t ζ_t if K_t|ζ_t| ≤ μKδ, else −μKδ ζ̂_t. zeta_t must already be ⟂ n.
-  Vec force(const Vec& zeta_t, double delta) const {
-    const double z2 = zeta_t.squaredNorm();
-    const double f_max = mu * k_n * delta;
-    if (k_t * k_t * z2 <= f_max * f_max) return -k_t * zeta_t;
-    return -(f_max / std::sqrt(z2)) * zeta_t;
+  /// E11: F^t = −K_t ζ_t if K_t|ζ_t| ≤ μKδ, else −μKδ ζ̂_t. zeta_t must already be ⟂ n. The branch is chosen
+  /// from the values, so with an AutoDiffScalar this is the exact derivative of the branch taken.
+  /// If slip is given, *slip tells whether the slip branch was taken.
+  template <class V>
+  V force(const V& zeta_t, const typename V::Scalar& delta, bool* slip = nullptr) const {
+    using T = typename V::Scalar;
+    using std::sqrt;
+    const T z2 = zeta_t.squaredNorm();
+    const T f_max = mu * k_n * delta;
+    const double z2v = value_of(z2), f_maxv = value_of(f_max);
+    const bool stick = k_t * k_t * z2v <= f_maxv * f_maxv;
+    if (slip) *slip = !stick;
+    if (stick) return V(-k_t * zeta_t);
+    return V(-(f_max / sqrt(z2)) * zeta_t);
   }
 
   /// E13b: on the cap (|ζ_t| ≥ ρ) and moving outwards faster than the cap grows (ζ̂·u > ρ̇), remove the
-  /// excess: u ← u − (ζ̂·u − ρ̇)ζ̂, with ρ̇ = −(μK/K_t) v_n. Otherwise u is unchanged.
-  void sweep(const Vec& zeta_t, double delta, double v_n, Vec& u) const {
-    const double z2 = zeta_t.squaredNorm();
-    const double rho = cap(delta);
-    if (z2 == 0.0 || z2 < rho * rho) return;
-    const Vec zhat = zeta_t / std::sqrt(z2);
-    const double rho_dot = -(mu * k_n / k_t) * v_n;
-    const double outward = zhat.dot(u);
-    if (outward > rho_dot) u -= (outward - rho_dot) * zhat;
+  /// excess: u ← u − (ζ̂·u − ρ̇)ζ̂, with ρ̇ = −(μK/K_t) v_n. Otherwise u is unchanged. Returns whether the
+  /// sweep was active.
+  template <class V>
+  bool sweep(const V& zeta_t, const typename V::Scalar& delta, const typename V::Scalar& v_n, V& u) const {
+    using T = typename V::Scalar;
+    using std::sqrt;
+    const T z2 = zeta_t.squaredNorm();
+    const T rho = cap(delta);
+    const double z2v = value_of(z2), rhov = value_of(rho);
+    if (z2v == 0.0 || z2v < rhov * rhov) return false;
+    const V zhat = zeta_t / sqrt(z2);
+    const T rho_dot = -(mu * k_n / k_t) * v_n;
+    const T outward = zhat.dot(u);
+    if (!(value_of(outward) > value_of(rho_dot))) return false;
+    u -= (outward - rho_dot) * zhat;
+    return true;
   }
 
   /// E13a: clip the stored elongation to the cap after a step.

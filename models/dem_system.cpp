@@ -9,6 +9,8 @@
 #include "fluid_drag.hpp"
 #include "neighbor_list.hpp"
 
+#include <unsupported/Eigen/AutoDiff>
+
 namespace dem {
 
 template <int D>
@@ -189,6 +191,18 @@ double DemSystem<D>::slot_overlap(Eigen::Index k, double t, const double* y) con
   return s.sigma - (xi - position(s.j, s.gj, y) + s.shift).norm();
 }
 
+template <int D>
+models::ContactContext<D> DemSystem<D>::contact_context(double t, TermMask mask) const {
+  models::ContactContext<D> c;
+  c.k_n = physics_.contact.stiffness;
+  c.z_b = physics_.plate.height(t), c.vz_b = physics_.plate.velocity(t);
+  c.weighted = physics_.contact.rolling_term == RollingTerm::Weighted;
+  c.spring = mask & kTermNormalSpring, c.dashpot = mask & kTermNormalDashpot;
+  c.tangential = friction_ && (mask & kTermTangential);
+  c.grain_law = &grain_law_, c.plate_law = &plate_law_;
+  return c;
+}
+
 // The contact loop: forces and torques are accumulated into the v and w blocks of ydot (scaled by 1/m, 1/I
 // in body_forces). kVerlet = true is SPEC §11 steps 3–4: ζ ← ζ + dt·u, projected, truncated (E13a) or not,
 // then the force uses the new ζ; the updated ζ is written to xi (the xi block of y).
@@ -196,93 +210,40 @@ template <int D>
 template <bool kVerlet>
 int DemSystem<D>::contact_pass(double t, const double* y, double* ydot, TermMask mask, double dt, bool discrete,
                                double* xi_out, bool check_overlap) {
-  const double k_n = physics_.contact.stiffness;
-  const bool spring = mask & kTermNormalSpring, dashpot = mask & kTermNormalDashpot;
-  const bool tangential = friction_ && (mask & kTermTangential);
-  const bool weighted = physics_.contact.rolling_term == RollingTerm::Weighted;
-  const double z_b = physics_.plate.height(t), vz_b = physics_.plate.velocity(t);
+  const models::ContactContext<D> ctx = contact_context(t, mask);
   const double overlap_limit = options_.overlap_limit;
   const Eigen::Index ov = layout_.v.offset, ow = layout_.w.offset, oxi = layout_.xi.offset;
-  Vec up = Vec::Zero();
-  up[kUp] = 1.0;
 
   auto vel = [&](std::int32_t i) { return i >= 0 ? Vec(Eigen::Map<const Vec>(y + ov + D * i)) : Vec(Vec::Zero()); };
   auto spin = [&](std::int32_t i) {
     return (friction_ && i >= 0) ? Spin(Eigen::Map<const Spin>(y + ow + kS * i)) : Spin(Spin::Zero());
   };
 
+  models::SlotGeometry<D, double> geo;
+  models::SlotRates<D, double> out;
   for (std::size_t k = 0; k < slots_.size(); ++k) {
     const Slot& s = slots_[k];
     const Vec x_i = position(s.i, s.gi, y);
-    Vec n = up, r = up, v_ij = vel(s.i);
-    double delta, r_len = 0.0;
-    if (s.plate) {
-      delta = s.a_i - (x_i[kUp] - z_b);  // half-space: defined at any height (E18)
-      v_ij[kUp] -= vz_b;
-    } else {
-      r = x_i - position(s.j, s.gj, y) + s.shift;
-      const double r2 = r.squaredNorm();
-      delta = s.sigma * s.sigma - r2;  // sign of δ without the sqrt
-      if (delta > 0.0) {
-        r_len = std::sqrt(r2);
-        delta = s.sigma - r_len;
-        n = r / r_len;
-        v_ij -= vel(s.j);
-      }
-    }
-    if (delta <= 0.0) {  // not in contact: no force, dζ/dt = 0; Verlet deletes the contact (E14)
+    models::slot_geometry<D, double>(s, ctx, x_i, s.plate ? x_i : position(s.j, s.gj, y), geo);
+    if (!geo.contact) {  // not in contact: no force, dζ/dt = 0; Verlet deletes the contact (E14)
       if (kVerlet && friction_) Eigen::Map<Vec>(xi_out + D * k).setZero();
       continue;
     }
-    if (check_overlap && delta > overlap_limit) return kRhsRecoverable;
-    const double v_n = v_ij.dot(n);
-    double f_n = 0.0;
-    if (spring) f_n += models::NormalHookeDashpot::spring(k_n, delta);
-    if (dashpot) f_n += models::NormalHookeDashpot::dashpot(s.dashpot, v_n);
-    Vec force = f_n * n;
-    Spin torque_i = Spin::Zero(), torque_j = Spin::Zero();
-
-    if (tangential && s.mu > 0.0) {
-      const models::TangentialCundallStrack<D>& law = s.plate ? plate_law_ : grain_law_;
-      Vec zeta = Eigen::Map<const Vec>(y + oxi + D * k);
-      Vec zeta_t = zeta - zeta.dot(n) * n;
-      // E12: tangential slip of the contact point; the plate has infinite radius and no spin (E18)
-      Vec u;
-      if (s.plate) {
-        u = v_ij - v_n * n - Dim<D>::cross(Spin(s.a_i * spin(s.i)), n);
-      } else {
-        const Spin w_ij = weighted ? Spin((s.a_i * spin(s.i) + s.a_j * spin(s.j)) / s.sigma)
-                                   : Spin(0.5 * (spin(s.i) + spin(s.j)));
-        u = v_ij - v_n * n - Dim<D>::cross(w_ij, r) - (zeta_t.dot(v_ij) / r_len) * n;  // last: ζ turns with n
-      }
-      if (!kVerlet || !discrete) law.sweep(zeta_t, delta, v_n, u);  // E13b
-      if (kVerlet) {
-        zeta += dt * u;
-        zeta -= zeta.dot(n) * n;
-        if (discrete) law.truncate(delta, zeta);  // E13a
-        Eigen::Map<Vec>(xi_out + D * k) = zeta;
-        zeta_t = zeta;
-      } else {
-        Eigen::Map<Vec>(ydot + oxi + D * k) = u;
-      }
-      const Vec f_t = law.force(zeta_t, delta);
-      force += f_t;
-      // E15–E16: T = (a/σ_ij) F^t × r_ij on both grains (for the plate, a_i F^t × ẑ)
-      if (s.plate) {
-        torque_i = s.a_i * Dim<D>::cross(f_t, n);
-      } else {
-        const Spin lever = Dim<D>::cross(f_t, r);
-        torque_i = (s.a_i / s.sigma) * lever;
-        torque_j = (s.a_j / s.sigma) * lever;
-      }
+    if (check_overlap && geo.delta_value > overlap_limit) return kRhsRecoverable;
+    Vec zeta = ctx.tangential ? Vec(Eigen::Map<const Vec>(y + oxi + D * k)) : Vec(Vec::Zero());
+    models::slot_forces<D, double, kVerlet>(s, ctx, geo, vel(s.i), vel(s.j), spin(s.i), spin(s.j), zeta, out, dt,
+                                            discrete);
+    if (ctx.tangential && s.mu > 0.0) {
+      if (kVerlet) Eigen::Map<Vec>(xi_out + D * k) = zeta;
+      else Eigen::Map<Vec>(ydot + oxi + D * k) = out.zeta_rate;
     }
     if (s.i >= 0) {
-      Eigen::Map<Vec>(ydot + ov + D * s.i) += force;
-      if (friction_) Eigen::Map<Spin>(ydot + ow + kS * s.i) += torque_i;
+      Eigen::Map<Vec>(ydot + ov + D * s.i) += out.force;
+      if (friction_) Eigen::Map<Spin>(ydot + ow + kS * s.i) += out.torque_i;
     }
     if (s.j >= 0) {
-      Eigen::Map<Vec>(ydot + ov + D * s.j) -= force;
-      if (friction_) Eigen::Map<Spin>(ydot + ow + kS * s.j) += torque_j;
+      Eigen::Map<Vec>(ydot + ov + D * s.j) -= out.force;
+      if (friction_) Eigen::Map<Spin>(ydot + ow + kS * s.j) += out.torque_j;
     }
   }
   return kRhsOk;
@@ -338,17 +299,322 @@ void DemSystem<D>::body_forces(double /*t*/, const double* y, double* ydot, Term
 template <int D>
 int DemSystem<D>::rhs_terms(double t, const double* y, double* ydot, TermMask mask) {
   std::fill(ydot, ydot + layout_.size(), 0.0);
-  // a stage state that moved beyond skin/2 could miss pairs: ask the integrator for a shorter step
-  const double half_skin2 = 0.25 * options_.skin * options_.skin;
-  for (Eigen::Index k = 0; k < layout_.n_mobile; ++k)
-    if ((Eigen::Map<const Vec>(y + layout_.x.offset + D * k) - x_at_build_.col(k)).squaredNorm() > half_skin2)
-      return kRhsRecoverable;
+  if (stage_status(y) != kRhsOk) return kRhsRecoverable;
   const int status = contact_pass<false>(t, y, ydot, mask, 0.0, false, nullptr, true);
   if (status != kRhsOk) return status;
   body_forces(t, y, ydot, mask);
   double sum = 0.0;
   for (Eigen::Index k = layout_.v.offset; k < layout_.xi.end(); ++k) sum += ydot[k];
   return std::isfinite(sum) ? kRhsOk : kRhsFatal;
+}
+
+// a stage state that moved beyond skin/2 could miss pairs: ask the integrator for a shorter step
+template <int D>
+int DemSystem<D>::stage_status(const double* y) const {
+  const double half_skin2 = 0.25 * options_.skin * options_.skin;
+  for (Eigen::Index k = 0; k < layout_.n_mobile; ++k)
+    if ((Eigen::Map<const Vec>(y + layout_.x.offset + D * k) - x_at_build_.col(k)).squaredNorm() > half_skin2)
+      return kRhsRecoverable;
+  return kRhsOk;
+}
+
+template <int D>
+int DemSystem<D>::root_functions(double t, const double* y, double* g) {
+  for (std::size_t k = 0; k < slots_.size(); ++k) g[k] = slot_overlap(static_cast<Eigen::Index>(k), t, y);
+  return kRhsOk;
+}
+
+// ---- Jacobian -------------------------------------------------------------------------------------------
+
+template <int D>
+Eigen::Index DemSystem<D>::local_variable(const Slot& s, std::size_t k, int c) const {
+  const bool second = (c >= kLocX + D && c < kLocV) || (c >= kLocV + D && c < kLocW) || (c >= kLocW + kS && c < kLocXi);
+  const std::int32_t m = second ? (s.plate ? -1 : s.j) : s.i;
+  if (c >= kLocXi) return friction_ ? layout_.xi.offset + D * static_cast<Eigen::Index>(k) + (c - kLocXi) : -1;
+  if (m < 0) return -1;
+  if (c < kLocV) return layout_.x.offset + D * m + (c - kLocX) % D;
+  if (c < kLocW) return layout_.v.offset + D * m + (c - kLocV) % D;
+  return friction_ ? layout_.w.offset + kS * m + (c - kLocW) % kS : -1;
+}
+
+template <int D>
+Eigen::Index DemSystem<D>::local_row(const Slot& s, std::size_t k, int r) const {
+  if (r >= kRowXi) return friction_ ? layout_.xi.offset + D * static_cast<Eigen::Index>(k) + (r - kRowXi) : -1;
+  const bool second = r < kRowW ? r >= kRowV + D : r >= kRowW + kS;
+  const std::int32_t m = second ? (s.plate ? -1 : s.j) : s.i;
+  if (m < 0) return -1;
+  if (r < kRowW) return layout_.v.offset + D * m + (r - kRowV) % D;
+  return friction_ ? layout_.w.offset + kS * m + (r - kRowW) % kS : -1;
+}
+
+template <int D>
+double DemSystem<D>::local_row_scale(const Slot& s, int r) const {
+  if (r >= kRowXi) return 1.0;
+  const bool second = r < kRowW ? r >= kRowV + D : r >= kRowW + kS;
+  const std::int32_t m = second ? (s.plate ? -1 : s.j) : s.i;
+  if (m < 0) return 0.0;  // no such row
+  if (r < kRowW) return second ? -inv_mass_[m] : inv_mass_[m];
+  return inv_inertia_[m];
+}
+
+template <int D>
+template <class T, class Seed>
+void DemSystem<D>::eval_slot(std::size_t k, const models::ContactContext<D>& ctx, const double* y, Seed seed,
+                             models::SlotRates<D, T>& out) const {
+  const Slot& s = slots_[k];
+  Eigen::Matrix<T, kNLocal, 1> q;
+  for (int c = 0; c < kNLocal; ++c) {
+    const Eigen::Index g = local_variable(s, k, c);
+    double value = 0.0;  // v, ω of fixed grains and the plate; ω, ζ without friction
+    if (g >= 0) value = y[g];
+    else if (c < kLocX + D) value = fixed_x_(c - kLocX, s.gi);  // fixed first grain
+    else if (c < kLocV && !s.plate) value = fixed_x_(c - kLocX - D, s.gj);
+    q[c] = T(value);
+    seed(q[c], c, g);
+  }
+  using VecT = models::VecOf<D, T>;
+  using SpinT = models::SpinOf<D, T>;
+  const VecT x_i = q.template segment<D>(kLocX), x_j = q.template segment<D>(kLocX + D);
+  const VecT v_i = q.template segment<D>(kLocV), v_j = q.template segment<D>(kLocV + D);
+  const SpinT w_i = q.template segment<kS>(kLocW), w_j = q.template segment<kS>(kLocW + kS);
+  VecT zeta = q.template segment<D>(kLocXi);
+  models::slot_kernel<D, T, false>(s, ctx, x_i, x_j, v_i, v_j, w_i, w_j, zeta, out);
+}
+
+template <int D>
+int DemSystem<D>::slot_branch(Eigen::Index k, double t, const double* y) const {
+  models::SlotRates<D, double> out;
+  eval_slot<double>(static_cast<std::size_t>(k), contact_context(t, kTermAll), y, [](double&, int, Eigen::Index) {},
+                    out);
+  if (!out.contact) return -1;
+  return (out.slip ? 1 : 0) | (out.swept ? 2 : 0);
+}
+
+template <int D>
+void DemSystem<D>::check_jacobian_mask(TermMask mask) const {
+  if (flow_ && (mask & kTermFluidForcing))
+    throw std::logic_error(
+        "DemSystem: the fluid forcing term (kTermFluidForcing) has no Jacobian (it depends on x through the "
+        "packing fraction phi_i); keep it in the explicit part");
+}
+
+template <int D>
+const typename DemSystem<D>::JacobianCache& DemSystem<D>::jacobian_cache(TermMask mask) {
+  for (const JacobianCache& c : jacobian_caches_)
+    if (c.mask == mask && c.version == topology_version_) return c;
+  check_jacobian_mask(mask);
+  // drop caches of an older topology
+  jacobian_caches_.erase(std::remove_if(jacobian_caches_.begin(), jacobian_caches_.end(),
+                                        [&](const JacobianCache& c) { return c.version != topology_version_; }),
+                         jacobian_caches_.end());
+  JacobianCache jc;
+  jc.mask = mask;
+  jc.version = topology_version_;
+  const Eigen::Index n = layout_.size(), nm = layout_.n_mobile;
+  const Eigen::Index ox = layout_.x.offset, ov = layout_.v.offset;
+  const bool quadratic = drag_ && D == 3 && (mask & kTermDragQuadratic);
+  jc.contacts = (mask & (kTermNormalSpring | kTermNormalDashpot)) || (friction_ && (mask & kTermTangential));
+
+  // (column, row) entries
+  std::vector<std::pair<std::int64_t, std::int64_t>> e;
+  e.reserve(static_cast<std::size_t>(n) * 2 + (jc.contacts ? slots_.size() * kNRows * kNLocal : 0));
+  for (Eigen::Index k = 0; k < n; ++k) e.emplace_back(k, k);
+  if (mask & kTermKinematics)
+    for (Eigen::Index k = 0; k < D * nm; ++k) e.emplace_back(ov + k, ox + k);
+  if (quadratic)
+    for (Eigen::Index m = 0; m < nm; ++m)
+      for (int a = 0; a < D; ++a)
+        for (int b = 0; b < D; ++b) e.emplace_back(ov + D * m + b, ov + D * m + a);
+  if (jc.contacts)
+    for (std::size_t k = 0; k < slots_.size(); ++k)
+      for (int c = 0; c < kNLocal; ++c) {
+        const Eigen::Index col = local_variable(slots_[k], k, c);
+        if (col < 0) continue;
+        for (int r = 0; r < kNRows; ++r) {
+          const Eigen::Index row = local_row(slots_[k], k, r);
+          if (row >= 0) e.emplace_back(col, row);
+        }
+      }
+  std::sort(e.begin(), e.end());
+  e.erase(std::unique(e.begin(), e.end()), e.end());
+  CscPattern& p = jc.pattern;
+  p.n = n;
+  p.col_ptr.assign(static_cast<std::size_t>(n) + 1, 0);
+  p.row_idx.resize(e.size());
+  for (std::size_t q = 0; q < e.size(); ++q) {
+    ++p.col_ptr[static_cast<std::size_t>(e[q].first) + 1];
+    p.row_idx[q] = e[q].second;
+  }
+  for (Eigen::Index k = 0; k < n; ++k) p.col_ptr[k + 1] += p.col_ptr[k];
+  auto nz = [&](Eigen::Index row, Eigen::Index col) -> std::int64_t {
+    const auto first = p.row_idx.begin() + p.col_ptr[col], last = p.row_idx.begin() + p.col_ptr[col + 1];
+    const auto it = std::lower_bound(first, last, static_cast<std::int64_t>(row));
+    return (it != last && *it == row) ? static_cast<std::int64_t>(it - p.row_idx.begin()) : -1;
+  };
+
+  // maps
+  if (mask & kTermKinematics) {
+    jc.kin_nz.resize(static_cast<std::size_t>(D * nm));
+    for (Eigen::Index k = 0; k < D * nm; ++k) jc.kin_nz[k] = nz(ox + k, ov + k);
+  }
+  jc.vblock_nz.assign(static_cast<std::size_t>(D * D * nm), -1);
+  for (Eigen::Index m = 0; m < nm; ++m)
+    for (int b = 0; b < D; ++b)
+      for (int a = 0; a < D; ++a)
+        jc.vblock_nz[D * D * m + D * b + a] = nz(ov + D * m + a, ov + D * m + b);
+  if (jc.contacts) {
+    jc.slot_nz.assign(slots_.size() * kNRows * kNLocal, -1);
+    for (std::size_t k = 0; k < slots_.size(); ++k)
+      for (int c = 0; c < kNLocal; ++c) {
+        const Eigen::Index col = local_variable(slots_[k], k, c);
+        if (col < 0) continue;
+        for (int r = 0; r < kNRows; ++r) {
+          const Eigen::Index row = local_row(slots_[k], k, r);
+          if (row >= 0) jc.slot_nz[(k * kNRows + r) * kNLocal + c] = nz(row, col);
+        }
+      }
+  }
+  jacobian_caches_.push_back(std::move(jc));
+  return jacobian_caches_.back();
+}
+
+template <int D>
+const CscPattern& DemSystem<D>::jacobian_pattern(TermMask mask) {
+  return jacobian_cache(mask).pattern;
+}
+
+// quadratic drag (E20): ∂(B2|w|w)/∂v = −B2(|w| I + w wᵀ/|w|), w = v_f0 f(φ) r̂_f − v (φ held fixed)
+template <int D>
+static Eigen::Matrix<double, D, D> quadratic_drag_block(double b2, const Eigen::Matrix<double, D, 1>& w) {
+  const double wn = w.norm();
+  if (wn == 0.0) return Eigen::Matrix<double, D, D>::Zero();
+  return -b2 * (wn * Eigen::Matrix<double, D, D>::Identity() + w * w.transpose() / wn);
+}
+
+template <int D>
+int DemSystem<D>::jacobian_values(double t, const double* y, TermMask mask, double* values) {
+  try {
+    const JacobianCache& jc = jacobian_cache(mask);
+    std::fill(values, values + jc.pattern.nnz(), 0.0);
+    if (stage_status(y) != kRhsOk) return kRhsRecoverable;
+    const Eigen::Index nm = layout_.n_mobile, ov = layout_.v.offset;
+    if (mask & kTermKinematics)
+      for (std::size_t k = 0; k < jc.kin_nz.size(); ++k) values[jc.kin_nz[k]] += 1.0;  // E4
+    const bool linear = drag_ && (mask & kTermDragLinear);
+    const bool quadratic = drag_ && D == 3 && (mask & kTermDragQuadratic);
+    if (quadratic && flow_) compute_packing_fractions(y);
+    for (Eigen::Index m = 0; m < nm; ++m) {
+      Eigen::Matrix<double, D, D> b = Eigen::Matrix<double, D, D>::Zero();
+      if (linear) b.diagonal().setConstant(-drag_b1_[m]);
+      if (quadratic) {
+        const Vec fluid = flow_ ? Vec(flow_speed_ * models::flow_profile(D, physics_.fluid, phi_[m]) * flow_dir_)
+                                : Vec(Vec::Zero());
+        b += quadratic_drag_block<D>(drag_b2_[m], Vec(fluid - Eigen::Map<const Vec>(y + ov + D * m)));
+      }
+      b *= inv_mass_[m];
+      for (int bb = 0; bb < D; ++bb)
+        for (int a = 0; a < D; ++a) {
+          const std::int64_t q = jc.vblock_nz[D * D * m + D * bb + a];
+          if (b(a, bb) != 0.0 && q >= 0) values[q] += b(a, bb);
+        }
+    }
+    if (jc.contacts) {
+      using Ad = Eigen::AutoDiffScalar<Eigen::Matrix<double, kNLocal, 1>>;
+      const models::ContactContext<D> ctx = contact_context(t, mask);
+      models::SlotRates<D, Ad> out;
+      auto seed = [](Ad& q, int c, Eigen::Index g) {
+        q.derivatives().setZero();
+        if (g >= 0) q.derivatives()[c] = 1.0;
+      };
+      for (std::size_t k = 0; k < slots_.size(); ++k) {
+        eval_slot<Ad>(k, ctx, y, seed, out);
+        if (!out.contact) continue;
+        if (out.delta > options_.overlap_limit) return kRhsRecoverable;
+        const Slot& s = slots_[k];
+        const bool tangential = ctx.tangential && s.mu > 0.0;
+        const std::int64_t* map = jc.slot_nz.data() + k * kNRows * kNLocal;
+        auto put = [&](int r, const Ad& f) {
+          const double scale = local_row_scale(s, r);
+          for (int c = 0; c < kNLocal; ++c) {
+            const std::int64_t q = map[r * kNLocal + c];
+            if (q >= 0) values[q] += scale * f.derivatives()[c];
+          }
+        };
+        for (int a = 0; a < D; ++a) {
+          put(kRowV + a, out.force[a]);
+          put(kRowV + D + a, out.force[a]);
+          if (tangential) put(kRowXi + a, out.zeta_rate[a]);
+        }
+        if (tangential)
+          for (int a = 0; a < kS; ++a) {
+            put(kRowW + a, out.torque_i[a]);
+            put(kRowW + kS + a, out.torque_j[a]);
+          }
+      }
+    }
+    double sum = 0.0;
+    for (Eigen::Index q = 0; q < jc.pattern.nnz(); ++q) sum += values[q];
+    return std::isfinite(sum) ? kRhsOk : kRhsFatal;
+  } catch (...) {
+    return kRhsFatal;
+  }
+}
+
+template <int D>
+int DemSystem<D>::jacobian_times(double t, const double* y, const double* v, TermMask mask, double* jv) {
+  try {
+    check_jacobian_mask(mask);
+    std::fill(jv, jv + layout_.size(), 0.0);
+    if (stage_status(y) != kRhsOk) return kRhsRecoverable;
+    const Eigen::Index nm = layout_.n_mobile, ox = layout_.x.offset, ov = layout_.v.offset, ow = layout_.w.offset;
+    if (mask & kTermKinematics) std::copy(v + ov, v + ov + D * nm, jv + ox);  // E4
+    const bool contacts = (mask & (kTermNormalSpring | kTermNormalDashpot)) || (friction_ && (mask & kTermTangential));
+    if (contacts) {
+      // one AD direction: the derivative of the slot's rates along v
+      using Ad = Eigen::AutoDiffScalar<Eigen::Matrix<double, 1, 1>>;
+      const models::ContactContext<D> ctx = contact_context(t, mask);
+      models::SlotRates<D, Ad> out;
+      auto seed = [v](Ad& q, int, Eigen::Index g) { q.derivatives()[0] = g >= 0 ? v[g] : 0.0; };
+      for (std::size_t k = 0; k < slots_.size(); ++k) {
+        eval_slot<Ad>(k, ctx, y, seed, out);
+        if (!out.contact) continue;
+        if (out.delta > options_.overlap_limit) return kRhsRecoverable;
+        const Slot& s = slots_[k];
+        const bool tangential = ctx.tangential && s.mu > 0.0;
+        for (int a = 0; a < D; ++a) {
+          if (s.i >= 0) jv[ov + D * s.i + a] += out.force[a].derivatives()[0];
+          if (s.j >= 0) jv[ov + D * s.j + a] -= out.force[a].derivatives()[0];
+          if (tangential) jv[layout_.xi.offset + D * static_cast<Eigen::Index>(k) + a] = out.zeta_rate[a].derivatives()[0];
+        }
+        if (tangential)
+          for (int a = 0; a < kS; ++a) {
+            if (s.i >= 0) jv[ow + kS * s.i + a] += out.torque_i[a].derivatives()[0];
+            if (s.j >= 0) jv[ow + kS * s.j + a] += out.torque_j[a].derivatives()[0];
+          }
+      }
+    }
+    // per grain: 1/m, 1/I scaling of the contact part, then the drag
+    const bool linear = drag_ && (mask & kTermDragLinear);
+    const bool quadratic = drag_ && D == 3 && (mask & kTermDragQuadratic);
+    if (quadratic && flow_) compute_packing_fractions(y);
+    for (Eigen::Index m = 0; m < nm; ++m) {
+      Eigen::Map<Vec> jf(jv + ov + D * m);
+      const Eigen::Map<const Vec> dv(v + ov + D * m);
+      if (linear) jf -= drag_b1_[m] * dv;
+      if (quadratic) {
+        const Vec fluid = flow_ ? Vec(flow_speed_ * models::flow_profile(D, physics_.fluid, phi_[m]) * flow_dir_)
+                                : Vec(Vec::Zero());
+        jf += quadratic_drag_block<D>(drag_b2_[m], Vec(fluid - Eigen::Map<const Vec>(y + ov + D * m))) * dv;
+      }
+      jf *= inv_mass_[m];
+      if (friction_) Eigen::Map<Spin>(jv + ow + kS * m) *= inv_inertia_[m];
+    }
+    double sum = 0.0;
+    for (Eigen::Index k = 0; k < layout_.size(); ++k) sum += jv[k];
+    return std::isfinite(sum) ? kRhsOk : kRhsFatal;
+  } catch (...) {
+    return kRhsFatal;
+  }
 }
 
 template <int D>

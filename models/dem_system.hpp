@@ -12,11 +12,19 @@
 //  - a slot whose μ is 0 has no tangential force and dζ/dt = 0.
 //  - φ_i (E22) is evaluated in every rhs call, only when the fluid moves (v_f0 ≠ 0); at rest f(φ) is unused.
 //  - an overlap above overlap_limit or a stage displacement above skin/2 returns "recoverable" (+1).
+//
+// Jacobian (SPEC §11 IMEX): J = ∂f_mask/∂y in CSC. The pattern is built once per mask and rebuild: for every
+// slot, rows (v, ω of its mobile grains, ζ_slot) × columns (x, v, ω of its mobile grains, ζ_slot), whether the
+// pair is in contact or not (entries of separated pairs hold 0), plus (x_k, v_k) for the kinematics, the v
+// blocks of the drag and the whole diagonal. Values of a slot are the forward-mode AD derivative
+// (Eigen::AutoDiffScalar, one direction per local variable) of the same slot_kernel() the rhs runs, so J is the
+// exact derivative of the branch (contact, stick/slip, E13b sweep) the rhs takes at y. jacobian_times() runs the
+// kernel with one AD direction (v) per slot, so it equals J·v up to rounding.
 #pragma once
 
 #include <vector>
 
-#include "contact_laws.hpp"
+#include "contact_kernel.hpp"
 #include "dem_model.hpp"
 #include "dim.hpp"
 
@@ -41,6 +49,16 @@ class DemSystem final : public DemModel {
   int verlet_history_and_rhs(double t, double dt, double* y, double* ydot, bool discrete_coulomb) override;
   std::string describe_component(Eigen::Index k) const override;
 
+  // Jacobian ∂f_mask/∂y (see "Jacobian" above). Supported terms: kinematics, normal spring and dashpot,
+  // tangential, gravity (zero), linear drag, quadratic drag (exact while the fluid is at rest; under flow the
+  // dependence of w_i on x through φ_i is ignored). Fluid forcing under flow (which depends on y only through
+  // φ_i(x)) is not supported: jacobian_pattern() throws std::logic_error.
+  const CscPattern& jacobian_pattern(TermMask mask) override;
+  int jacobian_values(double t, const double* y, TermMask mask, double* values) override;
+  int jacobian_times(double t, const double* y, const double* v, TermMask mask, double* jv) override;
+  int n_root_functions() const override { return static_cast<int>(slots_.size()); }
+  int root_functions(double t, const double* y, double* g) override;
+
   // DemModel
   std::vector<double> initial_state() const override { return initial_state_; }
   Bed bed_at(double t, const double* y) const override;
@@ -52,24 +70,45 @@ class DemSystem final : public DemModel {
   /// Overlap δ of slot k at (t, y) (> 0 in contact). Used by tests and root finding.
   double slot_overlap(Eigen::Index k, double t, const double* y) const;
   const std::vector<PairKey>& slot_keys() const { return slot_keys_; }
+  /// Branch of slot k at (t, y) for tests: −1 not in contact, else bit 0 = E11 slip branch, bit 1 = E13b sweep
+  /// active (tangential term on).
+  int slot_branch(Eigen::Index k, double t, const double* y) const;
 
  private:
-  /// One neighbour pair with everything that is constant between rebuilds.
-  struct Slot {
-    std::int32_t i = -1, j = -1;    ///< state indices of first / second grain (−1: fixed grain or plate)
-    std::int32_t gi = -1, gj = -1;  ///< bed indices (gj = −1 for the plate)
-    Vec shift = Vec::Zero();        ///< periodic image shift: r_ij = x_i − x_j + shift
-    double a_i = 0, a_j = 0;        ///< radii (a_j unused for the plate)
-    double sigma = 0;               ///< σ_ij = a_i + a_j (sum of radii)
-    double dashpot = 0;             ///< c = γ m_ij (E10; m_ij → m_mobile against fixed grains and the plate)
-    double mu = 0;                  ///< μ or μ_wall
-    bool plate = false;
-  };
+  /// One neighbour pair with everything that is constant between rebuilds (contact_kernel.hpp).
+  using Slot = models::ContactSlot<D>;
   /// A pair for the packing fraction (E22): both directions contribute.
   struct PhiPair {
     std::int32_t i = -1, j = -1, gi = -1, gj = -1;
     Vec shift = Vec::Zero();
   };
+
+  /// Local variables of a slot: x_i, x_j, v_i, v_j, ω_i, ω_j, ζ (offsets below); local rows: v_i, v_j, ω_i,
+  /// ω_j, ζ. A local variable that is not in the state (fixed grain, plate, frictionless) is a constant.
+  static constexpr int kLocX = 0, kLocV = 2 * D, kLocW = 4 * D, kLocXi = 4 * D + 2 * kS, kNLocal = 5 * D + 2 * kS;
+  static constexpr int kRowV = 0, kRowW = 2 * D, kRowXi = 2 * D + 2 * kS, kNRows = 3 * D + 2 * kS;
+  /// Jacobian pattern of one mask with the map (slot, local row, local variable) → nz index.
+  struct JacobianCache {
+    TermMask mask = 0;
+    std::uint64_t version = 0;
+    CscPattern pattern;
+    bool contacts = false;                 ///< some contact term in the mask
+    std::vector<std::int64_t> slot_nz;     ///< n_slots × kNRows × kNLocal, −1 where row or variable is absent
+    std::vector<std::int64_t> kin_nz;      ///< per x component: nz of (x_k, v_k)
+    std::vector<std::int64_t> vblock_nz;   ///< per mobile grain D × D (column-major): nz of (v_k, v_k) entries
+  };
+
+  Eigen::Index local_variable(const Slot& s, std::size_t k, int c) const;  ///< state index or −1
+  Eigen::Index local_row(const Slot& s, std::size_t k, int r) const;       ///< state index or −1
+  double local_row_scale(const Slot& s, int r) const;                      ///< 1/m, −1/m, 1/I or 1
+  models::ContactContext<D> contact_context(double t, TermMask mask) const;
+  /// slot_kernel() at slot k with local variables of scalar type T; seed(q, c, index) sets the derivative.
+  template <class T, class Seed>
+  void eval_slot(std::size_t k, const models::ContactContext<D>& ctx, const double* y, Seed seed,
+                 models::SlotRates<D, T>& out) const;
+  const JacobianCache& jacobian_cache(TermMask mask);
+  void check_jacobian_mask(TermMask mask) const;
+  int stage_status(const double* y) const;  ///< +1 if a grain moved beyond skin/2 since the build
 
   template <bool kVerlet>
   int contact_pass(double t, const double* y, double* ydot, TermMask mask, double dt, bool discrete, double* xi,
@@ -111,6 +150,7 @@ class DemSystem final : public DemModel {
   // per rhs scratch
   std::vector<double> phi_;                   ///< φ_i per mobile grain
   std::vector<double> scratch_;               ///< ydot for at_rest()/diagnostics
+  std::vector<JacobianCache> jacobian_caches_;  ///< one per mask asked for; rebuilt when topology_version_ changes
 };
 
 }  // namespace dem
