@@ -49,7 +49,8 @@
 //      derivative: VERNER_8_5_6 shows order ≈ 3.3 instead of 6 in fixed-step mode. The adapter
 //      loads such tables itself, moves c_s to 1 − kFsalShift (stage time off by 1e-9·h, far below any
 //      tolerance), and passes them with ERKStepSetTable/ARKStepSetTables, which makes ARKODE re-evaluate
-//      f(y_{n+1}) (one more RHS call per step, as the method requires).
+//      f(y_{n+1}) (one more RHS call per step, as the method requires). Upstream: llnl/sundials issue
+//      #311, "Incorrect stage value for ERKs with c_s=1 but not FSAL", fixed after 6.4.1 (PR #324).
 //   b. Stale Newton matrices with KLU. With the default ARKStepSetLSetupFrequency (20), I − γJ is kept over
 //      steps whose γ differs by up to 20 %, while ARKStep tests the first Newton update of a stage with the
 //      convergence rate carried over from earlier solves (fast ones, with a fresh matrix), so a first,
