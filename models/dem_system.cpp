@@ -400,14 +400,15 @@ void DemSystem<D>::check_jacobian_mask(TermMask mask) const {
 
 template <int D>
 const typename DemSystem<D>::JacobianCache& DemSystem<D>::jacobian_cache(TermMask mask) {
-  for (const JacobianCache& c : jacobian_caches_)
-    if (c.mask == mask && c.version == topology_version_) return c;
+  for (const auto& c : jacobian_caches_)
+    if (c->mask == mask && c->version == topology_version_) return *c;
   check_jacobian_mask(mask);
   // drop caches of an older topology
   jacobian_caches_.erase(std::remove_if(jacobian_caches_.begin(), jacobian_caches_.end(),
-                                        [&](const JacobianCache& c) { return c.version != topology_version_; }),
+                                        [&](const auto& c) { return c->version != topology_version_; }),
                          jacobian_caches_.end());
-  JacobianCache jc;
+  jacobian_caches_.push_back(std::make_unique<JacobianCache>());
+  JacobianCache& jc = *jacobian_caches_.back();
   jc.mask = mask;
   jc.version = topology_version_;
   const Eigen::Index n = layout_.size(), nm = layout_.n_mobile;
@@ -474,8 +475,7 @@ const typename DemSystem<D>::JacobianCache& DemSystem<D>::jacobian_cache(TermMas
         }
       }
   }
-  jacobian_caches_.push_back(std::move(jc));
-  return jacobian_caches_.back();
+  return jc;
 }
 
 template <int D>

@@ -22,6 +22,7 @@
 // kernel with one AD direction (v) per slot, so it equals J·v up to rounding.
 #pragma once
 
+#include <memory>
 #include <vector>
 
 #include "contact_kernel.hpp"
@@ -150,7 +151,9 @@ class DemSystem final : public DemModel {
   // per rhs scratch
   std::vector<double> phi_;                   ///< φ_i per mobile grain
   std::vector<double> scratch_;               ///< ydot for at_rest()/diagnostics
-  std::vector<JacobianCache> jacobian_caches_;  ///< one per mask asked for; rebuilt when topology_version_ changes
+  /// One per mask asked for, dropped when topology_version_ changes. Held by pointer so that a pattern reference
+  /// handed out stays valid until the next rebuild, whatever other masks are asked for meanwhile.
+  std::vector<std::unique_ptr<JacobianCache>> jacobian_caches_;
 };
 
 }  // namespace dem

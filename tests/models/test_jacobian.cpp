@@ -307,8 +307,12 @@ BOOST_AUTO_TEST_CASE(roots_and_rebuild) {
   for (Eigen::Index k = 0; k < m.layout().n_slots; ++k) mismatch += g[k] != m.slot_overlap(k, 0.0, f.y.data());
   BOOST_TEST(mismatch == 0);  // the same function: bitwise
 
+  // a pattern reference stays valid while other masks are asked for (until the next rebuild)
+  const CscPattern* held = &m.jacobian_pattern(kDefaultImplicitTerms);
+  for (TermMask mask : {unsigned(kTermAll), unsigned(kTermKinematics), unsigned(kTermTangential)}) m.jacobian_pattern(mask);
+  BOOST_TEST(held == &m.jacobian_pattern(kDefaultImplicitTerms));
+
   // a rebuild bumps the topology version, and the pattern is rebuilt for the new slot set
-  m.jacobian_pattern(kDefaultImplicitTerms);
   const std::uint64_t version = m.topology_version();
   f.y[m.layout().x.offset] += 0.2;  // beyond skin/2: the slot set changes
   m.rebuild(0.0, f.y, true);
