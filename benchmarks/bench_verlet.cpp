@@ -34,11 +34,12 @@ int main(int argc, char** argv) {
     dem::ModelOptions options;
     options.skin = config.neighbor.skin;
     std::vector<double> ns_per_grain_step;
-    long long contacts = 0, rebuilds = 0;
+    long long contacts = 0, rebuilds = 0, slots = 0;
     for (int r = 0; r < repeats; ++r) {
       auto model = dem::DemModel::create(config.physics, bed, options);
       auto integrator = dem::make_integrator(*model, config.integrator, config.neighbor, bed.time, model->initial_state());
       contacts = model->active_contacts(bed.time, integrator->state().data());
+      slots = model->layout().n_slots;
       const auto t0 = std::chrono::steady_clock::now();
       integrator->advance_to(bed.time + static_cast<double>(steps) * config.integrator.dt);
       const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -48,9 +49,9 @@ int main(int argc, char** argv) {
     }
     std::vector<double> sorted = ns_per_grain_step;
     std::sort(sorted.begin(), sorted.end());
-    std::printf("%s: %dD, %lld mobile grains, %lld contacts (incl. plate), mu = %g, dt = %.5g, %ld steps x %d, "
-                "rebuilds/repeat %lld\n",
-                method.c_str(), bed.dim, static_cast<long long>(bed.n_mobile()), contacts,
+    std::printf("%s: %dD, %lld mobile grains, %lld contacts (incl. plate) in %lld slots, skin %g, mu = %g, "
+                "dt = %.5g, %ld steps x %d, rebuilds/repeat %lld\n",
+                method.c_str(), bed.dim, static_cast<long long>(bed.n_mobile()), contacts, slots, config.neighbor.skin,
                 config.physics.contact.friction, config.integrator.dt, steps, repeats, rebuilds);
     std::printf("ns per grain-step: median %.2f  min %.2f  max %.2f\n", sorted[sorted.size() / 2], sorted.front(),
                 sorted.back());

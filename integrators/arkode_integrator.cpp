@@ -372,6 +372,7 @@ class ArkodeIntegrator final : public Integrator {
   void setup_preconditioner_blocks();
   void setup_roots();
   // step protocol
+  bool after_accepted_step();
   bool maybe_rebuild();
   void reinitialize_after_rebuild();
   void restart_at(double t, double h_init);
@@ -438,6 +439,7 @@ class ArkodeIntegrator final : public Integrator {
 
   // statistics
   std::vector<Counter> counters_;
+  double history_resets_ = 0;  ///< restarts after deleting the ζ of separated pairs (E14)
   double resizes_ = 0, root_events_ = 0, rhs_retries_ = 0, prec_jac_evals_ = 0, wall_time_s_ = 0;
 
   // messages from the last failed call
@@ -743,7 +745,7 @@ void ArkodeIntegrator::advance_to(double t_out) {
       root_events_ += static_cast<double>(
           std::count_if(roots_found_.begin(), roots_found_.end(), [](int r) { return r != 0; }));
       // restart at the event unless the rebuild below restarts there anyway (Resize at t_root)
-      if (!maybe_rebuild()) {
+      if (!after_accepted_step()) {
         realtype h_last = 0;
         api_->get_last_step(mem(), &h_last);
         restart_at(t_, h_last);
@@ -752,7 +754,7 @@ void ArkodeIntegrator::advance_to(double t_out) {
     }
     ++steps_this_call;
     ++steps_since_rebuild_;
-    maybe_rebuild();
+    after_accepted_step();
     if (settings_.max_steps > 0 && steps_this_call >= settings_.max_steps && t_ < t_out)
       fail(call("Evolve"), ARK_TOO_MUCH_WORK,
            error_message("integrator.max_steps = ", settings_.max_steps, " steps taken in one advance_to(", t_out,
@@ -769,6 +771,18 @@ void ArkodeIntegrator::restart_at(double t, double h_init) {
   sun::check(api_->reset(mem(), t, y_nv()), call("Reset").c_str());
   rebase_counters();
   expect_lazy_reset(kLazyOnReset);
+}
+
+// E14 and the neighbour list between accepted steps. Returns true if ARKODE was restarted at (t_, y_).
+bool ArkodeIntegrator::after_accepted_step() {
+  const bool history_changed = system_.delete_separated_history(t_, y_.data());
+  if (history_changed) ++history_resets_;
+  if (maybe_rebuild()) return true;  // Resize restarts from y_
+  if (!history_changed) return false;
+  realtype h_last = 0;
+  api_->get_last_step(mem(), &h_last);
+  restart_at(t_, h_last);
+  return true;
 }
 
 bool ArkodeIntegrator::maybe_rebuild() {
@@ -851,6 +865,7 @@ RunStats ArkodeIntegrator::stats() const {
     s.set(c.name, c.pending ? c.banked : c.banked + static_cast<double>(c.read(mem()) - c.base));
   if (choice_.method != Method::kErk) s.add("jac_evals", prec_jac_evals_);  // spgmr: J for the preconditioner
   s.set("resizes", resizes_);
+  s.set("history_resets", history_resets_);
   s.set("root_events", root_events_);
   s.set("rhs_retries", rhs_retries_);
   s.set("wall_time_s", wall_time_s_);

@@ -153,8 +153,8 @@ RebuildResult DemSystem<D>::rebuild(double t, std::vector<double>& y, bool force
   double max_d2 = 0.0;
   for (Eigen::Index k = 0; k < layout_.n_mobile; ++k)
     max_d2 = std::max(max_d2, (Eigen::Map<const Vec>(yx + D * k) - x_at_build_.col(k)).squaredNorm());
-  const double half_skin = 0.5 * options_.skin;
-  if (!force && max_d2 <= half_skin * half_skin) return result;
+  const double trigger = kRebuildFraction * options_.skin;  // < skin/2, the stage limit (ode_system.hpp)
+  if (!force && max_d2 <= trigger * trigger) return result;
 
   // keep ζ of the pairs in contact; separated pairs restart from 0 (E14)
   ContactHistory old;
@@ -181,6 +181,19 @@ RebuildResult DemSystem<D>::rebuild(double t, std::vector<double>& y, bool force
   result.rebuilt = true;
   result.new_size = layout_.size();
   return result;
+}
+
+template <int D>
+bool DemSystem<D>::delete_separated_history(double t, double* y) {
+  if (!friction_) return false;
+  bool changed = false;
+  for (Eigen::Index s = 0; s < layout_.n_slots; ++s) {
+    Eigen::Map<Vec> zeta(y + layout_.xi.offset + D * s);
+    if (zeta.isZero(0.0) || slot_overlap(s, t, y) > 0.0) continue;
+    zeta.setZero();
+    changed = true;
+  }
+  return changed;
 }
 
 template <int D>
@@ -619,9 +632,11 @@ int DemSystem<D>::jacobian_times(double t, const double* y, const double* v, Ter
 
 template <int D>
 int DemSystem<D>::verlet_history_and_rhs(double t, double dt, double* y, double* ydot, bool discrete) {
-  std::fill(ydot, ydot + layout_.size(), 0.0);
-  contact_pass<true>(t, y, ydot, kTermAll, dt, discrete, y + layout_.xi.offset, false);
-  body_forces(t, y, ydot, kTermAll);
+  // Verlet reads only the v and w blocks of ydot (the kicks): skip zeroing and filling the others
+  std::fill(ydot + layout_.v.offset, ydot + layout_.w.end(), 0.0);
+  const TermMask mask = kTermAll & ~kTermKinematics;
+  contact_pass<true>(t, y, ydot, mask, dt, discrete, y + layout_.xi.offset, false);
+  body_forces(t, y, ydot, mask);
   return kRhsOk;
 }
 

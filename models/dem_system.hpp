@@ -6,9 +6,11 @@
 // is the sorted PairKey order, so ζ follows global ids, not array positions (contact_store.hpp).
 //
 // Model choices written down here (see README "Model choices"):
-//  - a slot whose pair is not in contact (δ ≤ 0) has dζ/dt = 0 and applies no force; its ζ is zeroed at the
-//    next rebuild (ARKODE) or at once (Verlet, E14). Under E13b |ζ| ≤ 3μδ → 0 at separation, so what is
-//    left there is of the size of the integration error.
+//  - a slot whose pair is not in contact (δ ≤ 0) has dζ/dt = 0 and applies no force inside a step; its ζ
+//    is deleted (E14) at the end of the step in which the pair separated: by the Verlet update itself, and
+//    for ARKODE by delete_separated_history() followed by an integrator reset. So the trajectory does not
+//    depend on when rebuilds happen. (Under E13b |ζ| ≤ 3μδ → 0 at separation, so what is deleted is of the
+//    size of the integration error.)
 //  - a slot whose μ is 0 has no tangential force and dζ/dt = 0.
 //  - φ_i (E22) is evaluated in every rhs call, only when the fluid moves (v_f0 ≠ 0); at rest f(φ) is unused.
 //  - an overlap above overlap_limit or a stage displacement above skin/2 returns "recoverable" (+1).
@@ -47,6 +49,8 @@ class DemSystem final : public DemModel {
   std::uint64_t topology_version() const override { return topology_version_; }
   int rhs_terms(double t, const double* y, double* ydot, TermMask mask) override;
   RebuildResult rebuild(double t, std::vector<double>& y, bool force) override;
+  bool delete_separated_history(double t, double* y) override;
+  static constexpr double kRebuildFraction = 0.4;  ///< rebuild above 0.4·skin (rhs refuses stages above skin/2)
   int verlet_history_and_rhs(double t, double dt, double* y, double* ydot, bool discrete_coulomb) override;
   std::string describe_component(Eigen::Index k) const override;
 

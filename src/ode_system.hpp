@@ -93,12 +93,20 @@ class OdeSystem {
   }
 
   /// Between accepted steps only: rebuild the neighbour list if needed (or if force) and remap y in place.
-  /// y is resized when the slot count changes. Zeroes the ζ of slots that are not in contact.
+  /// y is resized when the slot count changes. Zeroes the ζ of slots that are not in contact. "Needed" is
+  /// a displacement above 0.4·skin, below the skin/2 at which rhs() refuses a stage, so that adaptive steps
+  /// cannot creep up to the stage limit without ever triggering a rebuild.
   virtual RebuildResult rebuild(double t, std::vector<double>& y, bool force) = 0;
+
+  /// E14 for integrators that do not edit ζ themselves (ARKODE), between accepted steps only: zero the ζ of
+  /// every slot that is not in contact. Returns true if y changed; the integrator must then restart from y
+  /// (ARKStepReset/ERKStepReset). This makes the trajectory independent of when rebuilds happen.
+  virtual bool delete_separated_history(double /*t*/, double* /*y*/) { return false; }
 
   /// Velocity-Verlet steps 3–4 fused (SPEC §11): ζ += dt·u at y (x_{n+1}, v_{n+½}, ω_{n+½}), then
   /// project ζ ⟂ n, apply E13a (Discrete) or nothing (Continuous: u already follows E13b), delete ζ of
-  /// separated pairs (E14), and return ydot = f(t, y) at the updated ζ. Modifies the xi block of y.
+  /// separated pairs (E14), and write the v and w blocks of ydot = f(t, y) at the updated ζ (the only ones
+  /// Verlet reads; the x and xi blocks of ydot are left as they are). Modifies the xi block of y.
   virtual int verlet_history_and_rhs(double t, double dt, double* y, double* ydot, bool discrete_coulomb) = 0;
 
   /// Names of the blocks for diagnostics, e.g. "grain 17 (id 203) x".

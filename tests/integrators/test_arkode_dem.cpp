@@ -283,9 +283,9 @@ void check_resize_invariance(const std::string& method, int steps, double dt, do
                         << "; resizes " << s1.get("resizes") << " vs " << s20.get("resizes") << "; active contacts "
                         << every.min_active << "–" << every.max_active << ", changed at " << every.contact_changes
                         << " steps; max speed " << every.max_speed);
-  // Tolerance 1e-9: slots are sorted by PairKey and separated slots add no force, so both runs evaluate the
-  // same expressions; only the stale ζ a separated slot keeps until the next rebuild (dem_system.hpp) can
-  // differ, and under E13b it is of the size of the integration error at separation.
+  // Tolerance 1e-9: slots are sorted by PairKey, separated slots add no force and their ζ is deleted at the
+  // end of the step in which they separated whatever the rebuild schedule (E14, delete_separated_history),
+  // so both runs evaluate the same expressions; only summation order inside a Resize can differ (roundoff).
   BOOST_TEST(dx <= 1e-9);
   BOOST_TEST(s1.get("resizes") >= steps - 1);  // a Resize after every step (the first one may be a no-op)
   BOOST_TEST(s20.get("resizes") <= steps / 20 + 1);
@@ -297,15 +297,12 @@ void check_resize_invariance(const std::string& method, int steps, double dt, do
 // μ = 0 (no ζ): Resize after every step is exact — measured max|dx| = 0 (bitwise) in 2D and 3D.
 BOOST_AUTO_TEST_CASE(resize_invariance_2d_erk_frictionless) { check_resize_invariance<2>("erk", 400, contact_time() / 50, 0.0); }
 BOOST_AUTO_TEST_CASE(resize_invariance_3d_erk_frictionless) { check_resize_invariance<3>("erk", 400, contact_time() / 50, 0.0); }
-// μ = 1: KNOWN FAILURE (reported). A slot whose pair separates keeps its ζ until the next rebuild
-// (dem_system.hpp model choice); with a rebuild every 20 steps a pair that touches again within those steps
-// resumes with that stale ζ, which at h = t_c/50 is far above roundoff. Measured max|dx| 1.1e-3 (2D),
-// 9.6e-4 (3D) for rebuild every step vs every 20. The dx check is expected to fail until ζ of separated
-// slots is zeroed (or relaxed) independently of the rebuild schedule; Boost reports an error once it passes.
-BOOST_AUTO_TEST_CASE(resize_invariance_2d_erk_friction, *boost::unit_test::expected_failures(1)) {
+// μ = 1: measured max|dx| = 0 (2D) and 2.9e-14 (3D). Before ζ of separated pairs was deleted at the end of
+// each step (it used to wait for the next rebuild) this was 1.1e-3 and 9.6e-4: the test does catch it.
+BOOST_AUTO_TEST_CASE(resize_invariance_2d_erk_friction) {
   check_resize_invariance<2>("erk", 400, contact_time() / 50, 1.0);
 }
-BOOST_AUTO_TEST_CASE(resize_invariance_3d_erk_friction, *boost::unit_test::expected_failures(1)) {
+BOOST_AUTO_TEST_CASE(resize_invariance_3d_erk_friction) {
   check_resize_invariance<3>("erk", 400, contact_time() / 50, 1.0);
 }
 // (imex fixed-step is not included: it stops with ARK_CONV_FAILURE at t = 1.3329 for dt = t_c/50 and t_c/200
