@@ -31,6 +31,8 @@ int inspect_state(const std::string& path) {
   std::printf("time             %.9g\n", bed.time);
   std::printf("grains           %lld (mobile %lld, fixed %lld)\n", static_cast<long long>(d.n_grains),
               static_cast<long long>(d.n_mobile), static_cast<long long>(d.n_fixed));
+  std::printf("neighbour slots  %lld (state size %lld)\n", static_cast<long long>(d.n_slots),
+              static_cast<long long>(model->size()));
   std::printf("contacts         %lld grain-grain, %lld plate (stored histories %lld)\n",
               static_cast<long long>(d.n_contacts), static_cast<long long>(d.n_plate_contacts),
               static_cast<long long>(bed.contacts.size()));
