@@ -101,17 +101,17 @@ inline void slot_geometry(const ContactSlot<D>& s, const ContactContext<D>& c, c
                           const VecOf<D, T>& x_j, SlotGeometry<D, T>& g) {
   using std::sqrt;
   constexpr int kUp = Dim<D>::kUp;
-  g.n.setZero();
-  g.n[kUp] = T(1.0);
-  g.r = g.n;
-  g.r_len = T(0.0);
   if (s.plate) {
+    g.n.setZero();
+    g.n[kUp] = T(1.0);
+    g.r = g.n;
+    g.r_len = T(0.0);
     g.delta = s.a_i - (x_i[kUp] - c.z_b);  // half-space: defined at any height (E18)
   } else {
     g.r = x_i - x_j + s.shift.template cast<T>();
     const T r2 = g.r.squaredNorm();
-    if (s.sigma * s.sigma - value_of(r2) <= 0.0) {  // (a NaN goes on and makes the rhs fatal)
-      g.contact = false;
+    if (s.sigma * s.sigma - value_of(r2) <= 0.0) {  // separated: nothing else is needed (a NaN goes on and
+      g.contact = false;                             // makes the rhs fatal)
       g.delta_value = s.sigma * s.sigma - value_of(r2);
       return;
     }
