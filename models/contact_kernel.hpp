@@ -21,6 +21,14 @@
 #include "contact_laws.hpp"
 #include "dim.hpp"
 
+// The slot kernel runs once per neighbour pair per rhs call; GCC 12 leaves it out of line otherwise, which
+// costs a call and a round trip of the result structs through memory per contact.
+#if defined(__GNUC__)
+#define DEM_ALWAYS_INLINE inline __attribute__((always_inline))
+#else
+#define DEM_ALWAYS_INLINE inline
+#endif
+
 namespace dem::models {
 
 template <int D, class T>
@@ -97,7 +105,7 @@ struct SlotGeometry {
 /// First half of the slot physics: the geometry from x_i, x_j (x_j unused for the plate). Checks the sign of
 /// δ before taking the square root, so separated pairs cost one squared norm.
 template <int D, class T>
-inline void slot_geometry(const ContactSlot<D>& s, const ContactContext<D>& c, const VecOf<D, T>& x_i,
+DEM_ALWAYS_INLINE void slot_geometry(const ContactSlot<D>& s, const ContactContext<D>& c, const VecOf<D, T>& x_i,
                           const VecOf<D, T>& x_j, SlotGeometry<D, T>& g) {
   using std::sqrt;
   constexpr int kUp = Dim<D>::kUp;
@@ -126,7 +134,7 @@ inline void slot_geometry(const ContactSlot<D>& s, const ContactContext<D>& c, c
 /// Second half, for a slot in contact: forces, torques and u (or the Verlet ζ update), see the file header.
 /// v_j, w_j are unused for the plate. zeta is ζ on input; with kVerlet it is updated in place.
 template <int D, class T, bool kVerlet = false>
-inline void slot_forces(const ContactSlot<D>& s, const ContactContext<D>& c, const SlotGeometry<D, T>& g,
+DEM_ALWAYS_INLINE void slot_forces(const ContactSlot<D>& s, const ContactContext<D>& c, const SlotGeometry<D, T>& g,
                         const VecOf<D, T>& v_i, const VecOf<D, T>& v_j, const SpinOf<D, T>& w_i,
                         const SpinOf<D, T>& w_j, VecOf<D, T>& zeta, SlotRates<D, T>& out, double dt = 0.0,
                         bool discrete = false) {
