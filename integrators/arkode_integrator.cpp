@@ -58,6 +58,16 @@
 //      dense or KLU alike. The klu path therefore refreshes I − γJ every step
 //      (ARKStepSetLSetupFrequency = 1; J itself is still re-evaluated only when ARKODE decides); spgmr
 //      applies the exact I − γJ matrix-free and keeps the default.
+// Newton (imex, dirk): predictor kPredictorMethod = 1 and kMaxNonlinIters = 5 instead of ARKODE's 0 and 3.
+//   f_I is discontinuous: E9's dashpot switches on at δ = 0 and E13b switches dζ/dt on the Coulomb cap
+//   |ζ| = ρ. A stage whose solution lies on such a switch may have no solution at all: the modified Newton
+//   iteration then alternates between the two branches with a constant update (measured: |Δ| = 1.7e-4 in
+//   every iteration on a vibrated 2D pile at dt = t_c/50; 1.66e-3 in ξ of a sliding contact on the 2D pile,
+//   adaptive). Adaptive steps recover by a convergence failure and a smaller h; in fixed-step mode it is
+//   fatal (ARK_CONV_FAILURE). The Jacobian itself matches central differences of f_I to 1e-9 along these
+//   runs, and KLU's solves have residuals ~1e-18. Sliding contacts sit on the E13b switch permanently,
+//   which is why implicit "tangential" terms cost most of the convergence failures (see the report in the
+//   commit message); the split is integrator.implicit_terms.
 #include "arkode_integrator.hpp"
 
 #include <arkode/arkode_arkstep.h>
@@ -124,6 +134,13 @@ constexpr const char* kDefaultDirkTable = "ARKODE_ARK436L2SA_DIRK_6_3_4";
 
 /// Shift of a non-FSAL table's last node c_s = 1 (workaround a in the file header).
 constexpr double kFsalShift = 1e-9;
+
+/// ARKStepSetPredictorMethod: 1 = maximum-order interpolant of the last step (default 0 = trivial y_n, which
+/// misses the whole stage increment of ζ and made Newton need its 3 iterations almost every stage).
+constexpr int kPredictorMethod = 1;
+/// ARKStepSetMaxNonlinIters (default 3): one more iteration lets a stage that crosses a contact onset
+/// (E9's dashpot switches on at δ = 0, a jump in f_I) converge instead of failing.
+constexpr int kMaxNonlinIters = 5;
 
 /// Successive recoverable-RHS restarts (each with a 4× smaller step) before giving up: 4^-40 ≈ 1e-24.
 constexpr int kMaxConsecutiveRetries = 40;
@@ -605,6 +622,10 @@ void ArkodeIntegrator::set_tolerances() {
 
 void ArkodeIntegrator::setup_linear_solver() {
   const auto n = static_cast<sunindextype>(y_.size());
+  // Newton settings (file header, "Newton"); set again after every Resize, which re-creates ARKStep's
+  // nonlinear solver
+  sun::check(ARKStepSetPredictorMethod(mem(), kPredictorMethod), "ARKStepSetPredictorMethod");
+  sun::check(ARKStepSetMaxNonlinIters(mem(), kMaxNonlinIters), "ARKStepSetMaxNonlinIters");
   if (has_preconditioner_ || choice_.linear_solver == LinearSolverKind::kKlu) {
     pattern_ = system_.jacobian_pattern(implicit_mask_);
     const CscPattern& p = pattern_;
