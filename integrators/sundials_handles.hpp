@@ -119,8 +119,12 @@ inline Context make_context() {
 }
 
 /// A new serial N_Vector of length n (values uninitialised).
+/// A serial N_Vector with fused operations on (ARKODE's stage sums become one pass over memory instead of
+/// one N_VLinearSum per term; clones, i.e. ARKODE's internal vectors, inherit the setting).
 inline NVector make_serial_vector(sunindextype n, SUNContext ctx) {
-  return NVector(check_ptr(N_VNew_Serial(n, ctx), "N_VNew_Serial"));
+  NVector v(check_ptr(N_VNew_Serial(n, ctx), "N_VNew_Serial"));
+  check(N_VEnableFusedOps_Serial(v.get(), SUNTRUE), "N_VEnableFusedOps_Serial");
+  return v;
 }
 
 }  // namespace dem::sundials
