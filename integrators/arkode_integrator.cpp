@@ -58,7 +58,10 @@
 //      dense or KLU alike. The klu path therefore refreshes I − γJ every step
 //      (ARKStepSetLSetupFrequency = 1; J itself is still re-evaluated only when ARKODE decides); spgmr
 //      applies the exact I − γJ matrix-free and keeps the default.
-// Newton (imex, dirk): predictor kPredictorMethod = 1 and kMaxNonlinIters = 5 instead of ARKODE's 0 and 3.
+// Newton (imex, dirk): kMaxNonlinIters = 5 instead of ARKODE's 3. (The maximum-order predictor,
+//   ARKStepSetPredictorMethod(1), cut Newton iterations by ~15% but raised the R1 error at rtol = 1e-9 to
+//   1.3e-6 δ_max — above rtol·1e3 — in tests/integrators/test_arkode_closed_forms.cpp, so the trivial
+//   predictor stays.)
 //   f_I is discontinuous: E9's dashpot switches on at δ = 0 and E13b switches dζ/dt on the Coulomb cap
 //   |ζ| = ρ. A stage whose solution lies on such a switch may have no solution at all: the modified Newton
 //   iteration then alternates between the two branches with a constant update (measured: |Δ| = 1.7e-4 in
@@ -135,9 +138,6 @@ constexpr const char* kDefaultDirkTable = "ARKODE_ARK436L2SA_DIRK_6_3_4";
 /// Shift of a non-FSAL table's last node c_s = 1 (workaround a in the file header).
 constexpr double kFsalShift = 1e-9;
 
-/// ARKStepSetPredictorMethod: 1 = maximum-order interpolant of the last step (default 0 = trivial y_n, which
-/// misses the whole stage increment of ζ and made Newton need its 3 iterations almost every stage).
-constexpr int kPredictorMethod = 1;
 /// ARKStepSetMaxNonlinIters (default 3): one more iteration lets a stage that crosses a contact onset
 /// (E9's dashpot switches on at δ = 0, a jump in f_I) converge instead of failing.
 constexpr int kMaxNonlinIters = 5;
@@ -624,7 +624,6 @@ void ArkodeIntegrator::setup_linear_solver() {
   const auto n = static_cast<sunindextype>(y_.size());
   // Newton settings (file header, "Newton"); set again after every Resize, which re-creates ARKStep's
   // nonlinear solver
-  sun::check(ARKStepSetPredictorMethod(mem(), kPredictorMethod), "ARKStepSetPredictorMethod");
   sun::check(ARKStepSetMaxNonlinIters(mem(), kMaxNonlinIters), "ARKStepSetMaxNonlinIters");
   if (has_preconditioner_ || choice_.linear_solver == LinearSolverKind::kKlu) {
     pattern_ = system_.jacobian_pattern(implicit_mask_);
