@@ -9,12 +9,14 @@ out=${2:-runs/settle_compare}
 mkdir -p "$out"
 run() {  # name, then --set arguments
   local name=$1; shift
-  "$demark" run --quiet --set "run.output=\"$out/$name.h5\"" "$@" > "$out/$name.txt" 2>&1 || echo "$name: FAILED (see $out/$name.txt)"
+  timeout 900 "$demark" run --quiet --set "run.output=\"$out/$name.h5\"" "$@" > "$out/$name.txt" 2>&1 \
+    || echo "$name: FAILED or over 900 s (see $out/$name.txt)"
   echo "== $name"; grep -E "^t = |steps |attempted|rhs_evals|jac_evals|newton_iters|lin_iters|resizes|rebuilds|error_test|wall_time" "$out/$name.txt" || true
 }
 run verlet
 run erk_dp5_1e-6   --set integrator.method=erk --set integrator.table=ARKODE_DORMAND_PRINCE_7_4_5 --set integrator.rtol=1e-6
 run erk_bs3_1e-4   --set integrator.method=erk --set integrator.table=ARKODE_BOGACKI_SHAMPINE_4_2_3 --set integrator.rtol=1e-4
-run imex_ark436_1e-6 --set integrator.method=imex --set integrator.rtol=1e-6
-run imex_ark324_1e-4 --set integrator.method=imex --set integrator.table=ARK324L2SA --set integrator.rtol=1e-4
-run dirk_1e-4      --set integrator.method=dirk --set integrator.rtol=1e-4
+run imex_ark436_1e-4 --set integrator.method=imex --set integrator.rtol=1e-4
+run imex_ark436_1e-4_tangential_explicit --set integrator.method=imex --set integrator.rtol=1e-4 \
+  --set 'integrator.implicit_terms=["kinematics","normal_spring","normal_dashpot","drag_linear"]'
+run dirk_ark436_1e-4 --set integrator.method=dirk --set integrator.rtol=1e-4
