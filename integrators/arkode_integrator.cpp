@@ -26,10 +26,16 @@
 //      after a Resize (root evaluations also after a Reset). Every counter is therefore banked before
 //      and re-based after such operations (class Counter), so RunStats holds totals over the whole run.
 //   2. Root events (settings.root_events): g_k = δ_k of every slot (OdeSystem::root_functions). On
-//      ARK_ROOT_RETURN ARKODE returns y(t_root) by interpolation but would continue from the end of the
-//      step that crossed the root; the adapter restarts there instead (ERKStepReset/ARKStepReset at
-//      (t_root, y(t_root)) with the last step size as initial step), so the steps after a contact onset or
-//      release start on the smooth side of the kink, and rebuild() may run at the event.
+//      ARK_ROOT_RETURN ARKODE returns y(t_root) from its interpolant (not error-controlled: restarting from
+//      it left R1 rebound errors of 1.7e-4–1.2e-2 at rtol 1e-6 and up to 500× those without events at 1e-9) and
+//      would continue from the end of the step that crossed the root. The adapter discards that step and
+//      re-integrates from the last accepted state with root finding off (RootInit with 0 functions) and
+//      stop times, so that one step ends just before the crossing of the numerical solution and one tiny
+//      step (≤ 2.5e-12·max(1, |t|)) ends just after it, every fired g_k on its new side
+//      (step_exactly_to_root). That state is the event: rebuild() may run there, and ARKODE restarts from it
+//      (Reset, initial step = the step that crossed the root) with root finding back on and, for the fired
+//      slots, only the opposite crossing direction (ARKStepSetRootDirection; reset to both at a rebuild).
+//      Fixed-step mode keeps the interpolated restart at t_root (no stop times inside a fixed step).
 //   3. Recoverable RHS failures (return > 0): ARKStep's Newton iteration retries them itself, but in
 //      6.4.1 ERKStep and the explicit part of ARKStep return ARK_UNREC_RHSFUNC_ERR. The adapter then
 //      restarts from the last accepted state with a step 4× smaller (counted as "rhs_retries"; at most
@@ -144,6 +150,12 @@ constexpr int kMaxNonlinIters = 5;
 
 /// Successive recoverable-RHS restarts (each with a 4× smaller step) before giving up: 4^-40 ≈ 1e-24.
 constexpr int kMaxConsecutiveRetries = 40;
+
+/// Root events (step_exactly_to_root): τ = kRootTau·max(1, |t|); the step across the crossing is at most
+/// kRootBracket·τ long; at most kMaxRootIterations re-integrations per event.
+constexpr double kRootTau = 1e-12;
+constexpr double kRootBracket = 2.5;
+constexpr int kMaxRootIterations = 12;
 
 template <std::size_t N>
 bool in_list(const std::string& name, const char* const (&list)[N]) {
@@ -273,6 +285,7 @@ struct StepperApi {
   int (*sv_tolerances)(void*, realtype, N_Vector);
   int (*root_init)(void*, int, ARKRootFn);
   int (*set_no_inactive_root_warn)(void*);
+  int (*set_root_direction)(void*, int*);
   int (*set_max_num_steps)(void*, long);
   int (*set_init_step)(void*, realtype);
   int (*set_max_step)(void*, realtype);
@@ -297,6 +310,7 @@ const StepperApi kErkApi{"ERKStep",
                          ERKStepSVtolerances,
                          ERKStepRootInit,
                          ERKStepSetNoInactiveRootWarn,
+                         ERKStepSetRootDirection,
                          ERKStepSetMaxNumSteps,
                          ERKStepSetInitStep,
                          ERKStepSetMaxStep,
@@ -320,6 +334,7 @@ const StepperApi kArkApi{"ARKStep",
                          ARKStepSVtolerances,
                          ARKStepRootInit,
                          ARKStepSetNoInactiveRootWarn,
+                         ARKStepSetRootDirection,
                          ARKStepSetMaxNumSteps,
                          ARKStepSetInitStep,
                          ARKStepSetMaxStep,
@@ -388,8 +403,11 @@ class ArkodeIntegrator final : public Integrator {
   void setup_linear_solver();
   void setup_preconditioner_blocks();
   void setup_roots();
+  void enable_roots();
+  void step_exactly_to_root(double t_root);
+  void integrate_without_roots(double t_from, const std::vector<double>& y_from, double t_to);
   // step protocol
-  bool after_accepted_step();
+  bool after_accepted_step(double h_restart = 0.0);
   bool maybe_rebuild();
   void reinitialize_after_rebuild();
   void restart_at(double t, double h_init);
@@ -447,6 +465,7 @@ class ArkodeIntegrator final : public Integrator {
   std::uint64_t topology_ = 0;
   int n_roots_ = 0;
   std::vector<int> roots_found_;
+  std::vector<int> root_dir_;  ///< ARKStepSetRootDirection: after an event, only the opposite crossing
 
   // integrator state: the last accepted step
   double t_ = 0.0;
@@ -708,11 +727,110 @@ void ArkodeIntegrator::setup_preconditioner_blocks() {
 void ArkodeIntegrator::setup_roots() {
   n_roots_ = settings_.root_events ? system_.n_root_functions() : 0;
   roots_found_.assign(static_cast<std::size_t>(n_roots_), 0);
+  root_dir_.assign(static_cast<std::size_t>(n_roots_), 0);  // new slots: both directions
   if (!settings_.root_events) return;
+  enable_roots();
+}
+
+void ArkodeIntegrator::enable_roots() {
   // ARKRootFn with nrtfn = 0 frees the root memory (no slots: nothing to locate)
   sun::check(api_->root_init(mem(), n_roots_, n_roots_ > 0 ? root_fn : nullptr), call("RootInit").c_str());
-  if (n_roots_ > 0)
+  if (n_roots_ > 0) {
     sun::check(api_->set_no_inactive_root_warn(mem()), call("SetNoInactiveRootWarn").c_str());
+    sun::check(api_->set_root_direction(mem(), root_dir_.data()), call("SetRootDirection").c_str());
+  }
+}
+
+// Root event (protocol 2): ARKODE found g_k = 0 at t_root inside the step (t_, t_ + h]; its y(t_root) is the
+// interpolant. Instead the adapter re-integrates from the last accepted state (t_, y_), root finding off, with
+// stop times: f jumps where δ_k changes sign (E9's dashpot), so every step whose last stages (c = 1) or
+// whose first stage lies on the wrong side of the switch makes an O(h·Δf) error that the embedded estimate
+// barely sees. The adapter therefore brackets the crossing t* of the numerical solution itself: it steps to
+// t_lo just before t* (every fired g on the old side), then one tiny step of ≤ kRootBracket·τ across t*
+// (τ = 1e-12·max(1, |t|)), whose kink error is O(τ·Δf), to a state on the new side. t* is estimated by the
+// secant of the signed g between the bracketing states (δ is smooth on each side); normally 2–3 integrations
+// of one step each. On return t_, y_ hold the event state; root finding is re-enabled by the caller (RootInit
+// + a Reset/Resize, which re-initialise ARKODE's g values there). If the bracketing does not converge
+// (kMaxRootIterations), the last re-integrated state is the event state.
+void ArkodeIntegrator::step_exactly_to_root(double t_root) {
+  // RootInit(0) only sets nrtfn = 0 (no g evaluations; the g-evaluation count stays), so the Resets below are
+  // not lazy restarts of root_fn_evals
+  sun::check(api_->root_init(mem(), 0, nullptr), call("RootInit").c_str());
+  const double tau = kRootTau * std::max(1.0, std::fabs(t_root));
+  std::vector<double> g(static_cast<std::size_t>(n_roots_));
+  // side of the fired slots: −1 all on the old side, +1 all on the new side, 0 mixed; s = signed g of the first
+  // fired slot (< 0 old side), for the secant
+  auto classify = [&](double t, const std::vector<double>& y, double& s_out) {
+    if (system_.root_functions(t, y.data(), g.data()) < 0)
+      fail(call("Evolve"), ARK_RTFUNC_FAIL, "root_functions failed at a re-integrated event state");
+    bool all_old = true, all_new = true, first = true;
+    for (int k = 0; k < n_roots_; ++k) {
+      const int dir = roots_found_[static_cast<std::size_t>(k)];
+      if (dir == 0) continue;
+      const double gk = g[static_cast<std::size_t>(k)];
+      const bool old_side = dir > 0 ? !(gk > 0) : gk > 0;  // δ > 0: in contact
+      all_old = all_old && old_side;
+      all_new = all_new && !old_side;
+      if (first) s_out = dir * gk, first = false;
+    }
+    return all_old ? -1 : (all_new ? 1 : 0);
+  };
+  double lo = t_, s_lo = 0, hi = std::numeric_limits<double>::infinity(), s_hi = 0;
+  double lo_prev = lo, s_lo_prev = 0;
+  std::vector<double> y_lo = y_;
+  classify(lo, y_lo, s_lo);
+  s_lo_prev = s_lo;
+  double t_try = t_root;
+  for (int it = 0; it < kMaxRootIterations; ++it) {
+    integrate_without_roots(lo, y_lo, t_try);
+    double s = 0;
+    const int side = classify(t_, y_, s);
+    if (side == 1 && t_try - lo <= 1.01 * kRootBracket * tau) return;  // tiny step across t*: done
+    if (side == -1) {
+      lo_prev = lo, s_lo_prev = s_lo;
+      lo = t_try, s_lo = s, y_lo = y_;
+    } else {
+      hi = t_try, s_hi = s;
+    }
+    // secant estimate of t* (between lo and hi, else extrapolated from the last two old-side states)
+    double t_est;
+    if (std::isfinite(hi))
+      t_est = s_hi > s_lo ? lo + (hi - lo) * (-s_lo) / (s_hi - s_lo) : 0.5 * (lo + hi);
+    else
+      t_est = s_lo > s_lo_prev && lo > lo_prev ? lo + (lo - lo_prev) * (-s_lo) / (s_lo - s_lo_prev)
+                                               : lo + 2 * (lo - lo_prev);
+    if (t_est - lo <= 1.5 * tau || (std::isfinite(hi) && hi - lo <= kRootBracket * tau)) {
+      t_try = std::min(std::max(t_est, lo) + tau, lo + kRootBracket * tau);  // step across t*
+    } else {
+      t_try = t_est - tau;  // just before t*
+      if (std::isfinite(hi) && !(t_try < hi)) t_try = 0.5 * (lo + hi);
+      if (!(t_try > lo)) t_try = lo + tau;
+    }
+  }
+}
+
+// Re-integration for step_exactly_to_root: Reset at (t_from, y_from), step to t_to exactly (stop time).
+void ArkodeIntegrator::integrate_without_roots(double t_from, const std::vector<double>& y_from, double t_to) {
+  bank_counters();
+  t_ = t_from;
+  y_ = y_from;
+  copy_to_nv(y_nv());
+  sun::check(api_->set_init_step(mem(), t_to - t_from), call("SetInitStep").c_str());
+  sun::check(api_->reset(mem(), t_from, y_nv()), call("Reset").c_str());
+  rebase_counters();
+  sun::check(api_->set_stop_time(mem(), t_to), call("SetStopTime").c_str());
+  for (int k = 0; t_ < t_to; ++k) {
+    if (k >= 1000) fail(call("Evolve"), ARK_TOO_MUCH_WORK, error_message("1000 steps to the event at ", t_to));
+    ark_message_.clear();
+    callback_message_.clear();
+    realtype t_ret = t_;
+    const int flag = api_->evolve(mem(), t_to, y_nv(), &t_ret, ARK_ONE_STEP);
+    lazy_resets_done();
+    if (flag < 0) fail(call("Evolve"), flag, error_message("re-integrating to the event at t = ", t_to));
+    t_ = flag == ARK_TSTOP_RETURN ? t_to : t_ret;
+    const double* yv = N_VGetArrayPointer(y_nv());
+    std::copy(yv, yv + y_.size(), y_.begin());
+  }
 }
 
 // ---- stepping ----
@@ -754,24 +872,40 @@ void ArkodeIntegrator::advance_to(double t_out) {
     }
     if (flag < 0) fail(call("Evolve"), flag);
 
-    // accepted: ARKODE's y_nv() holds the state at t_ret
     consecutive_retries_ = 0;
-    t_ = t_ret;
-    const double* yv = N_VGetArrayPointer(y_nv());
-    std::copy(yv, yv + y_.size(), y_.begin());
-
     if (flag == ARK_ROOT_RETURN) {
       sun::check(api_->get_root_info(mem(), roots_found_.data()), call("GetRootInfo").c_str());
       root_events_ += static_cast<double>(
           std::count_if(roots_found_.begin(), roots_found_.end(), [](int r) { return r != 0; }));
-      // restart at the event unless the rebuild below restarts there anyway (Resize at t_root)
-      if (!after_accepted_step()) {
-        realtype h_last = 0;
-        api_->get_last_step(mem(), &h_last);
-        restart_at(t_, h_last);
+      // the next crossing of a slot that just crossed goes the other way: this keeps the root finder from
+      // reporting the same crossing again when the event state is still (by round-off) on the old side
+      for (int k = 0; k < n_roots_; ++k)
+        if (roots_found_[static_cast<std::size_t>(k)] != 0)
+          root_dir_[static_cast<std::size_t>(k)] = -roots_found_[static_cast<std::size_t>(k)];
+      realtype h_last = 0;
+      api_->get_last_step(mem(), &h_last);
+      if (!settings_.fixed_step && t_ret > t_) {
+        step_exactly_to_root(t_ret);
+        ++steps_this_call;
+        ++steps_since_rebuild_;
+        enable_roots();
+      } else {
+        // fixed steps: continue from ARKODE's interpolated y(t_root)
+        t_ = t_ret;
+        const double* yv = N_VGetArrayPointer(y_nv());
+        std::copy(yv, yv + y_.size(), y_.begin());
+        if (n_roots_ > 0)
+          sun::check(api_->set_root_direction(mem(), root_dir_.data()), call("SetRootDirection").c_str());
       }
+      // restart at the event unless the rebuild below restarts there anyway (Resize at t_root)
+      if (!after_accepted_step(h_last)) restart_at(t_, h_last);
       continue;
     }
+
+    // accepted: ARKODE's y_nv() holds the state at t_ret
+    t_ = t_ret;
+    const double* yv = N_VGetArrayPointer(y_nv());
+    std::copy(yv, yv + y_.size(), y_.begin());
     ++steps_this_call;
     ++steps_since_rebuild_;
     after_accepted_step();
@@ -793,14 +927,15 @@ void ArkodeIntegrator::restart_at(double t, double h_init) {
   expect_lazy_reset(kLazyOnReset);
 }
 
-// E14 and the neighbour list between accepted steps. Returns true if ARKODE was restarted at (t_, y_).
-bool ArkodeIntegrator::after_accepted_step() {
+// E14 and the neighbour list between accepted steps. Returns true if ARKODE was restarted at (t_, y_), with
+// the initial step h_restart (0: the last step).
+bool ArkodeIntegrator::after_accepted_step(double h_restart) {
   const bool history_changed = system_.delete_separated_history(t_, y_.data());
   if (history_changed) ++history_resets_;
   if (maybe_rebuild()) return true;  // Resize restarts from y_
   if (!history_changed) return false;
-  realtype h_last = 0;
-  api_->get_last_step(mem(), &h_last);
+  realtype h_last = h_restart;
+  if (!(h_last > 0)) api_->get_last_step(mem(), &h_last);
   restart_at(t_, h_last);
   return true;
 }

@@ -347,15 +347,18 @@ const Scales kWall{1e-4, 1e-4, 1e-4, 1e-4};  // δ_s, δ_s ω0, δ_s ω0/a, ρ �
 
 // R1, restitution=exact (e = 0.05; paper mode's e v0 ≈ 5e-6 is a near-total cancellation), 3D s–s and 2D s–l,
 // onset at t0 = 4/3, with and without root_events. Sampled at 15 times in [0, t_d] and at t_m (E46).
-// Measured (max over methods; rtol 1e-6 / 1e-9): history 3.5e-4 / 1.5e-7 (≤ 350·rtol), δ_max 3.5e-4 / 1.5e-7,
-// rebound (/e v0) without root events 3.2e-3 / 1.5e-5, with root events 7.0e-3 / 2.5e-5 (≤ 2.5e4·rtol, i.e.
-// ≤ 125·rtol relative to v0). Without root events the kinks at onset/release are passed by step rejection
-// (ERK: 16–39 error-test failures per collision) and the errors still shrink ≥ 107× (history) and ≥ 138×
-// (rebound) per 1000× rtol. With root events the history improves (ERK 1.4e-8 vs 1.5e-7 at 1e-9), but the
-// rebound of the implicit methods shrinks only 5.7–22× and is 20–30× worse at rtol 1e-9 than without events
-// (1.75e-5–2.5e-5 vs 8.6e-7–9.6e-7): the adapter restarts from ARKODE's interpolated y(t_root), whose error is
-// not controlled by rtol. Hence r = 30 without and r = 3 with root events for the rebound. δ_max has no
-// ratio check: for imex+spgmr 2D with events it was 6.5e-9 already at rtol 1e-6 (ratio 1.4).
+// Without root events (max over methods; rtol 1e-6 / 1e-9): history 2.1e-4 / 1.5e-7 (≤ 210·rtol), δ_max the same,
+// rebound (/e v0) 1.1e-2 / 1.5e-5; the kinks at onset/release are passed by step rejection (ERK: 16–37
+// error-test failures per collision) and the errors still shrink ≥ 133× (history) and ≥ 138× (rebound) per
+// 1000× rtol. Bounds 1e3·rtol (history, δ_max), 5e4·rtol (rebound, i.e. 2.5e3·rtol relative to v0), ratio ≥ 30.
+// With root events the adapter re-integrates to the numerical crossing (protocol 2 in arkode_integrator.cpp)
+// instead of restarting from ARKODE's interpolated y(t_root) (that gave rebound errors 1.7e-4–1.2e-2 / 7.3e-8–
+// 3.2e-5, mostly worse than without events). Measured: history 3.8e-6 / 3.7e-8 (≤ 37·rtol, ratios 64–176), δ_max
+// 5.5e-7 / 1.4e-9 (≤ 1.4·rtol, ratios 166–710), rebound 2.9e-4 (ERK 3D; 1.7e-6–2.3e-6 otherwise) / 2.0e-7
+// (≤ 290·rtol; at 1e-9 ERK 2.0e-8–3.7e-8, imex/dirk 2D and spgmr 1.2e-8–1.3e-8, imex/dirk 3D 2.0e-7). Rebound
+// ratios 53–13900 except imex/dirk 3D, 9.8: its rtol-1e-6 error is only 2·rtol, and its rtol-1e-9 one depends
+// on the step sequence (1.3e-8–1.6e-8 with the crossing step 10× shorter or longer). Bounds with events:
+// history 150·rtol, ratio ≥ 30; δ_max 5·rtol, ratio ≥ 50; rebound 1e3·rtol (50·rtol relative to v0), ratio ≥ 4.
 BOOST_DATA_TEST_CASE(r1_head_on, bdata::xrange(kNumMethods), mi) {
   const MethodSpec& M = kMethods[mi];
   for (bool roots : {false, true})
@@ -366,9 +369,9 @@ BOOST_DATA_TEST_CASE(r1_head_on, bdata::xrange(kNumMethods), mi) {
         BOOST_TEST_MESSAGE(M.label << " R1 dim " << dim << " rtol " << kRtols[r] << " root_events " << roots
                                    << steps(e[r].stats));
       }
-      check_scaling("history", e[0].history, e[1].history, 1e3, 30);
-      check_scaling("delta_max", e[0].delta_max, e[1].delta_max, 1e3, 0);
-      check_scaling("rebound", e[0].rebound, e[1].rebound, 5e4, roots ? 3 : 30);
+      check_scaling("history", e[0].history, e[1].history, roots ? 150 : 1e3, 30);
+      check_scaling("delta_max", e[0].delta_max, e[1].delta_max, roots ? 5 : 1e3, roots ? 50 : 30);
+      check_scaling("rebound", e[0].rebound, e[1].rebound, roots ? 1e3 : 5e4, roots ? 4 : 30);
     }
 }
 
