@@ -17,6 +17,8 @@
 //   Tolerances: rtol and a vector atol = (atol_x | atol_v | atol_w | atol_xi) by StateLayout block.
 //
 // Protocol (one accepted step at a time, ARK_ONE_STEP with tstop = t_out):
+//   0. After every accepted step call system.delete_separated_history(t, y) (E14); if it changed y,
+//      Reset ARKODE there (counted as history_resets) unless the rebuild below restarts it anyway.
 //   1. After every accepted step call system.rebuild(t, y, force), force = (rebuild_every > 0 and
 //      rebuild_every steps since the last rebuild). If it rebuilt (or topology_version() moved):
 //      ERKStepResize/ARKStepResize(mem, y_new, 1, t, NULL, NULL) (ARKODE drops its cached derivatives),

@@ -169,7 +169,6 @@ RebuildResult DemSystem<D>::rebuild(double t, std::vector<double>& y, bool force
     }
     old.xi.conservativeResize(D, m);
   }
-  const StateLayout before = layout_;
   build_slots(all_positions(y.data()));
   y.resize(static_cast<std::size_t>(layout_.size()));  // x, v, w blocks keep their place
   if (friction_) {
@@ -177,7 +176,6 @@ RebuildResult DemSystem<D>::rebuild(double t, std::vector<double>& y, bool force
     for (Eigen::Index s = 0; s < layout_.n_slots; ++s)
       for (int a = 0; a < D; ++a) y[layout_.xi.offset + D * s + a] = xi(a, s);
   }
-  (void)before;
   result.rebuilt = true;
   result.new_size = layout_.size();
   return result;
