@@ -39,42 +39,6 @@ constexpr double kTolerance = 1e-9;
 
 double verlet_dt() { return M_PI * std::sqrt(0.5) / 50.0; }  // t_c,ss/50 = 0.04443
 
-PhysicsParams pile_physics(int dim) {
-  PhysicsParams p;
-  p.dim = dim;
-  p.grains.gravity = 1e-4;
-  p.fluid.viscosity = 0.1;
-  p.contact.friction = 1.0;
-  p.box_length = dim == 2 ? 13.0 : 6.5;  // 10 sites per row (2D); 5 × 5 sites per layer (3D)
-  return p;
-}
-
-/// 50 grains on a square lattice of spacing 1.3 from the plate up (large–large neighbours overlap by 0.1,
-/// large grains in the bottom row touch the plate by 0.05), random species, random velocities of size ~0.05
-/// biased downwards, random spins. Ids are 1000 + 7k so that they differ from the array indices.
-Bed pile(int dim, unsigned seed) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<double> u(-1.0, 1.0);
-  const double spacing = 1.3;
-  const int per_row = dim == 2 ? 10 : 5;
-  Bed b = empty_bed(dim);
-  for (int k = 0; k < kGrains; ++k) {
-    const double sigma = (rng() % 2) ? 1.4 : 1.0;
-    Eigen::VectorXd x(dim), v(dim);
-    if (dim == 2) {
-      x << (k % per_row + 0.5) * spacing, 0.65 + (k / per_row) * spacing;
-      v << 0.05 * u(rng), 0.03 * u(rng) - 0.03;
-    } else {
-      const int layer = k / (per_row * per_row), in_layer = k % (per_row * per_row);
-      x << (in_layer % per_row + 0.5) * spacing, (in_layer / per_row + 0.5) * spacing, 0.65 + layer * spacing;
-      v << 0.05 * u(rng), 0.05 * u(rng), 0.03 * u(rng) - 0.03;
-    }
-    const Eigen::Index g = add_grain(b, sigma, x, v, false, 1000 + 7 * k);
-    for (int a = 0; a < b.spin_dim(); ++a) b.w(a, g) = 0.05 * u(rng);
-  }
-  return b;
-}
-
 /// The same grains in a random array order; every property travels with its grain (and its id).
 Bed permuted(const Bed& b, unsigned seed) {
   std::vector<Eigen::Index> order(static_cast<std::size_t>(b.n_grains()));
