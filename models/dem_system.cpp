@@ -437,16 +437,21 @@ const typename DemSystem<D>::JacobianCache& DemSystem<D>::jacobian_cache(TermMas
     for (Eigen::Index m = 0; m < nm; ++m)
       for (int a = 0; a < D; ++a)
         for (int b = 0; b < D; ++b) e.emplace_back(ov + D * m + b, ov + D * m + a);
-  if (jc.contacts)
+  // every (row, column) a slot couples, with its index into slot_nz: (k·kNRows + r)·kNLocal + c
+  auto for_each_slot_entry = [&](auto&& f) {
     for (std::size_t k = 0; k < slots_.size(); ++k)
       for (int c = 0; c < kNLocal; ++c) {
         const Eigen::Index col = local_variable(slots_[k], k, c);
         if (col < 0) continue;
         for (int r = 0; r < kNRows; ++r) {
           const Eigen::Index row = local_row(slots_[k], k, r);
-          if (row >= 0) e.emplace_back(col, row);
+          if (row < 0) continue;
+          f(row, col, (k * kNRows + static_cast<std::size_t>(r)) * kNLocal + static_cast<std::size_t>(c));
         }
       }
+  };
+  if (jc.contacts)
+    for_each_slot_entry([&](Eigen::Index row, Eigen::Index col, std::size_t) { e.emplace_back(col, row); });
   std::sort(e.begin(), e.end());
   e.erase(std::unique(e.begin(), e.end()), e.end());
   CscPattern& p = jc.pattern;
@@ -476,15 +481,7 @@ const typename DemSystem<D>::JacobianCache& DemSystem<D>::jacobian_cache(TermMas
         jc.vblock_nz[D * D * m + D * b + a] = nz(ov + D * m + a, ov + D * m + b);
   if (jc.contacts) {
     jc.slot_nz.assign(slots_.size() * kNRows * kNLocal, -1);
-    for (std::size_t k = 0; k < slots_.size(); ++k)
-      for (int c = 0; c < kNLocal; ++c) {
-        const Eigen::Index col = local_variable(slots_[k], k, c);
-        if (col < 0) continue;
-        for (int r = 0; r < kNRows; ++r) {
-          const Eigen::Index row = local_row(slots_[k], k, r);
-          if (row >= 0) jc.slot_nz[(k * kNRows + r) * kNLocal + c] = nz(row, col);
-        }
-      }
+    for_each_slot_entry([&](Eigen::Index row, Eigen::Index col, std::size_t q) { jc.slot_nz[q] = nz(row, col); });
   }
   return jc;
 }
