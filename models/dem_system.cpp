@@ -723,19 +723,19 @@ BedDiagnostics DemSystem<D>::diagnostics(double t, const double* y) {
   d.n_slots = layout_.n_slots;
   motion_extremes(t, y, d);
   const double k_n = physics_.contact.stiffness, k_t = physics_.contact.tangential_stiffness;
+  const models::ContactContext<D> ctx = contact_context(t, kTermAll);
+  models::SlotGeometry<D, double> g;
   for (Eigen::Index s = 0; s < layout_.n_slots; ++s) {
-    const double delta = slot_overlap(s, t, y);
-    if (delta <= 0.0) continue;
-    (slots_[s].plate ? d.n_plate_contacts : d.n_contacts) += 1;
-    d.max_overlap = std::max(d.max_overlap, delta);
-    d.elastic_energy += 0.5 * k_n * delta * delta;
+    const Slot& sl = slots_[s];
+    const Vec x_i = position(sl.i, sl.gi, y);
+    models::slot_geometry<D, double>(sl, ctx, x_i, sl.plate ? x_i : position(sl.j, sl.gj, y), g);
+    if (!g.contact) continue;
+    (sl.plate ? d.n_plate_contacts : d.n_contacts) += 1;
+    d.max_overlap = std::max(d.max_overlap, g.delta_value);
+    d.elastic_energy += 0.5 * k_n * g.delta_value * g.delta_value;
     if (friction_) {
-      const Slot& sl = slots_[s];
-      Vec n = Vec::Zero();
-      if (sl.plate) n[kUp] = 1.0;
-      else n = (position(sl.i, sl.gi, y) - position(sl.j, sl.gj, y) + sl.shift).normalized();
       const Eigen::Map<const Vec> z(y + layout_.xi.offset + D * s);
-      d.elastic_energy += 0.5 * k_t * (z - z.dot(n) * n).squaredNorm();
+      d.elastic_energy += 0.5 * k_t * (z - z.dot(g.n) * g.n).squaredNorm();
     }
   }
   const Bed bed = bed_at(t, y);
