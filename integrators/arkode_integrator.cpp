@@ -16,7 +16,7 @@
 //            jacobian_values; no preconditioner when the model has no Jacobian pattern).
 //   Tolerances: rtol and a vector atol = (atol_x | atol_v | atol_w | atol_xi) by StateLayout block.
 //
-// Protocol (one accepted step at a time, ARK_ONE_STEP with tstop = t_out):
+// Protocol (one accepted step at a time, ARK_ONE_STEP with tstop = t_stop, until t ≥ t_check; SPEC §8.0):
 //   0. After every accepted step call system.delete_separated_history(t, y) (E14); if it changed y,
 //      Reset ARKODE there (counted as history_resets) unless the rebuild below restarts it anyway.
 //   1. After every accepted step call system.rebuild(t, y, force), force = (rebuild_every > 0 and
@@ -393,7 +393,7 @@ class ArkodeIntegrator final : public Integrator {
   ArkodeIntegrator(const ArkodeIntegrator&) = delete;
   ArkodeIntegrator& operator=(const ArkodeIntegrator&) = delete;
 
-  void advance_to(double t_out) override;
+  void advance_past(double t_check, double t_stop) override;
   double time() const override { return t_; }
   const std::vector<double>& state() const override { return y_; }
   RunStats stats() const override;
@@ -837,7 +837,8 @@ void ArkodeIntegrator::integrate_without_roots(double t_from, const std::vector<
 
 // ---- stepping ----
 
-void ArkodeIntegrator::advance_to(double t_out) {
+// One step at a time (ARK_ONE_STEP) until t_ ≥ t_check; the stop time t_stop is the only place a step is cut.
+void ArkodeIntegrator::advance_past(double t_check, double t_stop) {
   const auto wall_start = std::chrono::steady_clock::now();
   struct WallClock {  // adds the elapsed time even when a failure throws
     double& total;
@@ -845,10 +846,12 @@ void ArkodeIntegrator::advance_to(double t_out) {
     ~WallClock() { total += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); }
   } wall{wall_time_s_, wall_start};
 
-  if (t_out < t_)
-    throw IntegrationError(error_message(call("Evolve"), ": advance_to(", t_out, ") is behind t = ", t_));
+  if (t_stop < t_ || t_stop < t_check)
+    throw IntegrationError(
+        error_message(call("Evolve"), ": advance_past(", t_check, ", ", t_stop, ") is behind t = ", t_));
+  const double t_out = t_stop;
   long steps_this_call = 0;
-  while (t_ < t_out) {
+  while (t_ < t_check) {
     sun::check(api_->set_stop_time(mem(), t_out), call("SetStopTime").c_str());
     ark_message_.clear();
     callback_message_.clear();
@@ -911,10 +914,10 @@ void ArkodeIntegrator::advance_to(double t_out) {
     ++steps_this_call;
     ++steps_since_rebuild_;
     after_accepted_step();
-    if (settings_.max_steps > 0 && steps_this_call >= settings_.max_steps && t_ < t_out)
+    if (settings_.max_steps > 0 && steps_this_call >= settings_.max_steps && t_ < t_check)
       fail(call("Evolve"), ARK_TOO_MUCH_WORK,
-           error_message("integrator.max_steps = ", settings_.max_steps, " steps taken in one advance_to(", t_out,
-                         ")"));
+           error_message("integrator.max_steps = ", settings_.max_steps, " steps taken without reaching t = ",
+                         t_check));
   }
   bank_counters();
   rebase_counters();

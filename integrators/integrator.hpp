@@ -16,9 +16,13 @@ namespace dem {
 class Integrator {
  public:
   virtual ~Integrator() = default;
-  /// Advance to exactly t_out (the last step is shortened). Throws IntegrationError on failure; the state
-  /// then stays at the last accepted step.
-  virtual void advance_to(double t_out) = 0;
+  /// Take accepted steps until time() ≥ t_check, never past t_stop (t_check ≤ t_stop): the call ends with
+  /// the first accepted step at or after t_check, and only a step that would cross t_stop is shortened to
+  /// land on it exactly. So the steps taken do not depend on how a run places its checks (SPEC §8.0).
+  /// Throws IntegrationError on failure; the state then stays at the last accepted step.
+  virtual void advance_past(double t_check, double t_stop) = 0;
+  /// Advance to exactly t_out (the last step is shortened).
+  void advance_to(double t_out) { advance_past(t_out, t_out); }
   virtual double time() const = 0;
   /// The state at time(); its size follows system.size() (rebuilds may change it).
   virtual const std::vector<double>& state() const = 0;

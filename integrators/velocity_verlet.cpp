@@ -37,16 +37,18 @@ class VelocityVerlet final : public Integrator {
     good_t_ = t_;
   }
 
-  void advance_to(double t_out) override {
+  void advance_past(double t_check, double t_stop) override {
     const auto start = std::chrono::steady_clock::now();
-    while (t_ < t_out) {
-      const double remaining = t_out - t_;
+    if (t_stop < t_check || t_stop < t_)
+      throw IntegrationError(error_message("Verlet: advance_past(", t_check, ", ", t_stop, ") at t = ", t_));
+    while (t_ < t_check) {
+      const double remaining = t_stop - t_;
       const bool last = remaining <= dt_ * (1.0 + 1e-6);  // never leave a sliver step
-      const double t_new = last ? t_out : t_origin_ + static_cast<double>(n_since_origin_ + 1) * dt_;
+      const double t_new = last ? t_stop : t_origin_ + static_cast<double>(n_since_origin_ + 1) * dt_;
       step(t_new - t_, t_new);
       ++n_since_origin_;
-      if (last) {  // land exactly on t_out and count steps from there
-        t_origin_ = t_out;
+      if (last) {  // land exactly on t_stop and count steps from there
+        t_origin_ = t_stop;
         n_since_origin_ = 0;
       }
     }

@@ -77,6 +77,7 @@ struct ContactContext {
   bool weighted = true;                              ///< W_ij = (a_iω_i + a_jω_j)/σ (else ½(ω_i + ω_j))
   bool spring = true, dashpot = true;                ///< E8, E9 (and the plate's Kδ, dashpot)
   bool tangential = true;                            ///< E11–E16 (only with ω, ζ in the state)
+  bool sweep = true;                                 ///< E13b in u (off: u is the raw slip, for diagnostics)
   const TangentialCundallStrack<D>* grain_law = nullptr;
   const TangentialCundallStrack<D>* plate_law = nullptr;
 };
@@ -175,7 +176,7 @@ DEM_ALWAYS_INLINE void slot_forces(const ContactSlot<D>& s, const ContactContext
     const T turn = zeta_t.dot(v_ij) / g.r_len;  // ζ turns with n
     u = v_ij - v_n * n - cross(w_ij, r) - turn * n;
   }
-  if (!kVerlet || !discrete) out.swept = law.sweep(zeta_t, delta, v_n, u);  // E13b
+  if (c.sweep && (!kVerlet || !discrete)) out.swept = law.sweep(zeta_t, delta, v_n, u);  // E13b
   if constexpr (kVerlet) {
     zeta += dt * u;
     zeta -= zeta.dot(n) * n;

@@ -30,6 +30,18 @@ struct BedDiagnostics {
   double bed_height = 0.0;            ///< H: mean probe height minus the probe radius (P4, E32)
   double packing_fraction = 0.0;      ///< grain area (volume) / (L·H) (2D) or (L²·H) (3D)
   double max_force = 0.0, max_torque = 0.0, max_speed = 0.0, max_spin = 0.0;  ///< for S(tol) (§8.0)
+  // why a bed is not at rest (SPEC §5 "Coulomb creep", E20b)
+  Eigen::Index n_at_cap = 0;          ///< contacts with K_t|ζ_t| ≥ μKδ(1 − 1e-12): sliding or about to (E11, E13)
+  double max_slip_speed = 0.0;        ///< largest |u| of E12 before the E13b sweep: tangential contact-point speed
+  Eigen::Index n_single_contact_spinners = 0;  ///< grains with one contact and |ω·n| ≥ tol (3D; nothing damps it
+                                               ///< without E20b)
+  /// The mobile grains farthest from S(tol), worst first: id, the quantity (|F|, |T|, |v|, |ω|) and its value.
+  struct Blocker {
+    std::int64_t grain_id = -1;
+    const char* quantity = "";
+    double value = 0.0;
+  };
+  std::vector<Blocker> blockers;      ///< at most 5, only grains that fail S(tol)
 };
 
 class DemModel : public OdeSystem {
@@ -40,7 +52,8 @@ class DemModel : public OdeSystem {
   virtual Bed bed_at(double t, const double* y) const = 0;
   /// SPEC §8.0 S(tol): |F_i|, |T_i|, |v_i|, |ω_i| < tol for every mobile grain (fresh rhs evaluation).
   virtual bool at_rest(double t, const double* y, double tol) = 0;
-  virtual BedDiagnostics diagnostics(double t, const double* y) = 0;
+  /// Counts, energies, extremes and what keeps S(rest_tolerance) from holding (a fresh rhs evaluation).
+  virtual BedDiagnostics diagnostics(double t, const double* y, double rest_tolerance) = 0;
   /// Number of contacts (grain–grain and plate) with δ > 0.
   virtual Eigen::Index active_contacts(double t, const double* y) const = 0;
   virtual const PhysicsParams& physics() const = 0;

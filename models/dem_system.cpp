@@ -31,6 +31,7 @@ DemSystem<D>::DemSystem(const PhysicsParams& physics, const Bed& bed, const Mode
   const ContactParams& c = physics.contact;
   friction_ = c.friction > 0 || c.mu_wall() > 0;
   drag_ = physics.fluid.viscosity > 0;
+  drag_rotational_ = friction_ && drag_ && physics.fluid.rotational_drag_on(D);
   flow_speed_ = drag_ ? physics.flow_speed() : 0.0;
   flow_ = flow_speed_ != 0.0;
   const double alpha = physics.fluid.flow_angle_deg * M_PI / 180.0;
@@ -42,6 +43,7 @@ DemSystem<D>::DemSystem(const PhysicsParams& physics, const Bed& bed, const Mode
   plate_law_ = {c.tangential_stiffness, c.stiffness, c.mu_wall()};
 
   mass_.resize(nm), inv_mass_.resize(nm), inv_inertia_.resize(nm), drag_b1_.resize(nm), drag_b2_.resize(nm);
+  drag_b3_.resize(nm);
   test_radius_.resize(nm);
   for (Eigen::Index k = 0; k < nm; ++k) {
     const Eigen::Index g = mobile_grain_[k];
@@ -50,6 +52,7 @@ DemSystem<D>::DemSystem(const PhysicsParams& physics, const Bed& bed, const Mode
     inv_inertia_[k] = 1.0 / bed.inertia[g];
     drag_b1_[k] = physics.drag_linear(2.0 * bed.radius[g]);
     drag_b2_[k] = physics.drag_quadratic(2.0 * bed.radius[g]);
+    drag_b3_[k] = physics.drag_rotational(2.0 * bed.radius[g]);
     test_radius_[k] = bed.radius[g] + a_large_;  // R_i = (σ_i + σ_l)/2 (E22)
   }
   phi_.assign(static_cast<std::size_t>(nm), 0.0);
@@ -285,6 +288,7 @@ void DemSystem<D>::body_forces(double /*t*/, const double* y, double* ydot, Term
   const bool linear = drag_ && (mask & kTermDragLinear);
   const bool forcing = flow_ && (mask & kTermFluidForcing);
   const bool quadratic = drag_ && physics_.dim == 3 && (mask & kTermDragQuadratic);
+  const bool rotational = drag_rotational_ && (mask & kTermDragRotational);
   if (flow_ && (forcing || quadratic)) compute_packing_fractions(y);
   const double g = physics_.grains.gravity;
   for (Eigen::Index k = 0; k < nm; ++k) {
@@ -303,7 +307,11 @@ void DemSystem<D>::body_forces(double /*t*/, const double* y, double* ydot, Term
       }
     }
     f *= inv_mass_[k];
-    if (friction_) Eigen::Map<Spin>(ydot + ow + kS * k) *= inv_inertia_[k];
+    if (friction_) {
+      Eigen::Map<Spin> torque(ydot + ow + kS * k);
+      if (rotational) torque -= drag_b3_[k] * Eigen::Map<const Spin>(y + ow + kS * k);  // E20b
+      torque *= inv_inertia_[k];
+    }
   }
 }
 
@@ -479,6 +487,10 @@ const typename DemSystem<D>::JacobianCache& DemSystem<D>::jacobian_cache(TermMas
     for (int b = 0; b < D; ++b)
       for (int a = 0; a < D; ++a)
         jc.vblock_nz[D * D * m + D * b + a] = nz(ov + D * m + a, ov + D * m + b);
+  if (friction_) {
+    jc.wdiag_nz.resize(static_cast<std::size_t>(kS * nm));
+    for (Eigen::Index k = 0; k < kS * nm; ++k) jc.wdiag_nz[k] = nz(layout_.w.offset + k, layout_.w.offset + k);
+  }
   if (jc.contacts) {
     jc.slot_nz.assign(slots_.size() * kNRows * kNLocal, -1);
     for_each_slot_entry([&](Eigen::Index row, Eigen::Index col, std::size_t q) { jc.slot_nz[q] = nz(row, col); });
@@ -525,6 +537,8 @@ int DemSystem<D>::jacobian_values(double t, const double* y, TermMask mask, doub
           const std::int64_t q = jc.vblock_nz[D * D * m + D * bb + a];
           if (b(a, bb) != 0.0 && q >= 0) values[q] += b(a, bb);
         }
+      if (drag_rotational_ && (mask & kTermDragRotational))  // E20b: ∂(−B3 ω/I)/∂ω
+        for (int a = 0; a < kS; ++a) values[jc.wdiag_nz[kS * m + a]] -= drag_b3_[m] * inv_inertia_[m];
     }
     if (jc.contacts) {
       using Ad = Eigen::AutoDiffScalar<Eigen::Matrix<double, kNLocal, 1>>;
@@ -615,7 +629,11 @@ int DemSystem<D>::jacobian_times(double t, const double* y, const double* v, Ter
         jf += quadratic_drag_block<D>(drag_b2_[m], Vec(fluid - Eigen::Map<const Vec>(y + ov + D * m))) * dv;
       }
       jf *= inv_mass_[m];
-      if (friction_) Eigen::Map<Spin>(jv + ow + kS * m) *= inv_inertia_[m];
+      if (friction_) {
+        Eigen::Map<Spin> jw(jv + ow + kS * m);
+        if (drag_rotational_ && (mask & kTermDragRotational)) jw -= drag_b3_[m] * Eigen::Map<const Spin>(v + ow + kS * m);
+        jw *= inv_inertia_[m];
+      }
     }
     double sum = 0.0;
     for (Eigen::Index k = 0; k < layout_.size(); ++k) sum += jv[k];
@@ -715,16 +733,41 @@ Eigen::Index DemSystem<D>::active_contacts(double t, const double* y) const {
 }
 
 template <int D>
-BedDiagnostics DemSystem<D>::diagnostics(double t, const double* y) {
+BedDiagnostics DemSystem<D>::diagnostics(double t, const double* y, double rest_tolerance) {
   BedDiagnostics d;
   d.n_grains = bed_.n_grains();
   d.n_mobile = layout_.n_mobile;
   d.n_fixed = d.n_grains - d.n_mobile;
   d.n_slots = layout_.n_slots;
-  motion_extremes(t, y, d);
+  motion_extremes(t, y, d);  // leaves ydot in scratch_
+
+  // the grains farthest from S(tol): the largest of |F|/tol, |T|/tol, |v|/tol, |ω|/tol per grain
+  std::vector<BedDiagnostics::Blocker> worst;
+  for (Eigen::Index k = 0; k < layout_.n_mobile; ++k) {
+    BedDiagnostics::Blocker b{bed_.grain_id[mobile_grain_[k]], "", 0.0};
+    auto consider = [&](const char* what, double value) {
+      if (value >= rest_tolerance && value > b.value) b.quantity = what, b.value = value;
+    };
+    consider("|v|", Eigen::Map<const Vec>(y + layout_.v.offset + D * k).norm());
+    consider("|F|", mass_[k] * Eigen::Map<const Vec>(scratch_.data() + layout_.v.offset + D * k).norm());
+    if (friction_) {
+      consider("|w|", Eigen::Map<const Spin>(y + layout_.w.offset + kS * k).norm());
+      consider("|T|", Eigen::Map<const Spin>(scratch_.data() + layout_.w.offset + kS * k).norm() / inv_inertia_[k]);
+    }
+    if (b.value > 0.0) worst.push_back(b);
+  }
+  const std::size_t n_worst = std::min<std::size_t>(5, worst.size());
+  std::partial_sort(worst.begin(), worst.begin() + static_cast<std::ptrdiff_t>(n_worst), worst.end(),
+                    [](const auto& a, const auto& b) { return a.value > b.value; });
+  d.blockers.assign(worst.begin(), worst.begin() + static_cast<std::ptrdiff_t>(n_worst));
+
   const double k_n = physics_.contact.stiffness, k_t = physics_.contact.tangential_stiffness;
-  const models::ContactContext<D> ctx = contact_context(t, kTermAll);
+  models::ContactContext<D> ctx = contact_context(t, kTermAll);
+  ctx.sweep = false;  // zeta_rate is then the raw slip u of E12
+  std::vector<int> n_contacts_of(static_cast<std::size_t>(layout_.n_mobile), 0);
+  std::vector<Vec> normal_of(static_cast<std::size_t>(layout_.n_mobile), Vec::Zero());
   models::SlotGeometry<D, double> g;
+  models::SlotRates<D, double> out;
   for (Eigen::Index s = 0; s < layout_.n_slots; ++s) {
     const Slot& sl = slots_[s];
     const Vec x_i = position(sl.i, sl.gi, y);
@@ -733,11 +776,25 @@ BedDiagnostics DemSystem<D>::diagnostics(double t, const double* y) {
     (sl.plate ? d.n_plate_contacts : d.n_contacts) += 1;
     d.max_overlap = std::max(d.max_overlap, g.delta_value);
     d.elastic_energy += 0.5 * k_n * g.delta_value * g.delta_value;
+    for (const std::int32_t m : {sl.i, sl.j})  // j = −1 for the plate and fixed grains
+      if (m >= 0) ++n_contacts_of[m], normal_of[m] = g.n;
     if (friction_) {
       const Eigen::Map<const Vec> z(y + layout_.xi.offset + D * s);
-      d.elastic_energy += 0.5 * k_t * (z - z.dot(g.n) * g.n).squaredNorm();
+      const Vec z_t = z - z.dot(g.n) * g.n;
+      d.elastic_energy += 0.5 * k_t * z_t.squaredNorm();
+      if (sl.mu > 0.0) {
+        eval_slot<double>(static_cast<std::size_t>(s), ctx, y, [](double&, int, Eigen::Index) {}, out);
+        d.max_slip_speed = std::max(d.max_slip_speed, out.zeta_rate.norm());
+        if (k_t * z_t.norm() >= sl.mu * k_n * g.delta_value * (1.0 - 1e-12)) ++d.n_at_cap;  // E11 cap
+      }
     }
   }
+  if constexpr (D == 3)  // in 2D ω is normal to the plane, so ω·n = 0 for every contact
+    if (friction_)
+      for (Eigen::Index k = 0; k < layout_.n_mobile; ++k)
+        if (n_contacts_of[k] == 1 &&
+            std::abs(Eigen::Map<const Spin>(y + layout_.w.offset + kS * k).dot(normal_of[k])) >= rest_tolerance)
+          ++d.n_single_contact_spinners;
   const Bed bed = bed_at(t, y);
   d.bed_height = probe_bed_height(bed, physics_.box_length);
   double grains = 0.0;

@@ -15,10 +15,13 @@
 //  - φ_i (E22) is evaluated in every rhs call, only when the fluid moves (v_f0 ≠ 0); at rest f(φ) is unused.
 //  - an overlap above overlap_limit or a stage displacement above skin/2 returns "recoverable" (+1).
 //
+//  - the rotational drag T_f = −B3 ω (E20b) acts only when the state has spins and ν > 0 (term
+//    kTermDragRotational, implicit by default with the linear drag).
+//
 // Jacobian (SPEC §11 IMEX): J = ∂f_mask/∂y in CSC. The pattern is built once per mask and rebuild: for every
 // slot, rows (v, ω of its mobile grains, ζ_slot) × columns (x, v, ω of its mobile grains, ζ_slot), whether the
 // pair is in contact or not (entries of separated pairs hold 0), plus (x_k, v_k) for the kinematics, the v
-// blocks of the drag and the whole diagonal. Values of a slot are the forward-mode AD derivative
+// blocks of the drag and the whole diagonal (which holds the rotational drag −B3/I). Values of a slot are the forward-mode AD derivative
 // (Eigen::AutoDiffScalar, one direction per local variable) of the same slot_kernel() the rhs runs, so J is the
 // exact derivative of the branch (contact, stick/slip, E13b sweep) the rhs takes at y. jacobian_times() runs the
 // kernel with one AD direction (v) per slot, so it equals J·v up to rounding.
@@ -68,7 +71,7 @@ class DemSystem final : public DemModel {
   std::vector<double> initial_state() const override { return initial_state_; }
   Bed bed_at(double t, const double* y) const override;
   bool at_rest(double t, const double* y, double tol) override;
-  BedDiagnostics diagnostics(double t, const double* y) override;
+  BedDiagnostics diagnostics(double t, const double* y, double rest_tolerance) override;
   Eigen::Index active_contacts(double t, const double* y) const override;
   const PhysicsParams& physics() const override { return physics_; }
 
@@ -101,6 +104,7 @@ class DemSystem final : public DemModel {
     std::vector<std::int64_t> slot_nz;     ///< n_slots × kNRows × kNLocal, −1 where row or variable is absent
     std::vector<std::int64_t> kin_nz;      ///< per x component: nz of (x_k, v_k)
     std::vector<std::int64_t> vblock_nz;   ///< per mobile grain D × D (column-major): nz of (v_k, v_k) entries
+    std::vector<std::int64_t> wdiag_nz;    ///< per ω component: nz of (ω_k, ω_k) (rotational drag, E20b)
   };
 
   Eigen::Index local_variable(const Slot& s, std::size_t k, int c) const;  ///< state index or −1
@@ -134,9 +138,10 @@ class DemSystem final : public DemModel {
   Eigen::Matrix<double, D, Eigen::Dynamic> fixed_x_;   ///< positions of all grains at construction (fixed ones used)
   std::vector<std::int32_t> state_index_;     ///< grain → mobile index, −1 if fixed (n_grains)
   std::vector<std::int32_t> mobile_grain_;    ///< mobile index → grain (n_mobile)
-  Eigen::VectorXd mass_, inv_mass_, inv_inertia_, drag_b1_, drag_b2_, test_radius_;  ///< per mobile grain
+  Eigen::VectorXd mass_, inv_mass_, inv_inertia_, drag_b1_, drag_b2_, drag_b3_, test_radius_;  ///< per mobile grain
   bool friction_ = false;                     ///< ω and ζ are in the state
   bool drag_ = false;                         ///< ν > 0
+  bool drag_rotational_ = false;              ///< E20b: spins in the state, ν > 0 and fluid.rotational_drag on
   bool flow_ = false;                         ///< v_f0 ≠ 0: φ_i and f(φ) needed
   double flow_speed_ = 0.0;                   ///< v_f0 (E28)
   Vec flow_dir_ = Vec::Zero();                ///< r̂_f (E21)

@@ -70,6 +70,7 @@ constexpr KeySpec kSchema[] = {
     {"fluid.phi_t_3d", Kind::Float},
     {"fluid.phi_m_3d", Kind::Float},
     {"fluid.clamp_3d", Kind::Bool},
+    {"fluid.rotational_drag", Kind::String},
     {"plate.vibrate", Kind::Bool},
     {"plate.amplitude", Kind::Float},
     {"plate.frequency", Kind::Float},
@@ -128,6 +129,7 @@ constexpr TermName kTermNames[] = {
     {"normal_dashpot", kTermNormalDashpot}, {"tangential", kTermTangential},
     {"gravity", kTermGravity},             {"drag_linear", kTermDragLinear},
     {"drag_quadratic", kTermDragQuadratic}, {"fluid_forcing", kTermFluidForcing},
+    {"drag_rotational", kTermDragRotational},
 };
 
 // ---------------------------------------------------------------------------------------------------------
@@ -521,6 +523,10 @@ SceneConfig parse_config(const std::string& text, const std::string& origin) {
   r.read("fluid.phi_m_3d", fl.phi_m_3d);
   c.fraction("fluid.phi_m_3d", fl.phi_m_3d);
   r.read("fluid.clamp_3d", fl.clamp_3d);
+  if (r.read("fluid.rotational_drag", s)) {
+    static constexpr RotationalDrag kForms[] = {RotationalDrag::Auto, RotationalDrag::On, RotationalDrag::Off};
+    fl.rotational_drag = kForms[c.one_of("fluid.rotational_drag", s, {"auto", "on", "off"})];
+  }
 
   // [plate] (E17, P1)
   PlateParams& pl = p.plate;
@@ -709,7 +715,7 @@ n_grains = 800                     # N; even for a lattice: N/2 small + N/2 larg
 seed = 1                           # seed of the random species permutation (P0); identifies the bed
 lattice_factor = 1.01              # l_c = lattice_factor * sigma_l (P0), >= 1 so sites do not overlap
 sites_x = 0                        # lattice sites along x (and y in 3D); 0 = 200 (2D) or 13 (3D)
-velocity_noise = 0.0               # initial velocity components uniform in [-s, s] (seeded; 0 = SPEC P0 at rest)
+velocity_noise = 1e-3              # initial velocity components uniform in [-s, s] (seeded, P0); 0 = perfect columns
 
 [grains]
 size_ratio = 0.0                   # sigma_l/sigma_s; 0 = 1.4 (2D) or 1.2 (3D) (SPEC §1)
@@ -734,6 +740,7 @@ phi_m_2d = 0.5                     # phi_m of f_2D (E25)
 phi_t_3d = 0.38                    # phi_t of f_3D (E26), < phi_m_3d
 phi_m_3d = 0.5                     # phi_m of f_3D (E26)
 clamp_3d = true                    # clamp f_3D at 0 (E26)
+rotational_drag = "auto"           # E20b torque -B3 w, B3 = B1 sigma^2/3: "auto" (on in 3D, off in 2D) | "on" | "off"
 
 [plate]
 vibrate = false                    # vibrate the bottom plate z_b = z0 sin(w_b t) (E17, P1); false = static plate
@@ -757,7 +764,7 @@ max_steps = 100000000              # steps per advance call
 fixed_step = false                 # ARKODE fixed-step mode with step dt
 root_events = false                # locate contact onset/release (delta = 0) by root finding
 linear_solver = "klu"              # implicit solves: "klu" (sparse direct) or "spgmr" (matrix-free Krylov)
-implicit_terms = ["kinematics", "normal_spring", "normal_dashpot", "tangential", "drag_linear"]  # IMEX f_I (§11)
+implicit_terms = ["kinematics", "normal_spring", "normal_dashpot", "tangential", "drag_linear", "drag_rotational"]  # IMEX f_I (§11)
 post_step_truncation = false       # ARKODE: apply E13a after each step (voids error control; default E13b)
 
 [neighbor]

@@ -22,9 +22,9 @@ struct BedSpec {
   std::uint64_t seed = 1;          ///< random species permutation (P0); identifies the bed
   double lattice_factor = 1.01;    ///< l_c = lattice_factor · σ_l
   int sites_x = 0;                 ///< lattice sites along x (and y in 3D); 0 = 200 (2D) or 13 (3D)
-  /// [C] initial velocity components uniform in [−s, s] (seeded). SPEC P0 starts at rest (s = 0), and a
-  /// square lattice at rest only ever moves vertically: its columns never break, even under P1 vibration.
-  double velocity_noise = 0.0;
+  /// [C, decided] initial velocity components uniform in [−s, s] (seeded), P0. A square lattice at rest
+  /// only ever moves vertically, so s = 0 keeps perfect columns even under P1 vibration.
+  double velocity_noise = 1e-3;
 };
 
 /// Time integrator and its settings.

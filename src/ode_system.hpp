@@ -29,14 +29,15 @@ enum Term : unsigned {
   kTermDragLinear = 1u << 5,       ///< −B1 v (E20, the part linear in v)
   kTermDragQuadratic = 1u << 6,    ///< B2 |w| w (E20)
   kTermFluidForcing = 1u << 7,     ///< +B1 v_f0 f(φ) r̂_f (E20, the part independent of v)
-  kTermAll = 0xffu,
+  kTermDragRotational = 1u << 8,   ///< −B3 ω (E20b), only with spins in the state and ν > 0
+  kTermAll = 0x1ffu,
 };
 using TermMask = unsigned;
 
-/// SPEC §11 default IMEX split: contact springs, dashpots, tangential springs, linear drag and the
-/// kinematics implicit; gravity, fluid forcing and quadratic drag explicit.
-constexpr TermMask kDefaultImplicitTerms =
-    kTermKinematics | kTermNormalSpring | kTermNormalDashpot | kTermTangential | kTermDragLinear;
+/// SPEC §11 default IMEX split: contact springs, dashpots, tangential springs, linear and rotational drag
+/// and the kinematics implicit; gravity, fluid forcing and quadratic drag explicit.
+constexpr TermMask kDefaultImplicitTerms = kTermKinematics | kTermNormalSpring | kTermNormalDashpot |
+                                           kTermTangential | kTermDragLinear | kTermDragRotational;
 
 /// Rhs return codes (ARKODE convention).
 enum RhsStatus : int { kRhsOk = 0, kRhsRecoverable = 1, kRhsFatal = -1 };

@@ -12,6 +12,7 @@ namespace dem {
 enum class Restitution { Paper, Exact };        ///< E10 γ as printed (e ≈ 4.8e-5) or inverted exactly (e = e_n)
 enum class RollingTerm { Weighted, Mean };      ///< E12 W_ij = (a_iω_i + a_jω_j)/σ_ij, or ½(ω_i + ω_j)
 enum class CoulombForm { Discrete, Continuous };  ///< E13a (clip after a step) or E13b (sweeping process)
+enum class RotationalDrag { Auto, On, Off };    ///< E20b: auto = on in 3D, off in 2D
 
 /// Contact, gravity and grain parameters (SPEC §1, §3, §4).
 struct ContactParams {
@@ -45,6 +46,12 @@ struct FluidParams {
   double phi_t_3d = 0.38;
   double phi_m_3d = 0.5;
   bool clamp_3d = true;          ///< E26 clamp at 0 (C)
+  RotationalDrag rotational_drag = RotationalDrag::Auto;  ///< E20b T_f = −B3 ω [C, decided]
+
+  /// E20b applies in dimension dim (it also needs ν > 0 and spins in the state; see DemSystem)
+  bool rotational_drag_on(int dim) const {
+    return rotational_drag == RotationalDrag::On || (rotational_drag == RotationalDrag::Auto && dim == 3);
+  }
 };
 
 /// The bottom plate (E17): z_b(t) = z0 sin(ω_b t) while vibrating (t < vibration_end), else 0.
@@ -96,6 +103,8 @@ struct PhysicsParams {
   double drag_quadratic(double sigma) const {
     return dim == 3 ? M_PI * fluid_density() * sigma * sigma / 20.0 * (fluid.viscosity > 0 ? 1.0 : 0.0) : 0.0;
   }
+  /// E20b: B3 = B1 σ²/3, Stokes's rotational drag 8πρ_fν a³ on a sphere written through B1
+  double drag_rotational(double sigma) const { return drag_linear(sigma) * sigma * sigma / 3.0; }
   /// E28: v_f0 from Θ, cancellation-free; uses the small grain (σ_s = m_s = 1).
   double flow_speed() const {
     const double c = 1.5 * fluid.shields * 1.0 * grains.gravity;

@@ -24,7 +24,8 @@ int inspect_state(const std::string& path) {
   options.skin = config.neighbor.skin;
   std::unique_ptr<DemModel> model = DemModel::create(config.physics, bed, options);
   const std::vector<double> y = model->initial_state();
-  const BedDiagnostics d = model->diagnostics(bed.time, y.data());
+  const double tol = config.run.stop_tolerance;
+  const BedDiagnostics d = model->diagnostics(bed.time, y.data(), tol);
   std::printf("file             %s\n", path.c_str());
   std::printf("code version     %s\n", meta.code_version.c_str());
   std::printf("dimension        %d\n", bed.dim);
@@ -41,7 +42,8 @@ int inspect_state(const std::string& path) {
   std::printf("kinetic energy   %.6e\n", d.kinetic_energy);
   std::printf("elastic energy   %.6e\n", d.elastic_energy);
   std::printf("max overlap      %.6e\n", d.max_overlap);
-  std::printf("max |F|, |v|     %.3e, %.3e\n", d.max_force, d.max_speed);
+  std::printf("at rest          %s\n", model->at_rest(bed.time, y.data(), tol) ? "yes: S(tol) holds" : "no: S(tol) fails");
+  std::printf("%s", format_rest_report(d, tol).c_str());
   std::printf("%s", meta.stats.format().c_str());
   return 0;
 }

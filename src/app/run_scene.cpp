@@ -56,6 +56,31 @@ std::string format_duration(double s) {
 
 }  // namespace
 
+std::string format_rest_report(const BedDiagnostics& d, double tol) {
+  std::string out;
+  char buf[256];
+  std::snprintf(buf, sizeof buf, "max |F|, |T|      %.3e, %.3e   (S tolerance %.3g)\nmax |v|, |w|      %.3e, %.3e\n",
+                d.max_force, d.max_torque, tol, d.max_speed, d.max_spin);
+  out += buf;
+  std::snprintf(buf, sizeof buf,
+                "contacts at cap   %lld (K_t|xi_t| >= mu K delta), largest slip speed %.3e\n"
+                "single-contact spinners %lld (|w.n| >= tol on a grain's only contact)\n",
+                static_cast<long long>(d.n_at_cap), d.max_slip_speed,
+                static_cast<long long>(d.n_single_contact_spinners));
+  out += buf;
+  if (d.blockers.empty()) {
+    out += "holding S back    none (S holds)\n";
+  } else {
+    out += "holding S back   ";
+    for (const BedDiagnostics::Blocker& b : d.blockers) {
+      std::snprintf(buf, sizeof buf, " id %lld %s = %.2e;", static_cast<long long>(b.grain_id), b.quantity, b.value);
+      out += buf;
+    }
+    out += "\n";
+  }
+  return out;
+}
+
 double default_time_step(const PhysicsParams& physics) {
   return M_PI * std::sqrt(0.5 / physics.contact.stiffness) / 50.0;
 }
@@ -147,16 +172,30 @@ int run_scene(SceneConfig config, const RunOptions& options) {
   bool at_rest = false;
   double max_overlap_seen = 0.0;
   bool warned_overlap = false;
+  const double tol = config.run.stop_tolerance, dt_check = config.run.check_interval;
+  const PlateParams& plate = config.physics.plate;
+  long long checks_done = 0;  // check times are t0 + k·Δt_chk (§8.0)
   try {
     while (integrator->time() < t_end) {
-      const double t_next = std::min(t_end, integrator->time() + config.run.check_interval);
-      integrator->advance_to(t_next);
+      // a check never ends a step: advance past the next check time, cutting steps only at t_end and at
+      // the end of the plate's vibration (a discontinuity of the rhs) (§8.0)
+      const double t_now = integrator->time();
+      const double t_stop = plate.active(t_now) && plate.vibration_end < t_end ? plate.vibration_end : t_end;
+      double t_check = t0 + static_cast<double>(checks_done + 1) * dt_check;
+      if (t_check <= t_now) {  // skip check times the last step jumped over
+        checks_done = static_cast<long long>(std::floor((t_now - t0) / dt_check));
+        t_check = t0 + static_cast<double>(checks_done + 1) * dt_check;
+      }
+      if (!(t_check > t_now))
+        throw ConfigError(error_message("key 'run.check_interval' = ", dt_check, ": does not advance t = ", t_now));
+      integrator->advance_past(std::min(t_check, t_stop), t_stop);
       const double t = integrator->time();
+      checks_done = static_cast<long long>(std::floor((t - t0) / dt_check));
       const double* y = integrator->state().data();
-      at_rest = model->at_rest(t, y, config.run.stop_tolerance);
+      at_rest = model->at_rest(t, y, tol);
       const double wall = seconds_since(start);
       if (!options.quiet && (seconds_since(last_progress) >= config.run.progress_interval || at_rest || t >= t_end)) {
-        const BedDiagnostics d = model->diagnostics(t, y);
+        const BedDiagnostics d = model->diagnostics(t, y, tol);
         max_overlap_seen = std::max(max_overlap_seen, d.max_overlap);
         if (!warned_overlap && d.max_overlap > config.run.overlap_warn) {
           std::fprintf(stderr, "demark: warning: overlap %.3g exceeds run.overlap_warn = %.3g (SPEC §12.1)\n",
@@ -164,9 +203,12 @@ int run_scene(SceneConfig config, const RunOptions& options) {
           warned_overlap = true;
         }
         const double rate = (t - t0) / std::max(wall, 1e-9);
-        std::fprintf(stderr, "  t = %-11.6g  rate = %.4g t.u./s  ETA %s  KE = %.3e  |F|max = %.2e  |v|max = %.2e  overlap %.3g\n",
-                     t, rate, format_duration((t_end - t) / rate).c_str(), d.kinetic_energy, d.max_force, d.max_speed,
-                     d.max_overlap);
+        std::fprintf(stderr,
+                     "  t = %-11.6g  rate = %.4g t.u./s  ETA %s  KE = %.3e  |F|,|T|,|v|,|w| max = %.2e %.2e %.2e "
+                     "%.2e  at cap %lld  slip %.2e  spinners %lld  overlap %.3g\n",
+                     t, rate, format_duration((t_end - t) / rate).c_str(), d.kinetic_energy, d.max_force,
+                     d.max_torque, d.max_speed, d.max_spin, static_cast<long long>(d.n_at_cap), d.max_slip_speed,
+                     static_cast<long long>(d.n_single_contact_spinners), d.max_overlap);
         last_progress = Clock::now();
       }
       if (config.run.checkpoint_interval > 0 && seconds_since(last_checkpoint) >= config.run.checkpoint_interval) {
@@ -187,15 +229,17 @@ int run_scene(SceneConfig config, const RunOptions& options) {
   std::filesystem::remove(checkpoint, ec);  // the output supersedes it
 
   const double t = integrator->time();
-  const BedDiagnostics d = model->diagnostics(t, integrator->state().data());
+  const BedDiagnostics d = model->diagnostics(t, integrator->state().data(), tol);
   const RunStats stats = run_stats();
-  std::printf("t = %.6g (%s), wall %.3f s\n", t, at_rest ? "at rest: S(tol) holds" : "not at rest", seconds_since(start));
+  std::printf("t = %.6g (%s), wall %.3f s\n", t, at_rest ? "at rest: S(tol) holds" : "not at rest: S(tol) fails",
+              seconds_since(start));
   std::printf("grains %lld (mobile %lld), contacts %lld + %lld on the plate, bed height %.4f, packing %.4f\n",
               static_cast<long long>(d.n_grains), static_cast<long long>(d.n_mobile),
               static_cast<long long>(d.n_contacts), static_cast<long long>(d.n_plate_contacts), d.bed_height,
               d.packing_fraction);
   std::printf("kinetic energy %.6e, elastic energy %.6e, max overlap %.6e\n", d.kinetic_energy, d.elastic_energy,
               d.max_overlap);
+  std::printf("%s", format_rest_report(d, tol).c_str());
   std::printf("%s", stats.format().c_str());
   std::printf("state written to %s\n", output.c_str());
   return 0;

@@ -230,7 +230,7 @@ VibratedRun vibrated(const std::string& method, int rebuild_every, int steps, do
     last_active = active;
     out.min_active = std::min(out.min_active, active);
     out.max_active = std::max(out.max_active, active);
-    out.max_speed = std::max(out.max_speed, r.model->diagnostics(r.integrator->time(), r.y()).max_speed);
+    out.max_speed = std::max(out.max_speed, r.model->diagnostics(r.integrator->time(), r.y(), 1e-10).max_speed);
   }
   return out;
 }
@@ -291,9 +291,8 @@ BOOST_AUTO_TEST_CASE(huge_fixed_step_fails_cleanly) {
   fs::create_directories(dir);
   const std::string out = (dir / "out.h5").string(), err = (dir / "stderr").string();
   { std::ofstream(out) << "sentinel"; }
-  // 40 grains at rest on the lattice; the first step is cut to the check interval (t = 10) by tstop and is
-  // accepted (no contacts yet); the next puts a stage at t = 18 with overlaps above run.overlap_limit → +1,
-  // fatal in fixed-step mode
+  // 40 grains on the lattice; checks never cut a step (SPEC §8.0), so the first step is the whole h = 50,
+  // whose stage at t = 40 is refused by the rhs (+1), fatal in fixed-step mode: the last accepted state is t = 0
   const std::string cmd = std::string("'") + DEM_BINARY +
                           "' run --set bed.n_grains=40 --set bed.sites_x=10 --set integrator.method=erk"
                           " --set integrator.fixed_step=true --set integrator.dt=50 --set run.t_end=1000"
@@ -304,7 +303,7 @@ BOOST_AUTO_TEST_CASE(huge_fixed_step_fails_cleanly) {
   BOOST_TEST(status == 2);
   BOOST_TEST(text.find("ERKStepEvolve failed with ARK_UNREC_RHSFUNC_ERR") != std::string::npos);
   BOOST_TEST(text.find("recoverable RHS failure in fixed-step mode") != std::string::npos);
-  BOOST_TEST(text.find("at t = 10 (last accepted") != std::string::npos);
+  BOOST_TEST(text.find("at t = 0 (last accepted; ARKODE at t = 40)") != std::string::npos);
   BOOST_TEST(text.find("attempted step h = 50") != std::string::npos);
   BOOST_TEST(read_text(out) == "sentinel");  // the output is left untouched
   BOOST_TEST(fs::exists(out + ".failed.h5"));
@@ -312,7 +311,7 @@ BOOST_AUTO_TEST_CASE(huge_fixed_step_fails_cleanly) {
                                    (dir / "inspect").string() + "' 2>&1");
   const std::string shown = read_text((dir / "inspect").string());
   BOOST_TEST(inspect == 0);
-  BOOST_TEST(shown.find("time             10") != std::string::npos, shown);
+  BOOST_TEST(shown.find("time             0\n") != std::string::npos, shown);
   std::error_code ec;
   fs::remove_all(dir, ec);
 }

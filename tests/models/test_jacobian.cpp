@@ -45,9 +45,10 @@ struct Pile {
 };
 
 /// 50 grains: 10 × 5 in 2D, 5 × 5 × 2 in 3D (see the header comment).
-Pile make_pile(int dim, std::mt19937& rng, double shields = 0.0) {
+Pile make_pile(int dim, std::mt19937& rng, double shields = 0.0, RotationalDrag rotational = RotationalDrag::Auto) {
   Pile p;
   p.physics = isolated_physics(dim);
+  p.physics.fluid.rotational_drag = rotational;  // E20b: auto = on in 3D
   p.physics.grains.gravity = PhysicsParams().grains.gravity;
   p.physics.fluid.viscosity = 0.1;
   p.physics.fluid.shields = shields;
@@ -151,8 +152,9 @@ struct Fixture {
   Pile pile;
   DemSystem<D> model;
   std::vector<double> y;
-  explicit Fixture(unsigned seed = D == 2 ? 20240611u : 777u, double shields = 0.0)
-      : rng(seed), pile(make_pile(D, rng, shields)), model(pile.physics, pile.bed, ModelOptions{}),
+  explicit Fixture(unsigned seed = D == 2 ? 20240611u : 777u, double shields = 0.0,
+                   RotationalDrag rotational = RotationalDrag::Auto)
+      : rng(seed), pile(make_pile(D, rng, shields, rotational)), model(pile.physics, pile.bed, ModelOptions{}),
         y(model.initial_state()) {
     randomise_history(model, pile, y, rng);
   }
@@ -275,10 +277,37 @@ BOOST_AUTO_TEST_CASE(single_terms) {
   Fixture<3> f3;
   for (TermMask mask : {unsigned(kTermKinematics), unsigned(kTermNormalSpring), unsigned(kTermNormalDashpot),
                         unsigned(kTermTangential), unsigned(kTermGravity), unsigned(kTermDragLinear),
-                        unsigned(kTermDragQuadratic), unsigned(kTermNormalSpring | kTermTangential)}) {
+                        unsigned(kTermDragQuadratic), unsigned(kTermDragRotational),
+                        unsigned(kTermNormalSpring | kTermTangential)}) {
     check_mask(f2, mask);
     check_mask(f3, mask);
   }
+}
+
+// E20b: the rotational drag −B3 ω/I sits on the ω diagonal (3D auto, 2D "on"); "off" (and 2D auto) has none
+BOOST_AUTO_TEST_CASE(rotational_drag_term) {
+  Fixture<2> on2(20240611u, 0.0, RotationalDrag::On), off2(20240611u, 0.0, RotationalDrag::Auto);
+  Fixture<3> on3, off3(777u, 0.0, RotationalDrag::Off);
+  auto w_diagonal = [](auto& f) {  // the largest |J_kk| over the ω components, from the analytic values
+    auto& m = f.model;
+    const CscPattern& p = m.jacobian_pattern(kTermDragRotational);
+    std::vector<double> values(static_cast<std::size_t>(p.nnz()));
+    BOOST_REQUIRE_EQUAL(m.jacobian_values(0.0, f.y.data(), kTermDragRotational, values.data()), 0);
+    double largest = 0, smallest = 1e300;
+    for (Eigen::Index k = m.layout().w.offset; k < m.layout().w.end(); ++k)
+      for (std::int64_t q = p.col_ptr[k]; q < p.col_ptr[k + 1]; ++q)
+        if (p.row_idx[q] == k) largest = std::max(largest, -values[q]), smallest = std::min(smallest, -values[q]);
+    return std::make_pair(smallest, largest);
+  };
+  // unit spheres and disks of this pile: B3/I = (B1 σ²/3)/(m σ²/10) = 1.2·10/3 = 4 (3D), (0.8/3)·8 = 2.133 (2D)
+  BOOST_TEST(w_diagonal(on3).first == 4.0, tt::tolerance(1e-12));
+  BOOST_TEST(w_diagonal(on3).second == 4.0, tt::tolerance(1e-12));
+  BOOST_TEST(w_diagonal(on2).first == 0.8 / 3 * 8, tt::tolerance(1e-12));
+  BOOST_TEST(w_diagonal(off3).second == 0.0);
+  BOOST_TEST(w_diagonal(off2).second == 0.0);
+  check_mask(on2, kTermDragRotational);
+  check_mask(on2, kDefaultImplicitTerms);
+  check_mask(on3, kTermDragRotational);
 }
 
 // under flow the fluid forcing has no Jacobian; quadratic drag ignores ∂φ/∂x, so only its v columns are checked

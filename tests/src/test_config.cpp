@@ -295,10 +295,11 @@ BOOST_AUTO_TEST_CASE(implicit_terms_to_mask) {
              (dem::kTermGravity | dem::kTermFluidForcing));
   BOOST_TEST(parse("[integrator]\nimplicit_terms = []").integrator.implicit_terms == 0u);
   BOOST_TEST(parse("[integrator]\nimplicit_terms = [\"kinematics\", \"normal_spring\", \"normal_dashpot\", "
-                   "\"tangential\", \"gravity\", \"drag_linear\", \"drag_quadratic\", \"fluid_forcing\"]")
+                   "\"tangential\", \"gravity\", \"drag_linear\", \"drag_quadratic\", \"fluid_forcing\", "
+                   "\"drag_rotational\"]")
                  .integrator.implicit_terms == dem::kTermAll);
   BOOST_TEST(parse("[integrator]\nimplicit_terms = [\"drag_linear\", \"tangential\", \"normal_dashpot\", "
-                   "\"normal_spring\", \"kinematics\"]")
+                   "\"normal_spring\", \"kinematics\", \"drag_rotational\"]")
                  .integrator.implicit_terms == dem::kDefaultImplicitTerms);
 }
 

@@ -39,7 +39,15 @@ BOOST_AUTO_TEST_CASE(p0_lattice_2d_and_3d) {
         min_gap = std::min(min_gap, (b.x.col(i) - b.x.col(j)).norm() - b.radius[i] - b.radius[j]);
     }
     BOOST_TEST(min_gap >= l_c - sigma_l - 1e-12);
-    BOOST_TEST(b.v.isZero(0.0));  // P0 starts at rest
+    // P0 [C, decided]: velocity components uniform in [−s, s], s = 1e-3 by default; s = 0 starts at rest
+    const double s = c.bed.velocity_noise;
+    BOOST_TEST(s == 1e-3);
+    BOOST_TEST(b.v.cwiseAbs().maxCoeff() <= s);
+    BOOST_TEST(b.v.cwiseAbs().maxCoeff() > 0.99 * s);            // 800·d draws fill the interval
+    BOOST_TEST(std::abs(b.v.mean()) < 0.1 * s);  // centred: the mean of 1600–2400 draws has σ ≈ 0.014 s
+    SceneConfig at_rest = c;
+    at_rest.bed.velocity_noise = 0.0;
+    BOOST_TEST(make_lattice_bed(at_rest).v.isZero(0.0));
   }
 }
 
