@@ -101,6 +101,7 @@ constexpr KeySpec kSchema[] = {
     {"run.output", Kind::String},
     {"run.checkpoint_interval", Kind::Float},
     {"run.progress_interval", Kind::Float},
+    {"run.history_interval", Kind::Float},
     {"run.overlap_warn", Kind::Float},
     {"run.overlap_limit", Kind::Float},
 };
@@ -591,6 +592,8 @@ SceneConfig parse_config(const std::string& text, const std::string& origin) {
   c.non_negative("run.checkpoint_interval", run.checkpoint_interval);
   r.read("run.progress_interval", run.progress_interval);
   c.non_negative("run.progress_interval", run.progress_interval);
+  r.read("run.history_interval", run.history_interval);
+  c.non_negative("run.history_interval", run.history_interval);
   r.read("run.overlap_warn", run.overlap_warn);
   c.positive("run.overlap_warn", run.overlap_warn);
   r.read("run.overlap_limit", run.overlap_limit);
@@ -779,6 +782,7 @@ check_interval = 10.0              # Delta t_chk between stopping tests [time] (
 output = "runs/default/bed.h5"     # final state file (HDF5)
 checkpoint_interval = 600.0        # wall-clock seconds between checkpoints; 0 = never
 progress_interval = 10.0           # wall-clock seconds between progress lines on stderr
+history_interval = 0.0             # simulated time between rows of <output>.history.csv (rest report); 0 = none
 overlap_warn = 0.1                 # warn when the largest overlap exceeds this [sigma_s] (§12.1)
 overlap_limit = 0.5                # the rhs reports "recoverable" above this overlap [sigma_s]
 )";

@@ -62,6 +62,7 @@ struct RunSettings {
   std::string output = "bed.h5";   ///< final state file
   double checkpoint_interval = 600.0;  ///< wall seconds between checkpoints (0 = never)
   double progress_interval = 10.0;     ///< wall seconds between progress lines on stderr
+  double history_interval = 0.0;       ///< simulated time between rows of <output>.history.csv (0 = none)
   double overlap_warn = 0.1;       ///< warn when the largest overlap exceeds this [σ_s] (SPEC §12.1)
   double overlap_limit = 0.5;      ///< rhs returns "recoverable" above this overlap [σ_s]
 };

@@ -175,6 +175,31 @@ int run_scene(SceneConfig config, const RunOptions& options) {
   const double tol = config.run.stop_tolerance, dt_check = config.run.check_interval;
   const PlateParams& plate = config.physics.plate;
   long long checks_done = 0;  // check times are t0 + k·Δt_chk (§8.0)
+  // the rest report as a time series: one row at the first check at or after each multiple of history_interval
+  const std::string history_path = output + ".history.csv";
+  std::FILE* history = nullptr;
+  double next_history = t0;
+  if (config.run.history_interval > 0) {
+    const bool append = !options.resume.empty() && std::filesystem::exists(history_path);
+    history = std::fopen(history_path.c_str(), append ? "a" : "w");
+    if (!history) throw FileError(error_message("cannot write the history file '", history_path, "'"));
+    if (!append)
+      std::fprintf(history, "t,wall_s,kinetic_energy,max_force,max_torque,max_speed,max_spin,contacts,plate_contacts,"
+                            "at_cap,max_slip_speed,single_contact_spinners,bed_height,packing_fraction,max_overlap\n");
+  }
+  struct FileCloser {
+    std::FILE*& f;
+    ~FileCloser() { if (f) std::fclose(f); }
+  } close_history{history};
+  auto write_history = [&](double t, const BedDiagnostics& d) {
+    std::fprintf(history, "%.9g,%.4f,%.6e,%.6e,%.6e,%.6e,%.6e,%lld,%lld,%lld,%.6e,%lld,%.6f,%.6f,%.6e\n", t,
+                 seconds_since(start), d.kinetic_energy, d.max_force, d.max_torque, d.max_speed, d.max_spin,
+                 static_cast<long long>(d.n_contacts), static_cast<long long>(d.n_plate_contacts),
+                 static_cast<long long>(d.n_at_cap), d.max_slip_speed,
+                 static_cast<long long>(d.n_single_contact_spinners), d.bed_height, d.packing_fraction,
+                 d.max_overlap);
+    std::fflush(history);
+  };
   try {
     while (integrator->time() < t_end) {
       // a check never ends a step: advance past the next check time, cutting steps only at t_end and at
@@ -193,6 +218,11 @@ int run_scene(SceneConfig config, const RunOptions& options) {
       checks_done = static_cast<long long>(std::floor((t - t0) / dt_check));
       const double* y = integrator->state().data();
       at_rest = model->at_rest(t, y, tol);
+      if (history && (t >= next_history || at_rest || t >= t_end)) {
+        write_history(t, model->diagnostics(t, y, tol));
+        const double h = config.run.history_interval;
+        next_history = t0 + (std::floor((t - t0) / h) + 1.0) * h;
+      }
       const double wall = seconds_since(start);
       if (!options.quiet && (seconds_since(last_progress) >= config.run.progress_interval || at_rest || t >= t_end)) {
         const BedDiagnostics d = model->diagnostics(t, y, tol);
