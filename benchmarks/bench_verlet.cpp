@@ -10,11 +10,13 @@
 
 #include "dem_model.hpp"
 #include "errors.hpp"
+#include "float_env.hpp"
 #include "integrator.hpp"
 #include "run_scene.hpp"
 #include "state_file.hpp"
 
 int main(int argc, char** argv) {
+  dem::flush_subnormals_to_zero();  // as demark does
   CLI::App app{"Verlet throughput (ns per grain-step) on a saved bed"};
   std::string path, method = "verlet";
   long steps = 20000;

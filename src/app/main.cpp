@@ -10,10 +10,12 @@
 
 #include "config.hpp"
 #include "errors.hpp"
+#include "float_env.hpp"
 #include "inspect.hpp"
 #include "run_scene.hpp"
 
 int main(int argc, char** argv) {
+  dem::flush_subnormals_to_zero();
   CLI::App app{"demark: DEM of granular beds sheared by a model fluid, for comparing time integrators"};
   app.require_subcommand(1);
 
