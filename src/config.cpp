@@ -576,7 +576,7 @@ SceneConfig parse_config(const std::string& text, const std::string& origin) {
   c.positive("neighbor.skin", nb.skin);
   r.read("neighbor.rebuild_every", nb.rebuild_every);
   c.require(nb.rebuild_every >= 0, "neighbor.rebuild_every", std::int64_t{nb.rebuild_every},
-            "must be >= 0 (0 = on displacement > skin/2)");
+            "must be >= 0 (0 = on displacement > 0.4 skin)");
 
   // [run]
   r.read("run.t_end", run.t_end);
@@ -772,7 +772,7 @@ post_step_truncation = false       # ARKODE: apply E13a after each step (voids e
 
 [neighbor]
 skin = 0.3                         # neighbour-list skin [sigma_s]; slots cover pairs within cut-off + skin
-rebuild_every = 0                  # 0 = rebuild when a displacement exceeds skin/2; n > 0 = every n steps
+rebuild_every = 0                  # 0 = rebuild when a displacement exceeds 0.4 skin; n > 0 = every n steps
 
 [run]
 t_end = 1e6                        # time cap [time] (SPEC T_d = 1e7); the run ends earlier at rest

@@ -50,7 +50,7 @@ struct IntegratorSettings {
 /// Neighbour list (cell list with a skin).
 struct NeighborSettings {
   double skin = 0.3;               ///< slots cover pairs within cut-off + skin [σ_s]
-  int rebuild_every = 0;           ///< 0 = when a displacement exceeds skin/2; n > 0 = every n steps
+  int rebuild_every = 0;           ///< 0 = when a displacement exceeds 0.4·skin (stages beyond skin/2 are refused); n > 0 = every n steps
 };
 
 /// Run control: horizon, stopping test S(tol) (§8.0), outputs.
