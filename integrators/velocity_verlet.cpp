@@ -2,7 +2,8 @@
 //   1. v += (h/2) a_v, ω += (h/2) a_ω          (dynamic blocks, forces of the previous step)
 //   2. x += h v                                 (kinematic block, half-step velocity)
 //   3–4. ζ += h u(x_{n+1}, v_{n+½}, ω_{n+½}); project; E13a (or E13b in u); forces at the new state
-//        — one fused model call, verlet_history_and_rhs()
+//        — one fused model call, SecondOrderSystem::advance_history_and_forces() (ode_system.hpp); a system
+//        without a history block needs only rhs()
 //   5. v += (h/2) a_v, ω += (h/2) a_ω
 // The velocity-dependent terms (dashpot, drag, ζ rate) see v_{n+½}: first order in them, as in LAMMPS.
 // The neighbour list is rebuilt after step 5 when the model asks for it (or every rebuild_every steps).
@@ -21,18 +22,22 @@ class VelocityVerlet final : public Integrator {
  public:
   VelocityVerlet(OdeSystem& system, const IntegratorSettings& settings, const NeighborSettings& neighbor, double t0,
                  std::vector<double> y0)
-      : system_(system), discrete_(settings.method == "verlet"), dt_(settings.dt),
+      : system_(system), second_order_(dynamic_cast<SecondOrderSystem*>(&system)),
+        discrete_(settings.method == "verlet"), dt_(settings.dt),
         rebuild_every_(neighbor.rebuild_every), t_origin_(t0), t_(t0), y_(std::move(y0)) {
     if (!(dt_ > 0) || !std::isfinite(dt_))
       throw ConfigError(error_message("key 'integrator.dt' = ", dt_, ": Verlet needs a step > 0"));
     if (static_cast<Eigen::Index>(y_.size()) != system_.size())
       throw IntegrationError(error_message("Verlet: state has ", y_.size(), " entries, system expects ", system_.size()));
+    if (!second_order_ && system_.layout().xi.size > 0)
+      throw ConfigError(error_message("integrator.method = \"", settings.method, "\": the system has ",
+                                      system_.layout().xi.size, " history variables but no SecondOrderSystem "
+                                      "update for them"));
     stats_.integrator = settings.method;
     for (const char* c : {"steps", "force_evals", "rebuilds", "wall_time_s"}) stats_.set(c, 0.0);
     a_.resize(y_.size());
     // forces at the initial state (h = 0: ζ is only projected and, for E13a, clipped)
-    system_.verlet_history_and_rhs(t_, 0.0, y_.data(), a_.data(), discrete_);
-    stats_.add("force_evals", 1);
+    forces(0.0);
     good_y_ = y_;
     good_t_ = t_;
   }
@@ -68,11 +73,10 @@ class VelocityVerlet final : public Integrator {
     for (Eigen::Index k = v0; k < w_end; ++k) y[k] += 0.5 * h * a[k];          // 1. kick
     for (Eigen::Index k = 0; k < nx; ++k) y[l.x.offset + k] += h * y[v0 + k];  // 2. drift
     t_ = t_new;
-    system_.verlet_history_and_rhs(t_, h, y, a_.data(), discrete_);           // 3–4.
+    forces(h);                                                                 // 3–4.
     a = a_.data();
     for (Eigen::Index k = v0; k < w_end; ++k) y[k] += 0.5 * h * a[k];          // 5. kick
     stats_.add("steps", 1);
-    stats_.add("force_evals", 1);
     ++n_steps_;
     check_health(l);
     const bool force = rebuild_every_ > 0 && n_steps_ % rebuild_every_ == 0;
@@ -83,6 +87,20 @@ class VelocityVerlet final : public Integrator {
       good_y_ = y_;
       good_t_ = t_;
     }
+  }
+
+  // steps 3–4 at (t_, y_) with step h (0: project only); a failed evaluation ends the run at the last healthy state
+  void forces(double h) {
+    const int status = second_order_ ? second_order_->advance_history_and_forces(t_, h, y_.data(), a_.data(), discrete_)
+                                     : system_.rhs(t_, y_.data(), a_.data());
+    stats_.add("force_evals", 1);
+    if (status == kRhsOk) return;
+    const std::string what = error_message("Verlet: the force evaluation at t = ", t_, " returned ", status,
+                                           " (", status > 0 ? "recoverable" : "fatal",
+                                           "; a fixed step cannot be retried); state reset to the last healthy "
+                                           "one, t = ", good_t_);
+    if (!good_y_.empty()) y_ = good_y_, t_ = good_t_;
+    throw IntegrationError(what);
   }
 
   // every 1000 steps: a non-finite state is fatal; remember the last healthy state for the error report
@@ -102,6 +120,7 @@ class VelocityVerlet final : public Integrator {
   }
 
   OdeSystem& system_;
+  SecondOrderSystem* second_order_;  ///< null: no history block, forces from rhs()
   bool discrete_;
   double dt_;
   int rebuild_every_;

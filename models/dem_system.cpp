@@ -644,11 +644,12 @@ int DemSystem<D>::jacobian_times(double t, const double* y, const double* v, Ter
 }
 
 template <int D>
-int DemSystem<D>::verlet_history_and_rhs(double t, double dt, double* y, double* ydot, bool discrete) {
+int DemSystem<D>::advance_history_and_forces(double t, double dt, double* y, double* ydot, bool discrete) {
   // Verlet reads only the v and w blocks of ydot (the kicks): skip zeroing and filling the others
   std::fill(ydot + layout_.v.offset, ydot + layout_.w.end(), 0.0);
   const TermMask mask = kTermAll & ~kTermKinematics;
-  contact_pass<true>(t, y, ydot, mask, dt, discrete, y + layout_.xi.offset, false);
+  const int status = contact_pass<true>(t, y, ydot, mask, dt, discrete, y + layout_.xi.offset, false);
+  if (status != kRhsOk) return status;
   body_forces(t, y, ydot, mask);
   return kRhsOk;
 }

@@ -37,7 +37,7 @@
 namespace dem {
 
 template <int D>
-class DemSystem final : public DemModel {
+class DemSystem final : public DemModel, public SecondOrderSystem {
  public:
   using Vec = typename Dim<D>::Vec;
   using Spin = typename Dim<D>::Spin;
@@ -54,7 +54,6 @@ class DemSystem final : public DemModel {
   RebuildResult rebuild(double t, std::vector<double>& y, bool force) override;
   bool delete_separated_history(double t, double* y) override;
   static constexpr double kRebuildFraction = 0.4;  ///< rebuild above 0.4·skin (rhs refuses stages above skin/2)
-  int verlet_history_and_rhs(double t, double dt, double* y, double* ydot, bool discrete_coulomb) override;
   std::string describe_component(Eigen::Index k) const override;
 
   // Jacobian ∂f_mask/∂y (see "Jacobian" above). Supported terms: kinematics, normal spring and dashpot,
@@ -66,6 +65,9 @@ class DemSystem final : public DemModel {
   int jacobian_times(double t, const double* y, const double* v, TermMask mask, double* jv) override;
   int n_root_functions() const override { return static_cast<int>(slots_.size()); }
   int root_functions(double t, const double* y, double* g) override;
+
+  // SecondOrderSystem (the Verlet history update, fused with the force pass)
+  int advance_history_and_forces(double t, double dt, double* y, double* ydot, bool discrete) override;
 
   // DemModel
   std::vector<double> initial_state() const override { return initial_state_; }

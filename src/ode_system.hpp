@@ -104,14 +104,22 @@ class OdeSystem {
   /// (ARKStepReset/ERKStepReset). This makes the trajectory independent of when rebuilds happen.
   virtual bool delete_separated_history(double /*t*/, double* /*y*/) { return false; }
 
-  /// Velocity-Verlet steps 3–4 fused (SPEC §11): ζ += dt·u at y (x_{n+1}, v_{n+½}, ω_{n+½}), then
-  /// project ζ ⟂ n, apply E13a (Discrete) or nothing (Continuous: u already follows E13b), delete ζ of
-  /// separated pairs (E14), and write the v and w blocks of ydot = f(t, y) at the updated ζ (the only ones
-  /// Verlet reads; the x and xi blocks of ydot are left as they are). Modifies the xi block of y.
-  virtual int verlet_history_and_rhs(double t, double dt, double* y, double* ydot, bool discrete_coulomb) = 0;
-
   /// Names of the blocks for diagnostics, e.g. "grain 17 (id 203) x".
   virtual std::string describe_component(Eigen::Index k) const = 0;
+};
+
+/// Optional capability for kick–drift–kick schemes (velocity Verlet, SPEC §11) on a system whose state has a
+/// history block (xi) that the scheme advances between the drift and the force evaluation. Integrators find it
+/// by dynamic_cast; a system with an empty xi block does not need it (Verlet then uses rhs()).
+class SecondOrderSystem {
+ public:
+  virtual ~SecondOrderSystem() = default;
+  /// SPEC §11 steps 3–4 in one pass over the contacts, at y = (x_{n+1}, v_{n+½}, ω_{n+½}, ζ_n):
+  /// ζ ← ζ + dt·u(t, y), then the history's projection (DEM: ζ ⟂ n, the E13a clip if discrete, E14 deletion
+  /// of separated pairs; with discrete = false the rate u already follows E13b), and the v and w blocks of
+  /// ydot = f(t, y) at the updated history (the x and xi blocks of ydot are not written). Modifies the xi
+  /// block of y. dt = 0 only projects. Returns an RhsStatus (ode_system.hpp protocol 2).
+  virtual int advance_history_and_forces(double t, double dt, double* y, double* ydot, bool discrete) = 0;
 };
 
 }  // namespace dem

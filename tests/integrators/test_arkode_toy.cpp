@@ -62,7 +62,6 @@ class ToyBase : public OdeSystem {
     const auto n = static_cast<Eigen::Index>(y.size());
     return {false, n, n};
   }
-  int verlet_history_and_rhs(double, double, double*, double*, bool) override { return kRhsFatal; }
   std::string describe_component(Eigen::Index k) const override { return "component " + std::to_string(k); }
   /// Jv of a linear rhs: f_mask(v) without the constant terms.
   int jacobian_times(double t, const double*, const double* v, TermMask mask, double* jv) override {
@@ -868,4 +867,42 @@ BOOST_AUTO_TEST_CASE(max_steps_limits_one_advance_call) {
     BOOST_TEST(integ->stats().get("steps") == 5);
     BOOST_TEST(integ->time() > 0.0);
   }
+}
+
+// ---------------------------------------------------------------------------------------------------------
+// Velocity Verlet on systems without a history block: forces come from rhs(), every status is checked
+
+// undamped spring chain (no ζ, so no SecondOrderSystem needed): kick–drift–kick is second order
+BOOST_AUTO_TEST_CASE(verlet_without_history_block_is_second_order) {
+  SpringChain chain(4, 1.0, 0.0, 0.0);
+  const std::vector<double> y0 = chain.initial_state();
+  const std::vector<double> exact = chain.exact(y0, 5.0);
+  double err[2];
+  for (int k = 0; k < 2; ++k) {
+    IntegratorSettings s;
+    s.method = "verlet";
+    s.dt = k == 0 ? 0.02 : 0.01;
+    auto integ = make_integrator(chain, s, NeighborSettings{}, 0.0, y0);
+    integ->advance_to(5.0);
+    err[k] = max_abs_diff(integ->state(), exact);
+  }
+  BOOST_TEST_MESSAGE("Verlet on the chain: err(0.02) " << err[0] << ", err(0.01) " << err[1]);
+  BOOST_TEST(err[0] / err[1] > 3.6);  // order 2: ratio 4
+  BOOST_TEST(err[0] / err[1] < 4.4);
+}
+
+// a failed force evaluation ends the Verlet run with the call's status and time, at a healthy state before it
+BOOST_AUTO_TEST_CASE(verlet_checks_the_force_status) {
+  GuardedDecay toy(GuardedDecay::Mode::kFatalAfter, 0.5);
+  IntegratorSettings s;
+  s.method = "verlet";
+  s.dt = 0.01;
+  auto integ = make_integrator(toy, s, NeighborSettings{}, 0.0, {1.0, 1.0});
+  BOOST_CHECK_EXCEPTION(integ->advance_to(1.0), IntegrationError, [](const IntegrationError& e) {
+    const std::string m = e.what();
+    BOOST_TEST_MESSAGE(m);
+    return m.find("Verlet: the force evaluation at t = 0.51") != std::string::npos &&
+           m.find("returned -1 (fatal") != std::string::npos;
+  });
+  BOOST_TEST(integ->time() <= 0.5);
 }
