@@ -1,6 +1,9 @@
 # dem_models: contact laws, fluid drag and the DEM right-hand side (implements dem::OdeSystem). No SUNDIALS.
 add_library(dem_models
-  dem_system.cpp
+  dem_system.cpp       # construction, slot table, rebuild, E14, bed_at, factory
+  dem_rhs.cpp          # rhs, body forces, Verlet history pass, S(tol) force pass
+  dem_jacobian.cpp     # Jacobian pattern, values, J·v (forward-mode AD of the slot kernel)
+  dem_diagnostics.cpp  # diagnostics, rest report, P4 probe
 )
 target_include_directories(dem_models PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(dem_models PUBLIC dem_core PRIVATE dem_warnings)

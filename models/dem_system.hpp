@@ -117,6 +117,9 @@ class DemSystem final : public DemModel, public SecondOrderSystem {
   template <class T, class Seed>
   void eval_slot(std::size_t k, const models::ContactContext<D>& ctx, const double* y, Seed seed,
                  models::SlotRates<D, T>& out) const;
+  /// The rates of slot k at (t, y) in double: eval_slot() without derivatives (slot_branch, diagnostics).
+  void slot_rates(std::size_t k, const models::ContactContext<D>& ctx, const double* y,
+                  models::SlotRates<D, double>& out) const;
   const JacobianCache& jacobian_cache(TermMask mask);
   void check_jacobian_mask(TermMask mask) const;
   int stage_status(const double* y) const;  ///< +1 if a grain moved beyond skin/2 since the build

@@ -1,0 +1,201 @@
+// dem_rhs.cpp — DemSystem<D> right-hand side (E4–E26): the contact pass over the slots (contact_kernel.hpp),
+// the per-grain body forces (gravity, drag E20, rotational drag E20b), the stage guard, the root functions, the
+// fused Verlet history update (SecondOrderSystem) and the fresh force pass of the stopping test S(tol) (§8.0).
+#include <algorithm>
+#include <cmath>
+
+#include "dem_system.hpp"
+#include "fluid_drag.hpp"
+
+namespace dem {
+
+template <int D>
+models::ContactContext<D> DemSystem<D>::contact_context(double t, TermMask mask) const {
+  models::ContactContext<D> c;
+  c.k_n = physics_.contact.stiffness;
+  c.z_b = physics_.plate.height(t), c.vz_b = physics_.plate.velocity(t);
+  c.weighted = physics_.contact.rolling_term == RollingTerm::Weighted;
+  c.spring = mask & kTermNormalSpring, c.dashpot = mask & kTermNormalDashpot;
+  c.tangential = friction_ && (mask & kTermTangential);
+  c.grain_law = &grain_law_, c.plate_law = &plate_law_;
+  return c;
+}
+
+// The contact loop: forces and torques are accumulated into the v and w blocks of ydot (scaled by 1/m, 1/I
+// in body_forces). kVerlet = true is SPEC §11 steps 3–4: ζ ← ζ + dt·u, projected, truncated (E13a) or not,
+// then the force uses the new ζ; the updated ζ is written to xi (the xi block of y).
+template <int D>
+template <bool kVerlet>
+int DemSystem<D>::contact_pass(double t, const double* y, double* ydot, TermMask mask, double dt, bool discrete,
+                               double* xi_out, bool check_overlap) {
+  const models::ContactContext<D> ctx = contact_context(t, mask);
+  const double overlap_limit = options_.overlap_limit;
+  const Eigen::Index ov = layout_.v.offset, ow = layout_.w.offset, oxi = layout_.xi.offset;
+
+  auto vel = [&](std::int32_t i) { return i >= 0 ? Vec(Eigen::Map<const Vec>(y + ov + D * i)) : Vec(Vec::Zero()); };
+  auto spin = [&](std::int32_t i) {
+    return (friction_ && i >= 0) ? Spin(Eigen::Map<const Spin>(y + ow + kS * i)) : Spin(Spin::Zero());
+  };
+
+  models::SlotGeometry<D, double> geo;
+  models::SlotRates<D, double> out;
+  for (std::size_t k = 0; k < slots_.size(); ++k) {
+    const Slot& s = slots_[k];
+    const Vec x_i = position(s.i, s.gi, y);
+    models::slot_geometry<D, double>(s, ctx, x_i, s.plate ? x_i : position(s.j, s.gj, y), geo);
+    if (!geo.contact) {  // not in contact: no force, dζ/dt = 0; Verlet deletes the contact (E14)
+      if (kVerlet && friction_) Eigen::Map<Vec>(xi_out + D * k).setZero();
+      continue;
+    }
+    if (check_overlap && geo.delta_value > overlap_limit) return kRhsRecoverable;
+    Vec zeta = ctx.tangential ? Vec(Eigen::Map<const Vec>(y + oxi + D * k)) : Vec(Vec::Zero());
+    models::slot_forces<D, double, kVerlet>(s, ctx, geo, vel(s.i), vel(s.j), spin(s.i), spin(s.j), zeta, out, dt,
+                                            discrete);
+    if (ctx.tangential && s.mu > 0.0) {
+      if (kVerlet) Eigen::Map<Vec>(xi_out + D * k) = zeta;
+      else Eigen::Map<Vec>(ydot + oxi + D * k) = out.zeta_rate;
+    }
+    if (s.i >= 0) {
+      Eigen::Map<Vec>(ydot + ov + D * s.i) += out.force;
+      if (friction_) Eigen::Map<Spin>(ydot + ow + kS * s.i) += out.torque_i;
+    }
+    if (s.j >= 0) {
+      Eigen::Map<Vec>(ydot + ov + D * s.j) -= out.force;
+      if (friction_) Eigen::Map<Spin>(ydot + ow + kS * s.j) += out.torque_j;
+    }
+  }
+  return kRhsOk;
+}
+
+template <int D>
+void DemSystem<D>::compute_packing_fractions(const double* y) {
+  // E22: self term (d = 0) plus the part of every neighbour inside the test region of radius R_i
+  for (Eigen::Index k = 0; k < layout_.n_mobile; ++k) {
+    const double a = bed_.radius[mobile_grain_[k]];
+    phi_[k] = models::test_region_overlap(D, test_radius_[k], a, 0.0);
+  }
+  for (const PhiPair& p : phi_pairs_) {
+    const double d = (position(p.i, p.gi, y) - position(p.j, p.gj, y) + p.shift).norm();
+    if (p.i >= 0) phi_[p.i] += models::test_region_overlap(D, test_radius_[p.i], bed_.radius[p.gj], d);
+    if (p.j >= 0) phi_[p.j] += models::test_region_overlap(D, test_radius_[p.j], bed_.radius[p.gi], d);
+  }
+  for (Eigen::Index k = 0; k < layout_.n_mobile; ++k) phi_[k] /= models::test_region_size(D, test_radius_[k]);
+}
+
+// Per-grain terms and the conversion of forces and torques to accelerations (E4–E6, E20, gravity).
+template <int D>
+void DemSystem<D>::body_forces(double /*t*/, const double* y, double* ydot, TermMask mask) {
+  const Eigen::Index nm = layout_.n_mobile;
+  const Eigen::Index ox = layout_.x.offset, ov = layout_.v.offset, ow = layout_.w.offset;
+  if (mask & kTermKinematics) std::copy(y + ov, y + ov + D * nm, ydot + ox);  // E4
+  const bool gravity = mask & kTermGravity;
+  const bool linear = drag_ && (mask & kTermDragLinear);
+  const bool forcing = flow_ && (mask & kTermFluidForcing);
+  const bool quadratic = drag_ && physics_.dim == 3 && (mask & kTermDragQuadratic);
+  const bool rotational = drag_rotational_ && (mask & kTermDragRotational);
+  if (flow_ && (forcing || quadratic)) compute_packing_fractions(y);
+  const double g = physics_.grains.gravity;
+  for (Eigen::Index k = 0; k < nm; ++k) {
+    Eigen::Map<Vec> f(ydot + ov + D * k);
+    const Eigen::Map<const Vec> v(y + ov + D * k);
+    if (gravity) f[kUp] -= mass_[k] * g;
+    // E20: F_f = B1 w + B2|w|w with w = v_f0 f(φ) r̂_f − v, split into −B1 v, B1 v_f0 f r̂_f and B2|w|w
+    if (drag_) {
+      const Vec fluid = flow_ ? Vec(flow_speed_ * models::flow_profile(D, physics_.fluid, phi_[k]) * flow_dir_)
+                              : Vec(Vec::Zero());
+      if (linear) f -= drag_b1_[k] * v;
+      if (forcing) f += drag_b1_[k] * fluid;
+      if (quadratic) {
+        const Vec w = fluid - v;
+        f += drag_b2_[k] * w.norm() * w;
+      }
+    }
+    f *= inv_mass_[k];
+    if (friction_) {
+      Eigen::Map<Spin> torque(ydot + ow + kS * k);
+      if (rotational) torque -= drag_b3_[k] * Eigen::Map<const Spin>(y + ow + kS * k);  // E20b
+      torque *= inv_inertia_[k];
+    }
+  }
+}
+
+template <int D>
+int DemSystem<D>::rhs_terms(double t, const double* y, double* ydot, TermMask mask) {
+  std::fill(ydot, ydot + layout_.size(), 0.0);
+  if (stage_status(y) != kRhsOk) return kRhsRecoverable;
+  const int status = contact_pass<false>(t, y, ydot, mask, 0.0, false, nullptr, true);
+  if (status != kRhsOk) return status;
+  body_forces(t, y, ydot, mask);
+  double sum = 0.0;
+  for (Eigen::Index k = layout_.v.offset; k < layout_.xi.end(); ++k) sum += ydot[k];
+  return std::isfinite(sum) ? kRhsOk : kRhsFatal;
+}
+
+// a stage state that moved beyond skin/2 could miss pairs: ask the integrator for a shorter step
+template <int D>
+int DemSystem<D>::stage_status(const double* y) const {
+  const double half_skin2 = 0.25 * options_.skin * options_.skin;
+  for (Eigen::Index k = 0; k < layout_.n_mobile; ++k)
+    if ((Eigen::Map<const Vec>(y + layout_.x.offset + D * k) - x_at_build_.col(k)).squaredNorm() > half_skin2)
+      return kRhsRecoverable;
+  return kRhsOk;
+}
+
+template <int D>
+int DemSystem<D>::root_functions(double t, const double* y, double* g) {
+  for (std::size_t k = 0; k < slots_.size(); ++k) g[k] = slot_overlap(static_cast<Eigen::Index>(k), t, y);
+  return kRhsOk;
+}
+
+// ---- Jacobian -------------------------------------------------------------------------------------------
+
+template <int D>
+int DemSystem<D>::advance_history_and_forces(double t, double dt, double* y, double* ydot, bool discrete) {
+  // Verlet reads only the v and w blocks of ydot (the kicks): skip zeroing and filling the others
+  std::fill(ydot + layout_.v.offset, ydot + layout_.w.end(), 0.0);
+  const TermMask mask = kTermAll & ~kTermKinematics;
+  const int status = contact_pass<true>(t, y, ydot, mask, dt, discrete, y + layout_.xi.offset, false);
+  if (status != kRhsOk) return status;
+  body_forces(t, y, ydot, mask);
+  return kRhsOk;
+}
+
+template <int D>
+bool DemSystem<D>::at_rest(double t, const double* y, double tol) {
+  BedDiagnostics d;
+  motion_extremes(t, y, d);
+  return d.max_force < tol && d.max_torque < tol && d.max_speed < tol && d.max_spin < tol;
+}
+
+// largest |F|, |T|, |v|, |ω| and the kinetic energy, from a fresh rhs evaluation (SPEC §8.0, §11)
+template <int D>
+void DemSystem<D>::motion_extremes(double t, const double* y, BedDiagnostics& d) {
+  scratch_.assign(static_cast<std::size_t>(layout_.size()), 0.0);
+  contact_pass<false>(t, y, scratch_.data(), kTermAll, 0.0, false, nullptr, false);
+  body_forces(t, y, scratch_.data(), kTermAll);
+  for (Eigen::Index k = 0; k < layout_.n_mobile; ++k) {
+    const Eigen::Map<const Vec> v(y + layout_.v.offset + D * k), a(scratch_.data() + layout_.v.offset + D * k);
+    d.kinetic_energy += 0.5 * mass_[k] * v.squaredNorm();
+    d.max_speed = std::max(d.max_speed, v.norm());
+    d.max_force = std::max(d.max_force, mass_[k] * a.norm());
+    if (friction_) {
+      const Eigen::Map<const Spin> w(y + layout_.w.offset + kS * k), al(scratch_.data() + layout_.w.offset + kS * k);
+      d.kinetic_energy += 0.5 / inv_inertia_[k] * w.squaredNorm();
+      d.max_spin = std::max(d.max_spin, w.norm());
+      d.max_torque = std::max(d.max_torque, al.norm() / inv_inertia_[k]);
+    }
+  }
+}
+
+template <int D>
+Eigen::Index DemSystem<D>::active_contacts(double t, const double* y) const {
+  Eigen::Index n = 0;
+  for (Eigen::Index s = 0; s < layout_.n_slots; ++s) n += slot_overlap(s, t, y) > 0.0 ? 1 : 0;
+  return n;
+}
+
+// Each models/dem_*.cpp instantiates the members it defines (the others are only declared there).
+template class DemSystem<2>;
+template class DemSystem<3>;
+
+}  // namespace dem
