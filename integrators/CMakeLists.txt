@@ -1,7 +1,11 @@
 # dem_integrators: velocity Verlet and the SUNDIALS ARKODE adapters. Sees models only through OdeSystem.
 add_library(dem_integrators
   velocity_verlet.cpp
-  arkode_integrator.cpp
+  arkode_integrator.cpp     # ARKODE adapter: set-up and the step loop (class in arkode_integrator_impl.hpp)
+  arkode_tables.cpp         # tables by name, method choice, the FSAL workaround
+  arkode_linear_solver.cpp  # KLU / SPGMR and the preconditioner
+  arkode_roots.cpp          # root-located contact events
+  arkode_counters.cpp       # statistics over Resize/Reset
   integrator_factory.cpp
 )
 target_include_directories(dem_integrators PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

@@ -7,7 +7,6 @@
 #include <sstream>
 
 #include "errors.hpp"
-#include "fluid_drag.hpp"
 #include "neighbor_list.hpp"
 
 

@@ -1,0 +1,49 @@
+// arkode_counters.cpp — ARKODE statistics summed over Resize and Reset (class Counter), and RunStats.
+#include "arkode_integrator_impl.hpp"
+
+
+namespace dem::arkode {
+
+// ---- statistics ----
+
+void ArkodeIntegrator::bank_counters() {
+  for (Counter& c : counters_) {
+    if (c.pending) continue;  // frozen until the next Evolve restarts it
+    const long now = c.read(mem());
+    c.banked += static_cast<double>(now - c.base);
+    c.base = now;
+  }
+}
+
+void ArkodeIntegrator::rebase_counters() {
+  for (Counter& c : counters_)
+    if (!c.pending) c.base = c.read(mem());
+}
+
+void ArkodeIntegrator::expect_lazy_reset(unsigned kind) {
+  for (Counter& c : counters_)
+    if (c.lazy & kind) {
+      c.base = 0;
+      c.pending = true;
+    }
+}
+
+void ArkodeIntegrator::lazy_resets_done() {
+  for (Counter& c : counters_) c.pending = false;
+}
+
+RunStats ArkodeIntegrator::stats() const {
+  RunStats s;
+  s.integrator = choice_.label;
+  for (const Counter& c : counters_)
+    s.set(c.name, c.pending ? c.banked : c.banked + static_cast<double>(c.read(mem()) - c.base));
+  if (choice_.method != Method::kErk) s.add("jac_evals", prec_jac_evals_);  // spgmr: J for the preconditioner
+  s.set("resizes", resizes_);
+  s.set("history_resets", history_resets_);
+  s.set("root_events", root_events_);
+  s.set("rhs_retries", rhs_retries_);
+  s.set("wall_time_s", wall_time_s_);
+  return s;
+}
+
+}  // namespace dem::arkode

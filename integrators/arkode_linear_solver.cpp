@@ -1,0 +1,170 @@
+// arkode_linear_solver.cpp — the linear solvers of implicit stages: KLU on the model's CSC Jacobian, or matrix-free
+// SPGMR with J·v and a block-diagonal preconditioner; their ARKODE callbacks.
+#include "arkode_integrator_impl.hpp"
+
+#include <sunlinsol/sunlinsol_klu.h>
+#include <sunlinsol/sunlinsol_spgmr.h>
+#include <sunmatrix/sunmatrix_sparse.h>
+
+#include <algorithm>
+#include <cmath>
+
+namespace dem::arkode {
+
+void ArkodeIntegrator::setup_linear_solver() {
+  const auto n = static_cast<sunindextype>(y_.size());
+  // Newton settings (arkode_integrator.cpp header, "Newton"); set again after every Resize, which re-creates ARKStep's
+  // nonlinear solver
+  sun::check(ARKStepSetMaxNonlinIters(mem(), kMaxNonlinIters), "ARKStepSetMaxNonlinIters");
+  if (has_preconditioner_ || choice_.linear_solver == LinearSolverKind::kKlu) {
+    pattern_ = system_.jacobian_pattern(implicit_mask_);
+    const CscPattern& p = pattern_;
+    if (p.n != n || static_cast<sunindextype>(p.col_ptr.size()) != n + 1 || p.col_ptr.front() != 0 ||
+        p.col_ptr.back() != p.nnz())
+      throw IntegrationError(error_message("jacobian_pattern: inconsistent CSC pattern (n = ", p.n, ", state size ",
+                                           n, ", nnz = ", p.nnz(), ")"));
+    // ARKODE forms I − γJ in place (SUNMatScaleAddI), which reallocates unless every diagonal is stored
+    for (sunindextype c = 0; c < n; ++c) {
+      const auto b = p.row_idx.begin() + p.col_ptr[c], e = p.row_idx.begin() + p.col_ptr[c + 1];
+      if (!std::binary_search(b, e, static_cast<std::int64_t>(c)))
+        throw IntegrationError(error_message("jacobian_pattern: diagonal entry (", c, ", ", c,
+                                             ") missing: ", system_.describe_component(c)));
+    }
+  }
+
+  if (choice_.linear_solver == LinearSolverKind::kKlu) {
+    const sunindextype nnz = std::max<sunindextype>(pattern_.nnz(), 1);
+    sun::Matrix a(sun::check_ptr(SUNSparseMatrix(n, n, nnz, CSC_MAT, ctx_.get()), "SUNSparseMatrix"));
+    std::copy(pattern_.col_ptr.begin(), pattern_.col_ptr.end(), SM_INDEXPTRS_S(a.get()));
+    std::copy(pattern_.row_idx.begin(), pattern_.row_idx.end(), SM_INDEXVALS_S(a.get()));
+    std::fill(SM_DATA_S(a.get()), SM_DATA_S(a.get()) + nnz, 0.0);
+    if (linear_solver_) {
+      // same KLU object, new pattern: drop the symbolic and numeric factorisations
+      sun::check_module(SUNLinSol_KLUReInit(linear_solver_.get(), a.get(), nnz, SUNKLU_REINIT_FULL),
+                        "SUNLinSol_KLUReInit");
+      sun::check(ARKStepSetLinearSolver(mem(), linear_solver_.get(), a.get()), "ARKStepSetLinearSolver");
+    } else {
+      sun::LinearSolver ls(sun::check_ptr(SUNLinSol_KLU(y_nv(), a.get(), ctx_.get()), "SUNLinSol_KLU"));
+      sun::check(ARKStepSetLinearSolver(mem(), ls.get(), a.get()), "ARKStepSetLinearSolver");
+      linear_solver_ = std::move(ls);
+    }
+    jac_matrix_ = std::move(a);  // the old matrix is released only after ARKODE let go of it
+    sun::check(ARKStepSetJacFn(mem(), jac_fn), "ARKStepSetJacFn");
+    sun::check(ARKStepSetLSetupFrequency(mem(), 1), "ARKStepSetLSetupFrequency");  // workaround b (arkode_integrator.cpp header)
+  } else {
+    // SPGMR keeps Krylov vectors of the old size: always a new solver
+    sun::LinearSolver ls(sun::check_ptr(
+        SUNLinSol_SPGMR(y_nv(), has_preconditioner_ ? SUN_PREC_LEFT : SUN_PREC_NONE, 0, ctx_.get()),
+        "SUNLinSol_SPGMR"));
+    sun::check(ARKStepSetLinearSolver(mem(), ls.get(), nullptr), "ARKStepSetLinearSolver");
+    linear_solver_ = std::move(ls);
+    sun::check(ARKStepSetJacTimes(mem(), nullptr, jtimes_fn), "ARKStepSetJacTimes");
+    if (has_preconditioner_) {
+      setup_preconditioner_blocks();
+      sun::check(ARKStepSetPreconditioner(mem(), psetup_fn, psolve_fn), "ARKStepSetPreconditioner");
+    }
+  }
+}
+
+void ArkodeIntegrator::setup_preconditioner_blocks() {
+  const CscPattern& p = pattern_;
+  auto find_nz = [&p](Eigen::Index row, Eigen::Index col) -> std::int64_t {
+    const auto b = p.row_idx.begin() + p.col_ptr[col], e = p.row_idx.begin() + p.col_ptr[col + 1];
+    const auto it = std::lower_bound(b, e, static_cast<std::int64_t>(row));
+    return it != e && *it == row ? static_cast<std::int64_t>(it - p.row_idx.begin()) : -1;
+  };
+  const StateLayout& l = system_.layout();
+  const auto n = static_cast<Eigen::Index>(y_.size());
+  jac_values_.assign(static_cast<std::size_t>(p.nnz()), 0.0);
+  prec_blocks2_.clear();
+  prec_blocks1_.clear();
+  std::vector<bool> in_pair(static_cast<std::size_t>(n), false);
+  if (l.x.size == l.v.size) {
+    for (Eigen::Index k = 0; k < l.x.size; ++k) {
+      PrecBlock2 b;
+      b.ix = l.x.offset + k;
+      b.iv = l.v.offset + k;
+      b.nz_xx = find_nz(b.ix, b.ix);
+      b.nz_xv = find_nz(b.ix, b.iv);
+      b.nz_vx = find_nz(b.iv, b.ix);
+      b.nz_vv = find_nz(b.iv, b.iv);
+      in_pair[static_cast<std::size_t>(b.ix)] = in_pair[static_cast<std::size_t>(b.iv)] = true;
+      prec_blocks2_.push_back(b);
+    }
+  }
+  for (Eigen::Index i = 0; i < n; ++i)
+    if (!in_pair[static_cast<std::size_t>(i)]) prec_blocks1_.push_back(PrecBlock1{i, find_nz(i, i), 1.0});
+}
+
+int ArkodeIntegrator::jac_fn(realtype t, N_Vector y, N_Vector, SUNMatrix J, void* data, N_Vector, N_Vector,
+                             N_Vector) {
+  return guarded(data, "jacobian_values", [&](ArkodeIntegrator& self) {
+    const CscPattern& p = self.pattern_;
+    if (SM_NP_S(J) != p.n || SM_NNZ_S(J) < p.nnz()) {
+      self.callback_message_ = "jacobian_values: ARKODE passed a matrix that does not fit the pattern";
+      return -1;
+    }
+    // ARKODE calls SUNMatZero first, which for CSC also clears the index arrays: copy the (fixed) pattern
+    std::copy(p.col_ptr.begin(), p.col_ptr.end(), SM_INDEXPTRS_S(J));
+    std::copy(p.row_idx.begin(), p.row_idx.end(), SM_INDEXVALS_S(J));
+    return self.system_.jacobian_values(t, N_VGetArrayPointer(y), self.implicit_mask_, SM_DATA_S(J));
+  });
+}
+
+int ArkodeIntegrator::jtimes_fn(N_Vector v, N_Vector Jv, realtype t, N_Vector y, N_Vector, void* data, N_Vector) {
+  return guarded(data, "jacobian_times", [&](ArkodeIntegrator& self) {
+    return self.system_.jacobian_times(t, N_VGetArrayPointer(y), N_VGetArrayPointer(v), self.implicit_mask_,
+                                       N_VGetArrayPointer(Jv));
+  });
+}
+
+int ArkodeIntegrator::psetup_fn(realtype t, N_Vector y, N_Vector, booleantype jok, booleantype* jcur,
+                                realtype gamma, void* data) {
+  return guarded(data, "jacobian_values (preconditioner)", [&](ArkodeIntegrator& self) {
+    if (!jok) {
+      const int status = self.system_.jacobian_values(t, N_VGetArrayPointer(y), self.implicit_mask_,
+                                                      self.jac_values_.data());
+      if (status != 0) return status;
+      self.prec_jac_evals_ += 1;
+      *jcur = SUNTRUE;
+    } else {
+      *jcur = SUNFALSE;
+    }
+    const std::vector<double>& J = self.jac_values_;
+    auto value = [&J](std::int64_t nz) { return nz >= 0 ? J[static_cast<std::size_t>(nz)] : 0.0; };
+    // invert the blocks of I − γJ; a singular block is recoverable (ARKODE retries with a smaller γ)
+    for (PrecBlock2& b : self.prec_blocks2_) {
+      const double a11 = 1.0 - gamma * value(b.nz_xx), a12 = -gamma * value(b.nz_xv);
+      const double a21 = -gamma * value(b.nz_vx), a22 = 1.0 - gamma * value(b.nz_vv);
+      const double det = a11 * a22 - a12 * a21;
+      if (!(std::fabs(det) > 0.0) || !std::isfinite(det)) return 1;
+      b.inv[0] = a22 / det;
+      b.inv[1] = -a12 / det;
+      b.inv[2] = -a21 / det;
+      b.inv[3] = a11 / det;
+    }
+    for (PrecBlock1& b : self.prec_blocks1_) {
+      const double d = 1.0 - gamma * value(b.nz);
+      if (!(std::fabs(d) > 0.0) || !std::isfinite(d)) return 1;
+      b.inv = 1.0 / d;
+    }
+    return 0;
+  });
+}
+
+int ArkodeIntegrator::psolve_fn(realtype, N_Vector, N_Vector, N_Vector r, N_Vector z, realtype, realtype, int,
+                                void* data) {
+  return guarded(data, "preconditioner solve", [&](ArkodeIntegrator& self) {
+    const double* rv = N_VGetArrayPointer(r);
+    double* zv = N_VGetArrayPointer(z);
+    for (const PrecBlock2& b : self.prec_blocks2_) {
+      const double rx = rv[b.ix], rw = rv[b.iv];
+      zv[b.ix] = b.inv[0] * rx + b.inv[1] * rw;
+      zv[b.iv] = b.inv[2] * rx + b.inv[3] * rw;
+    }
+    for (const PrecBlock1& b : self.prec_blocks1_) zv[b.i] = b.inv * rv[b.i];
+    return 0;
+  });
+}
+
+}  // namespace dem::arkode

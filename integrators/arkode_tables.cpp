@@ -1,0 +1,179 @@
+// arkode_tables.cpp — the ERK, DIRK and ARK tables of SUNDIALS 6.4.1 by name, the method a configuration
+// names, and one SUNDIALS 6.4.1 problem worked around here:
+//   a. FSAL misdetection. At the end of a step ERKStep/ARKStep reuse the last stage's RHS as f(y_{n+1})
+//      whenever the last node c_s == 1 (within 1e-10), without checking that the last stage equals the
+//      solution (A[s−1][·] == b). For tables with c_s = 1 that are not FSAL (HEUN_EULER, SAYFY_ABURUB,
+//      VERNER_8_5_6, FEHLBERG_13_7_8 and every ARK*_ERK table, hence every imex pair; the DIRK tables are
+//      all stiffly accurate, so dirk is not affected) the next step then starts from the wrong
+//      derivative: VERNER_8_5_6 shows order ≈ 3.3 instead of 6 in fixed-step mode. The adapter
+//      loads such tables itself, moves c_s to 1 − kFsalShift (stage time off by 1e-9·h, far below any
+//      tolerance), and passes them with ERKStepSetTable/ARKStepSetTables, which makes ARKODE re-evaluate
+//      f(y_{n+1}) (one more RHS call per step, as the method requires). Upstream: llnl/sundials issue
+//      #311, "Incorrect stage value for ERKs with c_s=1 but not FSAL", fixed after 6.4.1 (PR #324).
+#include "arkode_tables.hpp"
+
+#include <arkode/arkode_butcher_dirk.h>
+#include <arkode/arkode_butcher_erk.h>
+
+#include <algorithm>
+#include <cmath>
+#include <iterator>
+
+#include "errors.hpp"
+
+namespace dem::arkode {
+namespace {
+
+namespace sun = dem::sundials;
+
+// ---- table names (SUNDIALS 6.4.1 arkode_butcher_erk.h / arkode_butcher_dirk.h) ----
+
+constexpr const char* kErkTables[] = {
+    "ARKODE_HEUN_EULER_2_1_2",     "ARKODE_BOGACKI_SHAMPINE_4_2_3", "ARKODE_ARK324L2SA_ERK_4_2_3",
+    "ARKODE_ZONNEVELD_5_3_4",      "ARKODE_ARK436L2SA_ERK_6_3_4",   "ARKODE_SAYFY_ABURUB_6_3_4",
+    "ARKODE_CASH_KARP_6_4_5",      "ARKODE_FEHLBERG_6_4_5",         "ARKODE_DORMAND_PRINCE_7_4_5",
+    "ARKODE_ARK548L2SA_ERK_8_4_5", "ARKODE_VERNER_8_5_6",           "ARKODE_FEHLBERG_13_7_8",
+    "ARKODE_KNOTH_WOLKE_3_3",      "ARKODE_ARK437L2SA_ERK_7_3_4",   "ARKODE_ARK548L2SAb_ERK_8_4_5"};
+
+constexpr const char* kDirkTables[] = {
+    "ARKODE_SDIRK_2_1_2",          "ARKODE_BILLINGTON_3_3_2",       "ARKODE_TRBDF2_3_3_2",
+    "ARKODE_KVAERNO_4_2_3",        "ARKODE_ARK324L2SA_DIRK_4_2_3",  "ARKODE_CASH_5_2_4",
+    "ARKODE_CASH_5_3_4",           "ARKODE_SDIRK_5_3_4",            "ARKODE_KVAERNO_5_3_4",
+    "ARKODE_ARK436L2SA_DIRK_6_3_4", "ARKODE_KVAERNO_7_4_5",         "ARKODE_ARK548L2SA_DIRK_8_4_5",
+    "ARKODE_ARK437L2SA_DIRK_7_3_4", "ARKODE_ARK548L2SAb_DIRK_8_4_5", "ARKODE_ESDIRK324L2SA_4_2_3",
+    "ARKODE_ESDIRK325L2SA_5_2_3",  "ARKODE_ESDIRK32I5L2SA_5_2_3",   "ARKODE_ESDIRK436L2SA_6_3_4",
+    "ARKODE_ESDIRK43I6L2SA_6_3_4", "ARKODE_QESDIRK436L2SA_6_3_4",   "ARKODE_ESDIRK437L2SA_7_3_4",
+    "ARKODE_ESDIRK547L2SA_7_4_5",  "ARKODE_ESDIRK547L2SA2_7_4_5"};
+
+struct ArkPair {
+  const char* base;
+  const char* dirk;
+  const char* erk;
+};
+constexpr ArkPair kArkPairs[] = {
+    {"ARK324L2SA", "ARKODE_ARK324L2SA_DIRK_4_2_3", "ARKODE_ARK324L2SA_ERK_4_2_3"},
+    {"ARK436L2SA", "ARKODE_ARK436L2SA_DIRK_6_3_4", "ARKODE_ARK436L2SA_ERK_6_3_4"},
+    {"ARK437L2SA", "ARKODE_ARK437L2SA_DIRK_7_3_4", "ARKODE_ARK437L2SA_ERK_7_3_4"},
+    {"ARK548L2SA", "ARKODE_ARK548L2SA_DIRK_8_4_5", "ARKODE_ARK548L2SA_ERK_8_4_5"},
+    {"ARK548L2SAb", "ARKODE_ARK548L2SAb_DIRK_8_4_5", "ARKODE_ARK548L2SAb_ERK_8_4_5"},
+};
+
+constexpr const char* kDefaultErkTable = "ARKODE_DORMAND_PRINCE_7_4_5";
+constexpr const char* kDefaultArkPair = "ARK436L2SA";
+constexpr const char* kDefaultDirkTable = "ARKODE_ARK436L2SA_DIRK_6_3_4";
+
+/// Shift of a non-FSAL table's last node c_s = 1 (workaround a in the file header).
+constexpr double kFsalShift = 1e-9;
+
+template <std::size_t N>
+bool in_list(const std::string& name, const char* const (&list)[N]) {
+  return std::find_if(std::begin(list), std::end(list), [&](const char* s) { return name == s; }) !=
+         std::end(list);
+}
+
+template <std::size_t N>
+std::string join(const char* const (&list)[N]) {
+  std::string s;
+  for (const char* n : list) s += (s.empty() ? "" : ", ") + std::string(n);
+  return s;
+}
+
+const ArkPair* find_ark_pair(const std::string& table) {
+  std::string base = table.rfind("ARKODE_", 0) == 0 ? table.substr(7) : table;
+  for (const ArkPair& p : kArkPairs)
+    if (base == p.base) return &p;
+  return nullptr;
+}
+
+std::string ark_pair_names() {
+  std::string s;
+  for (const ArkPair& p : kArkPairs) s += (s.empty() ? "" : ", ") + std::string(p.base);
+  return s;
+}
+
+ConfigError table_error(const std::string& table, const std::string& why) {
+  return ConfigError(error_message("key 'integrator.table' = \"", table, "\": ", why));
+}
+
+/// Throw unless the named table has an embedding (needed for adaptive steps).
+void require_embedding(ARKodeButcherTable table, const std::string& name) {
+  sun::ButcherTable owner(table);
+  if (!owner) throw table_error(name, "SUNDIALS cannot load this table");
+  if (owner.get()->d == nullptr)
+    throw table_error(name, "the table has no embedded method, so it needs integrator.fixed_step = true");
+}
+
+}  // namespace
+
+sun::ButcherTable load_table(const std::string& name, bool erk) {
+  sun::ButcherTable b(erk ? ARKodeButcherTable_LoadERKByName(name.c_str())
+                          : ARKodeButcherTable_LoadDIRKByName(name.c_str()));
+  if (!b) throw table_error(name, "SUNDIALS cannot load this table");
+  ARKodeButcherTable t = b.get();
+  const int last = t->stages - 1;
+  if (last < 0 || std::fabs(t->c[last] - 1.0) > 1e-10) return b;
+  bool fsal = true;
+  for (int j = 0; j < t->stages; ++j) fsal = fsal && std::fabs(t->A[last][j] - t->b[j]) <= 1e-14;
+  if (!fsal) t->c[last] = 1.0 - kFsalShift;
+  return b;
+}
+
+MethodChoice choose_method(const IntegratorSettings& s) {
+  MethodChoice c;
+  const std::string& t = s.table;
+  if (s.method == "erk") {
+    c.method = Method::kErk;
+    c.explicit_table = t.empty() ? kDefaultErkTable : t;
+    if (!in_list(c.explicit_table, kErkTables))
+      throw table_error(t, "unknown ERK table for integrator.method = \"erk\" (known: " + join(kErkTables) + ")");
+    if (!s.fixed_step)
+      require_embedding(ARKodeButcherTable_LoadERKByName(c.explicit_table.c_str()), c.explicit_table);
+    c.label = "erk:" + c.explicit_table;
+  } else if (s.method == "imex") {
+    c.method = Method::kImex;
+    const ArkPair* p = find_ark_pair(t.empty() ? kDefaultArkPair : t);
+    if (p == nullptr)
+      throw table_error(t, "unknown ARK pair for integrator.method = \"imex\" (known: " + ark_pair_names() + ")");
+    c.implicit_table = p->dirk;
+    c.explicit_table = p->erk;
+    c.label = std::string("imex:") + p->base;
+  } else if (s.method == "dirk") {
+    c.method = Method::kDirk;
+    if (t.empty()) {
+      c.implicit_table = kDefaultDirkTable;
+    } else if (const ArkPair* p = find_ark_pair(t)) {
+      c.implicit_table = p->dirk;
+    } else if (in_list(t, kDirkTables)) {
+      c.implicit_table = t;
+    } else {
+      throw table_error(t, "unknown DIRK table for integrator.method = \"dirk\" (known: " + join(kDirkTables) +
+                               "; or an ARK pair: " + ark_pair_names() + ")");
+    }
+    if (!s.fixed_step)
+      require_embedding(ARKodeButcherTable_LoadDIRKByName(c.implicit_table.c_str()), c.implicit_table);
+    c.label = "dirk:" + c.implicit_table;
+  } else {
+    throw ConfigError(error_message("key 'integrator.method' = \"", s.method, "\": not an ARKODE method"));
+  }
+  if (c.method != Method::kErk) {
+    if (s.linear_solver == "klu")
+      c.linear_solver = LinearSolverKind::kKlu;
+    else if (s.linear_solver == "spgmr")
+      c.linear_solver = LinearSolverKind::kSpgmr;
+    else
+      throw ConfigError(error_message("key 'integrator.linear_solver' = \"", s.linear_solver,
+                                      "\": unknown linear solver (klu | spgmr)"));
+    c.label += "/" + s.linear_solver;
+  }
+  if (s.fixed_step && !(s.dt > 0.0))
+    throw ConfigError(error_message("key 'integrator.dt' = ", s.dt, ": must be > 0 with integrator.fixed_step"));
+  if (!(s.rtol > 0.0)) throw ConfigError(error_message("key 'integrator.rtol' = ", s.rtol, ": must be > 0"));
+  if (s.post_step_truncation)
+    throw ConfigError("key 'integrator.post_step_truncation' = true: not supported by the ARKODE adapter "
+                      "(the model has no post-step E13a hook; E13b is part of the RHS)");
+  if (s.method == "imex" && (s.implicit_terms & kTermAll) == 0)
+    throw ConfigError("key 'integrator.implicit_terms': empty implicit part for integrator.method = \"imex\"");
+  return c;
+}
+
+}  // namespace dem::arkode
