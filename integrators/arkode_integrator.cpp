@@ -198,7 +198,8 @@ void ArkodeIntegrator::create_stepper(double t0) {
   sun::check(api_->set_user_data(mem(), this), call("SetUserData").c_str());
   sun::check(api_->set_err_handler(mem(), err_fn, this), call("SetErrHandlerFn").c_str());
 
-  // method tables (loaded by arkode::load_table rather than ERKStepSetTableName/ARKStepSetTableName: workaround a, arkode_tables.cpp)
+  // method tables, loaded by load_table() rather than ERKStepSetTableName/ARKStepSetTableName (workaround a,
+  // arkode_tables.cpp)
   if (choice_.method == Method::kErk) {
     const sun::ButcherTable be = load_table(choice_.explicit_table, true);
     sun::check(ERKStepSetTable(mem(), be.get()), "ERKStepSetTable");

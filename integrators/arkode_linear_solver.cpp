@@ -50,7 +50,8 @@ void ArkodeIntegrator::setup_linear_solver() {
     }
     jac_matrix_ = std::move(a);  // the old matrix is released only after ARKODE let go of it
     sun::check(ARKStepSetJacFn(mem(), jac_fn), "ARKStepSetJacFn");
-    sun::check(ARKStepSetLSetupFrequency(mem(), 1), "ARKStepSetLSetupFrequency");  // workaround b (arkode_integrator.cpp header)
+    // workaround b (arkode_integrator.cpp header)
+    sun::check(ARKStepSetLSetupFrequency(mem(), 1), "ARKStepSetLSetupFrequency");
   } else {
     // SPGMR keeps Krylov vectors of the old size: always a new solver
     sun::LinearSolver ls(sun::check_ptr(

@@ -302,7 +302,8 @@ int DemSystem<D>::jacobian_times(double t, const double* y, const double* v, Ter
       jf *= inv_mass_[m];
       if (friction_) {
         Eigen::Map<Spin> jw(jv + ow + kS * m);
-        if (drag_rotational_ && (mask & kTermDragRotational)) jw -= drag_b3_[m] * Eigen::Map<const Spin>(v + ow + kS * m);
+        if (drag_rotational_ && (mask & kTermDragRotational))  // E20b
+          jw -= drag_b3_[m] * Eigen::Map<const Spin>(v + ow + kS * m);
         jw *= inv_inertia_[m];
       }
     }
