@@ -12,7 +12,7 @@
 #include "errors.hpp"
 #include "float_env.hpp"
 #include "integrator.hpp"
-#include "run_scene.hpp"
+#include "scene.hpp"
 #include "state_file.hpp"
 
 int main(int argc, char** argv) {
@@ -33,12 +33,10 @@ int main(int argc, char** argv) {
     config.physics.box_length = dem::resolve_box_length(config, &meta);
     config.integrator.method = method;
     config.integrator.dt = dem::default_time_step(config.physics);
-    dem::ModelOptions options;
-    options.skin = config.neighbor.skin;
     std::vector<double> ns_per_grain_step;
     long long contacts = 0, rebuilds = 0, slots = 0;
     for (int r = 0; r < repeats; ++r) {
-      auto model = dem::DemModel::create(config.physics, bed, options);
+      auto model = dem::make_model(config, bed);
       auto integrator = dem::make_integrator(*model, config.integrator, config.neighbor, bed.time, model->initial_state());
       contacts = model->active_contacts(bed.time, integrator->state().data());
       slots = model->layout().n_slots;

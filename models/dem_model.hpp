@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "bed.hpp"
+#include "config.hpp"
 #include "ode_system.hpp"
 #include "params.hpp"
 
@@ -60,6 +61,10 @@ class DemModel : public OdeSystem {
 
   static std::unique_ptr<DemModel> create(const PhysicsParams& physics, const Bed& bed, const ModelOptions& options);
 };
+
+/// The model of a scene (shared by the CLI, the benchmarks and the tests): its physics with the neighbour skin
+/// and the overlap limit of its config. config.physics.box_length must be resolved (scene.hpp).
+std::unique_ptr<DemModel> make_model(const SceneConfig& config, const Bed& bed);
 
 /// P4 (E32): probe heights z_hit over n_b (2D) or n_b² (3D) bins, with probe radius r_p = 0.25; returns the
 /// bed height H = mean(z_hit) − r_p and fills the distinct mobile maximisers (surface grains) if requested.

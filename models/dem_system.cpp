@@ -256,6 +256,13 @@ std::unique_ptr<DemModel> DemModel::create(const PhysicsParams& physics, const B
 }
 
 // Each models/dem_*.cpp instantiates the members it defines (the others are only declared there).
+std::unique_ptr<DemModel> make_model(const SceneConfig& config, const Bed& bed) {
+  ModelOptions options;
+  options.skin = config.neighbor.skin;
+  options.overlap_limit = config.run.overlap_limit;
+  return DemModel::create(config.physics, bed, options);
+}
+
 template class DemSystem<2>;
 template class DemSystem<3>;
 

@@ -5,6 +5,7 @@ add_library(dem_core
   config.cpp
   state_file.cpp
   lattice.cpp
+  scene.cpp
 )
 target_include_directories(dem_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(dem_core PUBLIC Eigen3::Eigen PRIVATE ${HDF5_C_LIBRARIES} tomlplusplus::tomlplusplus dem_warnings)

@@ -3,7 +3,7 @@
 // A PairKey is canonical: for two grains first = min id, second = max id; for a grain and the plate
 // first = grain id, second = kPlateId. ζ is stored once per key and is the elongation of `first`
 // relative to `second` (SPEC E12 with i = first, j = second, r_ij from second to first). The grain
-// `second` sees −ζ; that sign flip lives in one place, elongation_seen_by().
+// `second` sees −ζ; that sign flip lives in one place, elongation_sign_seen_by().
 #pragma once
 
 #include <cstdint>

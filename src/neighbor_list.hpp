@@ -1,8 +1,9 @@
 // neighbor_list.hpp — cell list with a skin, unbounded in z, periodic in x (2D) or x and y (3D) (E19).
 //
-// Pairs are found within a per-pair cut-off plus the skin and returned in canonical PairKey order (sorted),
-// each with the periodic image shift s such that r_ij = x_i − x_j + s is the minimum image. The shift stays
-// valid until the next rebuild because no grain moves more than skin/2 in between (the rebuild criterion).
+// Pairs are found within a per-pair cut-off plus the skin, in no particular order (the model sorts its slots by
+// PairKey), each with the periodic image shift s such that r_ij = x_i − x_j + s is the minimum image. The shift
+// stays valid until the next rebuild: the model rebuilds once a grain moved more than 0.4·skin and refuses stage
+// states beyond skin/2.
 // Cells are hashed by (c_x, c_y, c_z) with c_z unbounded, so grains thrown high by the plate cost nothing.
 #pragma once
 

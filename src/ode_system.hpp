@@ -63,7 +63,8 @@ class OdeSystem {
 
   virtual Eigen::Index size() const = 0;
   virtual const StateLayout& layout() const = 0;
-  /// Incremented by every rebuild that changes the slot set or the size of y.
+  /// Incremented by every rebuild (the slot set, the slot order and the size of y may have changed): a Jacobian
+  /// pattern or an integrator's vectors made at one version are invalid at the next.
   virtual std::uint64_t topology_version() const = 0;
 
   /// ydot = f(t, y) restricted to the terms in mask (E4–E26). Pure.

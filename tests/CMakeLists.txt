@@ -1,5 +1,12 @@
-# One Boost.Test executable per tests/<folder>/test_*.cpp, labelled by folder (src, models, integrators, app).
+# One Boost.Test executable per tests/<folder>/test_*.cpp, labelled by its folder (src, models, integrators, app, …)
+# and by kind: "property" (closed forms, conservation laws, convergence orders, invariances), "regression"
+# (against stored reference trajectories; the tests/regression folder) or "unit" (everything else).
+# Select with ctest -L, e.g. ctest -L property.
 find_package(Boost 1.74 REQUIRED COMPONENTS unit_test_framework)
+
+set(DEM_PROPERTY_TESTS test_binary_collision test_plate_and_column test_rolling_and_drag test_packing_fraction
+    test_periodic_boundary test_invariance test_jacobian test_rest test_verlet_order test_arkode_closed_forms
+    test_arkode_dem test_check_interval)
 
 function(dem_test source label)
   get_filename_component(name ${source} NAME_WE)
@@ -11,7 +18,14 @@ function(dem_test source label)
   target_link_libraries(${name} PRIVATE ${HDF5_C_LIBRARIES})
   add_dependencies(${name} demark)  # tests/app runs the binary
   add_test(NAME ${name} COMMAND ${name} --log_level=test_suite)
-  set_tests_properties(${name} PROPERTIES LABELS ${label} TIMEOUT 900)
+  if(label STREQUAL "regression")
+    set(kind regression)
+  elseif(name IN_LIST DEM_PROPERTY_TESTS)
+    set(kind property)
+  else()
+    set(kind unit)
+  endif()
+  set_tests_properties(${name} PROPERTIES LABELS "${label};${kind}" TIMEOUT 900)
 endfunction()
 
 foreach(folder src models integrators app)

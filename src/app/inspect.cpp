@@ -20,9 +20,7 @@ int inspect_state(const std::string& path) {
     throw FileError(error_message("state file '", path, "': its /config does not parse: ", e.what()));
   }
   config.physics.box_length = resolve_box_length(config, &meta);
-  ModelOptions options;
-  options.skin = config.neighbor.skin;
-  std::unique_ptr<DemModel> model = DemModel::create(config.physics, bed, options);
+  std::unique_ptr<DemModel> model = make_model(config, bed);
   const std::vector<double> y = model->initial_state();
   const double tol = config.run.stop_tolerance;
   const BedDiagnostics d = model->diagnostics(bed.time, y.data(), tol);

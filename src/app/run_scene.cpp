@@ -9,6 +9,7 @@
 #include "errors.hpp"
 #include "integrator.hpp"
 #include "lattice.hpp"
+#include "scene.hpp"
 
 namespace dem {
 
@@ -81,18 +82,6 @@ std::string format_rest_report(const BedDiagnostics& d, double tol) {
   return out;
 }
 
-double default_time_step(const PhysicsParams& physics) {
-  return M_PI * std::sqrt(0.5 / physics.contact.stiffness) / 50.0;
-}
-
-double resolve_box_length(const SceneConfig& config, const StateFileMeta* from_file) {
-  if (config.physics.box_length > 0) return config.physics.box_length;
-  if (from_file)
-    for (const auto& [key, value] : from_file->parameters)
-      if (key == "scene.box_length" && value > 0) return value;
-  return lattice_box_length(config);
-}
-
 std::vector<std::pair<std::string, double>> flatten_parameters(const SceneConfig& c) {
   const PhysicsParams& p = c.physics;
   return {{"scene.dim", p.dim},
@@ -139,10 +128,7 @@ int run_scene(SceneConfig config, const RunOptions& options) {
   config.physics.box_length = resolve_box_length(config, from_file ? &file_meta : nullptr);
   if (config.integrator.dt <= 0) config.integrator.dt = default_time_step(config.physics);
 
-  ModelOptions model_options;
-  model_options.skin = config.neighbor.skin;
-  model_options.overlap_limit = config.run.overlap_limit;
-  std::unique_ptr<DemModel> model = DemModel::create(config.physics, bed, model_options);
+  std::unique_ptr<DemModel> model = make_model(config, bed);
   std::unique_ptr<Integrator> integrator =
       make_integrator(*model, config.integrator, config.neighbor, bed.time, model->initial_state());
 

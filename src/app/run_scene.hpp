@@ -7,6 +7,7 @@
 #include "bed.hpp"
 #include "config.hpp"
 #include "dem_model.hpp"
+#include "scene.hpp"
 #include "state_file.hpp"
 
 namespace dem {
@@ -19,10 +20,6 @@ struct RunOptions {
 /// Exit status: 0 done (at rest or t_end reached), 2 integration failure (state saved), throws on bad input.
 int run_scene(SceneConfig config, const RunOptions& options);
 
-/// The box length: configured, or from the lattice (P0), or the one stored with a bed read from a file.
-double resolve_box_length(const SceneConfig& config, const StateFileMeta* from_file);
-/// Fixed step for Verlet when integrator.dt = 0: t_c,ss/50 = π√(m_ss/K)/50 with m_ss = 1/2 (SPEC §11).
-double default_time_step(const PhysicsParams& physics);
 /// The lines of a summary (run, inspect) that say whether S(tol) holds and, if not, why (§8.0).
 std::string format_rest_report(const BedDiagnostics& d, double tol);
 /// Numeric parameters under their config keys, for the state file's /parameters group.

@@ -13,6 +13,8 @@
 // (first order ± 1/3, leaving room for the O(dt²) remainder and the release phase, which is not aligned).
 
 #include <cmath>
+
+#include <Eigen/Geometry>  // cross products (angular momentum)
 #include <string>
 #include <vector>
 
