@@ -1,0 +1,198 @@
+#!/usr/bin/python3
+"""Charts of the accuracy benchmark (issue 8) from the CSVs of accuracy.py.
+
+    /usr/bin/python3 plot_accuracy.py OUTDIR      # every wp_*.csv and stability_*.csv in OUTDIR
+
+wp_<scene>.png: error vs RHS evaluations, error vs wall time (and the secondary error vs RHS evaluations),
+log-log; Verlet (E13a) as the black reference line; one colour per method family, one marker per table;
+dashed = root events or SPGMR; failed points as x on the top edge (reason in the CSV); points within 100x
+of the reference disagreement are dropped (counted in the title).
+stability_<scene>.png: status of every fixed step (dt/t_c) and loose rtol."""
+import csv
+import glob
+import math
+import os
+import sys
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
+from matplotlib.patches import Patch  # noqa: E402
+
+FAMILY_COLOUR = {"verlet": "black", "verlet_continuous": "0.55", "erk": "tab:blue", "imex": "tab:orange",
+                 "dirk": "tab:green"}
+FAMILY_LABEL = {"verlet": "Verlet E13a", "verlet_continuous": "Verlet E13b", "erk": "ERK", "imex": "IMEX ARK",
+                "dirk": "DIRK"}
+TABLE_MARKER = {"-": "o", "ARKODE_HEUN_EULER_2_1_2": "v", "ARKODE_BOGACKI_SHAMPINE_4_2_3": "^",
+                "ARKODE_DORMAND_PRINCE_7_4_5": "s", "ARKODE_VERNER_8_5_6": "D", "ARKODE_ARK436L2SA_ERK_6_3_4": "P",
+                "ARK324L2SA": "<", "ARK436L2SA": "P", "ARK548L2SA": ">", "ARKODE_ARK436L2SA_DIRK_6_3_4": "P",
+                "ARKODE_KVAERNO_7_4_5": "*"}
+SHORT = {"-": "", "ARKODE_HEUN_EULER_2_1_2": "Heun-Euler 2(1)", "ARKODE_BOGACKI_SHAMPINE_4_2_3": "Bogacki-Shampine 3(2)",
+         "ARKODE_DORMAND_PRINCE_7_4_5": "Dormand-Prince 5(4)", "ARKODE_VERNER_8_5_6": "Verner 6(5)",
+         "ARKODE_ARK436L2SA_ERK_6_3_4": "ARK436 ERK", "ARK324L2SA": "ARK324", "ARK436L2SA": "ARK436",
+         "ARK548L2SA": "ARK548", "ARKODE_ARK436L2SA_DIRK_6_3_4": "ARK436 DIRK", "ARKODE_KVAERNO_7_4_5": "Kvaerno 7(4)5"}
+ERR_LABEL = {"delta_traj_rel": "max |δ − E44| / δ_max", "restitution_rel": "|e − e_exact| / e",
+             "dvt_adw_rel": "max(Δv_t, aΔω) error / μ(1+e)v0", "rebound_rel": "|v_z − e v0| / (e v0)",
+             "sliding_rel": "E52 sliding error / v0", "rolling_speed_rel": "|v̄ − 5/7 v0| / v∞",
+             "pos_rms_max": "max_t RMS position error [σ_s]", "final_vel_rel": "final (v, aω) error, relative",
+             "final_ke_rel": "final kinetic energy error, relative"}
+
+
+def fnum(s):
+    try:
+        return float(s)
+    except (TypeError, ValueError):
+        return math.nan
+
+
+def series_key(r):
+    return (r["method"], r["table"], r.get("roots", "0"), r.get("linsol", "-"))
+
+
+def series_label(k):
+    m, t, roots, ls = k
+    lab = FAMILY_LABEL.get(m, m) + (" " + SHORT.get(t, t) if t != "-" else "")
+    if roots == "1":
+        lab += " +roots"
+    if ls == "spgmr":
+        lab += " SPGMR"
+    return lab
+
+
+def wp_chart(path):
+    rows = list(csv.DictReader(open(path)))
+    scene = rows[0]["scene"]
+    e1n, e2n = rows[0]["err1_name"], rows[0]["err2_name"]
+    floors = [fnum(r["ref_floor1"]) for r in rows if not math.isnan(fnum(r["ref_floor1"]))]
+    floors2 = [fnum(r["ref_floor2"]) for r in rows if not math.isnan(fnum(r["ref_floor2"]))]
+    floor1 = max(floors) if floors else 0.0
+    floor2 = max(floors2) if floors2 else 0.0
+    fig, axes = plt.subplots(1, 3, figsize=(17, 6.2))
+    panels = [("rhs_total", "err1", floor1, "RHS evaluations (explicit + implicit)", e1n),
+              ("wall_s_median", "err1", floor1, "wall time [s], median (loaded machine)", e1n),
+              ("rhs_total", "err2", floor2, "RHS evaluations (explicit + implicit)", e2n)]
+    dropped = 0
+    handles = {}
+    for ax, (xk, ek, floor, xl, en) in zip(axes, panels):
+        groups = {}
+        for r in rows:
+            groups.setdefault(series_key(r), []).append(r)
+        fails_x = []
+        for k, rs in groups.items():
+            m, t, roots, ls = k
+            good = []
+            for r in rs:
+                x, e = fnum(r[xk]), fnum(r[ek])
+                if r["status"] != "ok":
+                    if not math.isnan(x) and x > 0:
+                        fails_x.append((x, FAMILY_COLOUR.get(m, "red")))
+                    continue
+                if not (e > 0) or (floor > 0 and e < 100 * floor):
+                    if ek == "err1" and xk == "rhs_total":
+                        dropped += 1
+                    continue
+                good.append((fnum(r["setting"]), x, e))
+            good.sort()
+            if not good:
+                continue
+            ls_style = "--" if (roots == "1" or ls == "spgmr") else "-"
+            lw = 2.2 if m == "verlet" else 1.2
+            h, = ax.plot([g[1] for g in good], [g[2] for g in good], ls_style, color=FAMILY_COLOUR.get(m, "red"),
+                         marker=TABLE_MARKER.get(t, "o"), ms=6, lw=lw, mfc="none" if ls_style == "--" else None,
+                         zorder=5 if m == "verlet" else 3)
+            handles[series_label(k)] = h
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel(xl)
+        ax.set_ylabel(ERR_LABEL.get(en, en))
+        ax.grid(True, which="major", alpha=0.3)
+        if floor > 0:
+            ax.axhline(100 * floor, color="red", lw=0.8, ls=":")
+            ax.text(0.01, 100 * floor, " 100× reference disagreement", color="red", fontsize=7, va="bottom",
+                    transform=ax.get_yaxis_transform())
+        if fails_x:
+            y_top = ax.get_ylim()[1]
+            for x, c in fails_x:
+                ax.plot([x], [y_top], "x", color=c, ms=8, mew=2, clip_on=False)
+    nfail = sum(1 for r in rows if r["status"] != "ok")
+    fig.suptitle(f"{scene}: {rows[0].get('command', '').split(' --method')[0]} — work-precision "
+                 f"({len(rows)} points, {nfail} failed (x on top edge), {dropped} below 100× ref. floor dropped)",
+                 fontsize=11)
+    labels = sorted(handles, key=lambda s: (not s.startswith("Verlet"), s))
+    fails = Line2D([], [], marker="x", ls="none", color="k", mew=2, label="failed (see CSV)")
+    fig.legend([handles[l] for l in labels] + [fails], labels + ["failed (see CSV)"], loc="lower center",
+               ncol=6, fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0.16, 1, 0.95))
+    out = path[:-4] + ".png"
+    fig.savefig(out, dpi=80)
+    plt.close(fig)
+    return out
+
+
+STATUS_COLOUR = {"sane": "#4caf50", "inaccurate": "#ffd54f", "through": "#e53935", "blow-up": "#8e0000",
+                 "non-finite": "#212121", "newton-failure": "#8e24aa", "too-much-work": "#795548",
+                 "error-test-failure": "#ff9800", "error": "#9e9e9e"}
+
+
+def status_of(r):
+    if r["status"] == "ok":
+        return "sane" if fnum(r["err1"]) < 0.1 else "inaccurate"
+    return r["status"]
+
+
+def stability_chart(path):
+    rows = list(csv.DictReader(open(path)))
+    scene = rows[0]["scene"]
+    fixed = [r for r in rows if r["kind"] == "fixed"]
+    adapt = [r for r in rows if r["kind"] == "adaptive"]
+    fig, axes = plt.subplots(1, 2, figsize=(16, 5.2), gridspec_kw=dict(width_ratios=[1.6, 1]))
+    for ax, rs, xkey, xlab in ((axes[0], fixed, "dt_over_tc", "fixed step dt / t_c"),
+                               (axes[1], adapt, "setting", "rtol (adaptive)")):
+        names = []
+        for r in rs:
+            n = series_label(series_key(r)) + (" fixed" if r["kind"] == "fixed" and r["method"] == "erk" else "")
+            r["_n"] = n
+            if n not in names:
+                names.append(n)
+        xs = sorted({fnum(r[xkey]) for r in rs})
+        for r in rs:
+            i, j = names.index(r["_n"]), xs.index(fnum(r[xkey]))
+            st = status_of(r)
+            ax.add_patch(plt.Rectangle((j - 0.5, i - 0.5), 1, 1, color=STATUS_COLOUR.get(st, "white")))
+            e = fnum(r["err1"])
+            txt = f"{e:.0e}" if r["status"] == "ok" else {"through": "thru", "blow-up": "blow", "non-finite": "nan",
+                                                          "newton-failure": "Newt", "too-much-work": "work"}.get(
+                r["status"], r["status"][:5])
+            ax.text(j, i, txt, ha="center", va="center", fontsize=7,
+                    color="white" if st in ("through", "blow-up", "non-finite", "newton-failure") else "black")
+        ax.set_xlim(-0.5, len(xs) - 0.5)
+        ax.set_ylim(len(names) - 0.5, -0.5)
+        ax.set_xticks(range(len(xs)))
+        ax.set_xticklabels([f"{x:g}" for x in xs], fontsize=8)
+        ax.set_yticks(range(len(names)))
+        ax.set_yticklabels(names, fontsize=8)
+        ax.set_xlabel(xlab)
+    legend = [Patch(color=c, label=s + (" (err1 < 0.1)" if s == "sane" else " (err1 ≥ 0.1)" if s == "inaccurate"
+                                        else "")) for s, c in STATUS_COLOUR.items()]
+    fig.legend(handles=legend, loc="lower center", ncol=9, fontsize=8, frameon=False)
+    fig.suptitle(f"{scene}: stability map — cell text = err1 ({ERR_LABEL.get(rows[0]['err1_name'])}) or the failure",
+                 fontsize=11)
+    fig.tight_layout(rect=(0, 0.07, 1, 0.95))
+    out = path[:-4] + ".png"
+    fig.savefig(out, dpi=80)
+    plt.close(fig)
+    return out
+
+
+def main():
+    d = sys.argv[1]
+    for p in sorted(glob.glob(os.path.join(d, "wp_*.csv"))):
+        print(wp_chart(p))
+    for p in sorted(glob.glob(os.path.join(d, "stability_*.csv"))):
+        print(stability_chart(p))
+
+
+if __name__ == "__main__":
+    main()
