@@ -397,6 +397,19 @@ inline IntegratorSettings reference_settings(const Scene& sc, double rtol) {
   return s;
 }
 
+/// The runs stored in data/regression/<scene>.h5 (bench_accuracy --write-regression) and rerun by
+/// tests/regression: the reference, its check, and Verlet dt = t_c/50, ERK Dormand–Prince 5(4) and IMEX
+/// ARK436L2SA (KLU) at rtol 1e-6.
+inline std::vector<std::pair<std::string, IntegratorSettings>> regression_runs(const Scene& sc) {
+  IntegratorSettings v;
+  v.method = "verlet", v.dt = kTc / 50;
+  return {{"reference", reference_settings(sc, 1e-11)},
+          {"reference_check", reference_settings(sc, 1e-10)},
+          {"verlet", v},
+          {"erk", adaptive(sc, "erk", "ARKODE_DORMAND_PRINCE_7_4_5", 1e-6)},
+          {"imex", adaptive(sc, "imex", "ARK436L2SA", 1e-6)}};
+}
+
 // ---- HDF5 trajectories: group with datasets t (n), x, v, w (n × ·) and string attributes ----
 
 namespace h5 {

@@ -94,14 +94,7 @@ int main(int argc, char** argv) {
     if (!write_regression.empty()) {
       // The regression file: the reference (Verner 1e-11) and the three methods the regression tests rerun.
       std::vector<NamedTrajectory> items;
-      IntegratorSettings v;
-      v.method = "verlet", v.dt = kTc / 50;
-      const std::vector<std::pair<std::string, IntegratorSettings>> runs = {
-          {"reference", reference_settings(sc, 1e-11)},
-          {"reference_check", reference_settings(sc, 1e-10)},
-          {"verlet", v},
-          {"erk", adaptive(sc, "erk", "ARKODE_DORMAND_PRINCE_7_4_5", 1e-6)},
-          {"imex", adaptive(sc, "imex", "ARK436L2SA", 1e-6)}};
+      const auto runs = regression_runs(sc);
       for (const auto& [name, s] : runs) {
         const PointResult r = run_point(sc, s);
         if (r.status != "ok") throw std::runtime_error(name + " run failed: " + r.status + " " + r.failure);
