@@ -61,9 +61,9 @@ def points(scene, mode):
 
 
 def stability_points(scene, mode):
-    ratios = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 1.0, 1.25, 1.5, 2.0]
+    ratios = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 1.0, 1.5, 2.0, 3.0, 5.0]
     if mode == "quick":
-        ratios = [0.2, 0.4, 0.5, 0.6, 0.7, 0.8, 1.0, 1.5]
+        ratios = [0.1, 0.2, 0.3, 0.4, 0.6, 0.8, 1.0, 2.0, 5.0]
     pts = []
     for m in ("verlet", "verlet_continuous"):
         for q in ratios:
@@ -71,13 +71,15 @@ def stability_points(scene, mode):
     for t in ERK[:4]:
         for q in ratios:
             pts.append(dict(method="erk", table=t, dt=q * TC, fixed=True))
-    loose = [1e-2, 3e-2, 0.1, 0.3, 1.0, 3.0, 10.0]
+    loose = [1e-2, 3e-2, 0.1, 0.3, 1.0, 3.0, 10.0, 100.0]
     if mode == "quick":
-        loose = [1e-2, 0.1, 1.0, 10.0]
+        loose = [1e-2, 0.1, 1.0, 10.0, 100.0]
     for m, t in (("erk", "ARKODE_BOGACKI_SHAMPINE_4_2_3"), ("erk", "ARKODE_DORMAND_PRINCE_7_4_5"),
                  ("imex", "ARK436L2SA"), ("dirk", "ARKODE_ARK436L2SA_DIRK_6_3_4")):
         for r in loose:
             pts.append(dict(method=m, table=t, rtol=r))
+    for p in pts:
+        p["sparse"] = True  # only the final time is sampled: output stops must not cap the step
     return pts
 
 
@@ -93,6 +95,8 @@ def argv_of(exe, scene, p, refs):
         a += ["--rtol", repr(p["rtol"])]
     if p.get("roots"):
         a += ["--roots"]
+    if p.get("sparse"):
+        a += ["--sparse"]
     if p.get("linsol"):
         a += ["--linsol", p["linsol"]]
     if refs:

@@ -94,7 +94,11 @@ inline Scene r1() {
   test::add_grain(s.bed, 1.0, xa, 0.5 * v0 * e_hat);
   test::add_grain(s.bed, 1.0, xb, -0.5 * v0 * e_hat);
   const HeadOn h(0.5, 0.05, Restitution::Exact);
-  s.outputs = grid_times(0, t0 + h.t_d + 2.0);
+  // samples every t_c/5 inside the contact and one at the end (free flight is not sampled, so that output
+  // stops do not cap the ARKODE step there)
+  for (double t : grid_times(t0, t0 + h.t_d))
+    if (t >= t0 && t <= t0 + h.t_d) s.outputs.push_back(t);
+  s.outputs.push_back(round_up_to_grid(t0 + h.t_d + 2.0));
   s.err1_name = "delta_traj_rel";
   s.err2_name = "restitution_rel";
   s.closed_form = [h, v0, t0, e_hat](const Trajectory& tr) {
@@ -130,7 +134,7 @@ inline Scene walton() {
   const double vt0 = 1.5 * mu * v0 * (3 + k * (1 + h.e));
   s.bed = test::empty_bed(2);
   test::add_grain(s.bed, 1.0, test::vec({50.0, a + v0 * t0}), test::vec({vt0, -v0}));
-  s.outputs = grid_times(0, t0 + 1.5 * h.t_d + 2.0);
+  s.outputs = {round_up_to_grid(t0 + 1.5 * h.t_d + 2.0)};  // only the end state enters E51
   s.err1_name = "dvt_adw_rel";
   s.err2_name = "rebound_rel";
   s.closed_form = [=](const Trajectory& tr) {
@@ -367,7 +371,30 @@ inline double secondary_error(const Scene& sc, const Trajectory& a, const Trajec
 }
 
 /// (primary, secondary) error of a trajectory: closed form, or against ref.
+/// Sparse mode (stability maps): only the final time is sampled, so that output stops do not cap large steps.
+/// err1 is then the closed form's err2 (R1: restitution) or the position error at the final time.
+inline Scene sparse(Scene sc) {
+  sc.outputs = {sc.outputs.back()};
+  sc.name += "";
+  return sc;
+}
+inline Trajectory last_row(const Trajectory& r) {
+  Trajectory l;
+  const Eigen::Index k = r.x.rows() - 1;
+  l.t = {r.t.back()};
+  l.x = r.x.row(k), l.v = r.v.row(k), l.w = r.w.row(k);
+  return l;
+}
+
 inline std::pair<double, double> errors(const Scene& sc, const Trajectory& tr, const Trajectory* ref) {
+  if (tr.t.size() == 1 && ref && ref->t.size() > 1) {
+    const Trajectory l = last_row(*ref);
+    return errors(sc, tr, &l);
+  }
+  if (tr.t.size() == 1 && sc.closed_form && !sc.reference_primary && sc.name == "r1") {
+    const double e = sc.closed_form(tr).second;
+    return {e, e};
+  }
   if (sc.closed_form && !sc.reference_primary) return sc.closed_form(tr);
   if (!ref) throw std::invalid_argument("scene '" + sc.name + "' needs a reference trajectory (--ref)");
   if (sc.reference_primary) return {position_error(tr, *ref, sc.bed.dim), sc.closed_form(tr).second};

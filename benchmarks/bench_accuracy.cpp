@@ -2,7 +2,7 @@
 // setting; prints one CSV row (errors, cost counters, wall time, peak RSS, status).
 //
 //   bench_accuracy --scene NAME --method M [--table T] [--rtol R | --dt H] [--fixed-step] [--roots]
-//                  [--linsol klu|spgmr] [--repeats K] [--ref REF.h5 [--ref-check REF2.h5]] [--header]
+//                  [--linsol klu|spgmr] [--repeats K] [--ref REF.h5 [--ref-check REF2.h5]] [--sparse] [--header]
 //   bench_accuracy --scene NAME --write-ref OUT.h5 --rtol R       (a reference trajectory: Verner 8(5)6)
 //   bench_accuracy --scene NAME --write-regression OUT.h5         (data/regression/: reference + 3 methods)
 //
@@ -51,7 +51,7 @@ int main(int argc, char** argv) {
   std::string scene_name, method = "verlet", table, linsol = "klu", ref, ref_check, write_ref, write_regression;
   double rtol = 0, dt = 0;
   int repeats = 1;
-  bool fixed_step = false, roots = false, header = false, header_only = false;
+  bool fixed_step = false, roots = false, header = false, header_only = false, sparse_outputs = false;
   app.add_option("--scene", scene_name, "r1 walton r5 oblique pile2d_mu0 pile2d_mu1 pile3d_mu0 pile3d_mu1")
       ->required();
   app.add_option("--method", method, "verlet verlet_continuous erk imex dirk");
@@ -66,6 +66,7 @@ int main(int argc, char** argv) {
   app.add_option("--ref-check", ref_check, "second reference, 10x tighter or looser, for the floor");
   app.add_option("--write-ref", write_ref, "run the reference (Verner 8(5)6 at --rtol) and write it here");
   app.add_option("--write-regression", write_regression, "write the regression file (reference + 3 methods)");
+  app.add_flag("--sparse", sparse_outputs, "sample only the final time (stability maps: no output stops)");
   app.add_flag("--header", header, "print the CSV header first");
   app.add_flag("--header-only", header_only, "print the CSV header and exit");
   CLI11_PARSE(app, argc, argv);
@@ -76,7 +77,7 @@ int main(int argc, char** argv) {
   std::string command;
   for (int k = 0; k < argc; ++k) command += (k ? " " : "") + std::string(argv[k]);
   try {
-    const Scene sc = make_scene(scene_name);
+    const Scene sc = sparse_outputs ? sparse(make_scene(scene_name)) : make_scene(scene_name);
     const std::vector<std::pair<std::string, std::string>> file_attrs = {
         {"scene", sc.name}, {"description", sc.description}, {"command", command},
         {"code_version", DEM_CODE_VERSION}, {"format", "demark-trajectory"},

@@ -40,6 +40,12 @@ ERR_LABEL = {"delta_traj_rel": "max |δ − E44| / δ_max", "restitution_rel": "
              "final_ke_rel": "final kinetic energy error, relative"}
 
 
+TITLE = {"r1": "R1 head-on s–s collision (2D, e = 0.05)", "walton": "R4 Walton sliding impact (2D, μ = 0.5)",
+         "r5": "R5 slide-to-roll (3D sphere, μ = 0.5)", "oblique": "oblique s–l collision, stick → slip (2D, μ = 0.5)",
+         "pile2d_mu0": "2D 50-grain pile, μ = 0, t ≤ 14 t_c", "pile2d_mu1": "2D 50-grain pile, μ = 1, t ≤ 14 t_c",
+         "pile3d_mu0": "3D 50-grain pile, μ = 0, t ≤ 14 t_c", "pile3d_mu1": "3D 50-grain pile, μ = 1, t ≤ 14 t_c"}
+
+
 def fnum(s):
     try:
         return float(s)
@@ -117,7 +123,7 @@ def wp_chart(path):
             for x, c in fails_x:
                 ax.plot([x], [y_top], "x", color=c, ms=8, mew=2, clip_on=False)
     nfail = sum(1 for r in rows if r["status"] != "ok")
-    fig.suptitle(f"{scene}: {rows[0].get('command', '').split(' --method')[0]} — work-precision "
+    fig.suptitle(f"{TITLE.get(scene, scene)} — work-precision "
                  f"({len(rows)} points, {nfail} failed (x on top edge), {dropped} below 100× ref. floor dropped)",
                  fontsize=11)
     labels = sorted(handles, key=lambda s: (not s.startswith("Verlet"), s))
@@ -131,14 +137,15 @@ def wp_chart(path):
     return out
 
 
-STATUS_COLOUR = {"sane": "#4caf50", "inaccurate": "#ffd54f", "through": "#e53935", "blow-up": "#8e0000",
+STATUS_COLOUR = {"accurate": "#4caf50", "rough": "#c5e1a5", "garbage": "#ffd54f", "through": "#e53935", "blow-up": "#8e0000",
                  "non-finite": "#212121", "newton-failure": "#8e24aa", "too-much-work": "#795548",
                  "error-test-failure": "#ff9800", "error": "#9e9e9e"}
 
 
 def status_of(r):
     if r["status"] == "ok":
-        return "sane" if fnum(r["err1"]) < 0.1 else "inaccurate"
+        e = fnum(r["err1"])
+        return "accurate" if e < 1e-2 else "rough" if e < 1 else "garbage"
     return r["status"]
 
 
@@ -174,12 +181,13 @@ def stability_chart(path):
         ax.set_yticks(range(len(names)))
         ax.set_yticklabels(names, fontsize=8)
         ax.set_xlabel(xlab)
-    legend = [Patch(color=c, label=s + (" (err1 < 0.1)" if s == "sane" else " (err1 ≥ 0.1)" if s == "inaccurate"
-                                        else "")) for s, c in STATUS_COLOUR.items()]
-    fig.legend(handles=legend, loc="lower center", ncol=9, fontsize=8, frameon=False)
-    fig.suptitle(f"{scene}: stability map — cell text = err1 ({ERR_LABEL.get(rows[0]['err1_name'])}) or the failure",
-                 fontsize=11)
-    fig.tight_layout(rect=(0, 0.07, 1, 0.95))
+    extra = {"accurate": " (err < 1e-2)", "rough": " (1e-2 ≤ err < 1)", "garbage": " (bounded, err ≥ 1)"}
+    legend = [Patch(color=c, label=s + extra.get(s, "")) for s, c in STATUS_COLOUR.items()]
+    fig.legend(handles=legend, loc="lower center", ncol=6, fontsize=8, frameon=False)
+    what = ("rebound error |e − e_exact|/e" if scene == "r1" else "RMS position error at t = 14 t_c vs reference [σ_s]")
+    fig.suptitle(f"{TITLE.get(scene, scene)}: stability map (only the final state sampled) — cell text = {what}, "
+                 f"or the failure", fontsize=11)
+    fig.tight_layout(rect=(0, 0.1, 1, 0.95))
     out = path[:-4] + ".png"
     fig.savefig(out, dpi=80)
     plt.close(fig)
