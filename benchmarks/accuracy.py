@@ -30,7 +30,8 @@ REF_RTOL, CHECK_RTOL = 1e-11, 1e-10  # the reference and its check, 10x apart
 def grid(mode):
     if mode == "full":
         r = [10.0 ** -e for e in range(2, 11)]
-        return dict(k=[5, 10, 20, 50, 100, 200, 500], rtol=r, rtol_implicit=r, repeats=3)
+        # implicit methods to 1e-8 only: at 1e-9 and 1e-10 one 3D-pile point takes ~30-60 s on the shared cores
+        return dict(k=[5, 10, 20, 50, 100, 200, 500], rtol=r, rtol_implicit=r[:7], repeats=3)
     return dict(k=[5, 20, 100, 500], rtol=[1e-2, 1e-4, 1e-6, 1e-8], rtol_implicit=[1e-2, 1e-4, 1e-6], repeats=1)
 
 

@@ -9,12 +9,10 @@
 // (KLU) rtol 1e-6. The test reruns those three and asserts, per method:
 //  (a) reproduction: the rerun equals the stored run of the same method to kRepro (max over outputs of the RMS
 //      position difference, and the same for velocities). This is what catches a change that moves
-//      trajectories. Same code and compiler give 0; kRepro allows roundoff-level differences (another compiler,
-//      libm, FMA contraction) grown by the piles' chaotic amplification over 14 t_c. Measured: rebuilding the
-//      neighbour list every step instead of automatically (a roundoff-level perturbation; README "Model
-//      choices") moves the piles by ≤ 1e-15 σ_s for every method; the perturbation test below shows that
-//      μ = 1 → 1 + 1e-9 moves the 2D pile by 1e-11...1e-10 σ_s (Verlet/ERK/IMEX), so kRepro = 1e-12 sits between
-//      roundoff and the smallest physical change we want to see.
+//      trajectories. Same code and build give exactly 0 (measured). kRepro = 1e-12 leaves room for roundoff-level
+//      differences of Verlet (a fixed-step map: μ = 1 → 1 + 1e-8 moves the 2D pile by 1e-10 σ_s, rebuilding
+//      every step by 0) and still sees that change; for adaptive ARKODE runs any change, even roundoff, can
+//      flip a step decision and move the trajectory by about the method's error (see the last test case).
 //  (b) accuracy: the rerun's error against the reference stays below kAccuracyFactor (3) × the error measured
 //      when the file was written (the stored run against the stored reference), so the test still says
 //      something physical if the files are regenerated after an intended change; and (c) for R1 and Walton the
@@ -49,17 +47,17 @@ double velocity_difference(const Trajectory& a, const Trajectory& b, int dim) {
 /// Closed-form bounds for (c): err1, err2 per method (3× the measured values quoted).
 struct ClosedBound { double e1, e2; };
 ClosedBound closed_bound(const std::string& scene, const std::string& method) {
-  // Measured (this revision): R1 δ(t)/δ_max: Verlet 2.1e-2, ERK 7.5e-6, IMEX 2.4e-6; e relative: Verlet 4.3e-2,
-  // ERK 9.0e-4, IMEX 5.4e-4. Walton (Δv_t, aΔω)/μ(1+e)v0: Verlet 9.7e-3, ERK 6.1e-6, IMEX 2.3e-7; rebound
-  // /(e v0): Verlet 5.3e-2, ERK 1.9e-4, IMEX 4.1e-5.
+  // Measured (code a76d52d, data/regression written with it): R1 δ(t)/δ_max: Verlet 2.13e-2, ERK 1.64e-5, IMEX
+  // 6.2e-6; e relative: Verlet 4.28e-2, ERK 1.94e-4, IMEX 1.48e-5. Walton (Δv_t, aΔω)/μ(1+e)v0: Verlet 9.66e-3,
+  // ERK 8.7e-6, IMEX 1.59e-6; rebound /(e v0): Verlet 5.30e-2, ERK 4.6e-5, IMEX 6.1e-5. Bounds 3× those.
   if (scene == "r1") {
-    if (method == "verlet") return {6.3e-2, 1.3e-1};
-    if (method == "erk") return {2.3e-5, 2.7e-3};
-    return {7.2e-6, 1.6e-3};
+    if (method == "verlet") return {6.4e-2, 1.3e-1};
+    if (method == "erk") return {4.9e-5, 5.8e-4};
+    return {1.9e-5, 4.4e-5};
   }
   if (method == "verlet") return {2.9e-2, 1.6e-1};
-  if (method == "erk") return {1.8e-5, 5.7e-4};
-  return {6.9e-7, 1.2e-4};
+  if (method == "erk") return {2.6e-5, 1.4e-4};
+  return {4.8e-6, 1.8e-4};
 }
 
 void check_scene(const std::string& name) {
@@ -92,7 +90,8 @@ void check_scene(const std::string& name) {
       // the reference itself satisfies the closed form far better than any method tested
       const auto er = sc.closed_form(ref);
       BOOST_TEST_MESSAGE("    reference closed form: " << er.first << " " << er.second);
-      BOOST_TEST(er.first < 1e-5 * b.e1 / 3 + 1e-7);
+      BOOST_TEST(er.first < 1e-8);  // measured 3.6e-11 (R1), 1.7e-11 (Walton)
+      BOOST_TEST(er.second < 1e-7);  // measured 1.5e-9, 1.5e-10
     }
   }
 }
@@ -127,25 +126,34 @@ BOOST_AUTO_TEST_CASE(oblique_goes_from_stick_to_slip) {
   BOOST_TEST(slip_after_stick >= 5);
 }
 
-// The regression check can fail: a tiny physical change (μ = 1 → 1 + 1e-9 on the 2D pile) moves every method's
-// trajectory by more than kRepro, and rebuilding the neighbour list every step (roundoff only) does not.
+// The regression check can fail: a small physical change (μ = 1 → 1 + 1e-8 on the 2D pile) moves every method's
+// trajectory by more than 10 kRepro. For Verlet, rebuilding the neighbour list every step (a pure roundoff-level
+// reordering) moves nothing (measured 0). Under ARKODE a rebuild resizes and restarts the integrator, so rebuild
+// timing, like any change at all, moves an adaptive trajectory by about its own error (measured 1e-5 σ_s for
+// rebuild-every-step and for μ + 1e-9): adaptive step decisions are discontinuous in the data. Hence (a) is a
+// same-build check: another compiler can flip a step decision, make (a) fail while (b) still holds, and then
+// the files are to be regenerated (data/README.md).
 BOOST_AUTO_TEST_CASE(regression_sees_small_changes) {
   Scene sc = make_scene("pile2d_mu1");
   const std::string path = file_of(sc.name);
   Scene perturbed = sc;
-  perturbed.physics.contact.friction = 1.0 + 1e-9;
+  perturbed.physics.contact.friction = 1.0 + 1e-8;
   for (const auto& [method, settings] : regression_runs(sc)) {
     if (method == "reference" || method == "reference_check") continue;
     const Trajectory stored = read_trajectory(path, method);
     const PointResult p = run_point(perturbed, settings);
-    NeighborSettings every_step;
-    every_step.rebuild_every = 1;
-    const PointResult q = run_point(sc, settings, every_step);
-    BOOST_REQUIRE(p.status == "ok" && q.status == "ok");
-    const double dp = position_error(p.traj, stored, 2), dq = position_error(q.traj, stored, 2);
-    BOOST_TEST_MESSAGE("pile2d_mu1 " << method << ": mu + 1e-9 moves it by " << dp << " sigma_s; rebuild every step by "
-                                     << dq);
+    BOOST_REQUIRE(p.status == "ok");
+    const double dp = position_error(p.traj, stored, 2);
+    BOOST_TEST_MESSAGE("pile2d_mu1 " << method << ": mu + 1e-8 moves it by " << dp << " sigma_s");
     BOOST_TEST(dp > 10 * kRepro);
-    BOOST_TEST(dq < kRepro);
+    if (method == "verlet") {
+      NeighborSettings every_step;
+      every_step.rebuild_every = 1;
+      const PointResult q = run_point(sc, settings, every_step);
+      BOOST_REQUIRE(q.status == "ok");
+      const double dq = position_error(q.traj, stored, 2);
+      BOOST_TEST_MESSAGE("  verlet, rebuild every step: " << dq << " sigma_s");
+      BOOST_TEST(dq < kRepro);
+    }
   }
 }

@@ -1,0 +1,91 @@
+#!/usr/bin/env python3
+"""The README results table from the work-precision CSVs (accuracy.py): for each scene and target error
+(1e-2, 1e-4, 1e-6 of err1) the cheapest point in RHS evaluations with status ok and err1 <= target (and, for
+scenes with a reference, err1 >= 100x the reference disagreement, so that the error is resolved), and the
+cheapest Verlet (E13a) point reaching the same target, with the ratios of RHS evaluations and wall time. Where
+no Verlet point of the grid (dt >= t_c/500) reaches the target, Verlet's cost is extrapolated from its two
+finest points with their fitted order (marked ≈).
+
+    accuracy_table.py OUTDIR > table.md"""
+import csv
+import glob
+import math
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from plot_accuracy import SHORT, FAMILY_LABEL  # noqa: E402
+
+
+def fnum(s):
+    try:
+        return float(s)
+    except (TypeError, ValueError):
+        return math.nan
+
+
+def label(r):
+    m, t = r["method"], r["table"]
+    s = FAMILY_LABEL.get(m, m) + (" " + SHORT.get(t, t) if t != "-" else "")
+    if r.get("roots") == "1":
+        s += " +roots"
+    if r.get("linsol") == "spgmr":
+        s += " SPGMR"
+    if r["kind"] == "fixed":
+        s += f" dt = t_c/{1 / fnum(r['dt_over_tc']):.0f}"
+    else:
+        s += f" rtol {fnum(r['setting']):.0e}"
+    return s
+
+
+def main():
+    d = sys.argv[1]
+    order = ["r1", "walton", "r5", "oblique", "pile2d_mu0", "pile2d_mu1", "pile3d_mu0", "pile3d_mu1"]
+    files = {os.path.basename(p)[3:-4]: p for p in glob.glob(os.path.join(d, "wp_*.csv"))}
+    print("| scene (err1) | target | cheapest method | RHS evals | wall s | cheapest Verlet E13a | RHS evals | wall s |"
+          " RHS ratio Verlet/method | wall ratio Verlet/method |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for sc in [s for s in order if s in files]:
+        rows = list(csv.DictReader(open(files[sc])))
+        floor = max([fnum(r["ref_floor1"]) for r in rows if not math.isnan(fnum(r["ref_floor1"]))] or [0.0])
+        ok = [r for r in rows if r["status"] == "ok" and fnum(r["err1"]) >= 100 * floor]
+        for target in (1e-2, 1e-4, 1e-6):
+            reach = [r for r in ok if fnum(r["err1"]) <= target]
+            best = min(reach, key=lambda r: fnum(r["rhs_total"])) if reach else None
+            vreach = [r for r in reach if r["method"] == "verlet"]
+            vbest = min(vreach, key=lambda r: fnum(r["rhs_total"])) if vreach else None
+            cells = [f"{sc} ({rows[0]['err1_name']})", f"{target:.0e}"]
+            if best:
+                cells += [label(best) + f" (err {fnum(best['err1']):.1e})", f"{fnum(best['rhs_total']):.0f}",
+                          f"{fnum(best['wall_s_median']):.2g}"]
+            else:
+                cells += ["not reached", "–", "–"]
+            if vbest:
+                cells += [label(vbest) + f" (err {fnum(vbest['err1']):.1e})", f"{fnum(vbest['rhs_total']):.0f}",
+                          f"{fnum(vbest['wall_s_median']):.2g}"]
+                if best:
+                    cells += [f"{fnum(vbest['rhs_total']) / fnum(best['rhs_total']):.2g}",
+                              f"{fnum(vbest['wall_s_median']) / fnum(best['wall_s_median']):.2g}"]
+                else:
+                    cells += ["–", "–"]
+            else:
+                vs = sorted([r for r in ok if r["method"] == "verlet"], key=lambda r: fnum(r["rhs_total"]))
+                if len(vs) >= 2:
+                    # extrapolate from the two finest Verlet points with their fitted order p (error ∝ N^-p)
+                    a, b = vs[-2], vs[-1]
+                    p = -math.log(fnum(b["err1"]) / fnum(a["err1"])) / math.log(fnum(b["rhs_total"]) / fnum(a["rhs_total"]))
+                    f = (fnum(b["err1"]) / target) ** (1 / p) if p > 0.2 else math.inf
+                    n_x, w_x = fnum(b["rhs_total"]) * f, fnum(b["wall_s_median"]) * f
+                    cells += [f"not reached (best {fnum(b['err1']):.1e} at dt = t_c/{1 / fnum(b['dt_over_tc']):.0f}); "
+                              f"extrapolated with order {p:.2f}", f"≈{n_x:.2g}", f"≈{w_x:.2g}"]
+                    if best:
+                        cells += [f"≈{n_x / fnum(best['rhs_total']):.2g}", f"≈{w_x / fnum(best['wall_s_median']):.2g}"]
+                    else:
+                        cells += ["–", "–"]
+                else:
+                    cells += ["–"] * 5
+            print("| " + " | ".join(cells) + " |")
+
+
+if __name__ == "__main__":
+    main()
