@@ -3,7 +3,7 @@
 point, so its peak RSS is that point's), repeats round-robin over all points of a scene (so the wall-time
 median of each point is taken over runs spread across the sweep, alternating methods), writes the CSVs.
 
-    accuracy.py BUILD OUTDIR quick|full [--scenes a,b,...] [--no-stability]
+    accuracy.py BUILD OUTDIR quick|full [--scenes a,b,...] [--no-stability] [--no-sweep] [--refdir DIR]
 
 Standard library only (charts: plot_accuracy.py, which needs matplotlib)."""
 import argparse
@@ -155,6 +155,7 @@ def main():
     ap.add_argument("--scenes", default=",".join(ALL_SCENES))
     ap.add_argument("--no-stability", action="store_true")
     ap.add_argument("--no-sweep", action="store_true")
+    ap.add_argument("--refdir", help="where the reference trajectories go (default OUTDIR/refs; reused if present)")
     args = ap.parse_args()
     exe = os.path.join(args.build, "benchmarks", "bench_accuracy")
     global HEADER
@@ -162,7 +163,7 @@ def main():
                             check=True).stdout.strip()
     fields = HEADER.split(",") + ["command"]
     os.makedirs(args.outdir, exist_ok=True)
-    refdir = os.path.join(args.outdir, "refs")
+    refdir = args.refdir or os.path.join(args.outdir, "refs")
     os.makedirs(refdir, exist_ok=True)
     log = sys.stderr
     g = grid(args.mode)

@@ -301,8 +301,9 @@ inline PointResult run_point(const Scene& sc, const IntegratorSettings& settings
   r.traj.t = sc.outputs;
   r.traj.x.setConstant(m, n * d, NAN), r.traj.v.setConstant(m, n * d, NAN), r.traj.w.setConstant(m, n * sd, NAN);
   const double ke0 = kinetic_energy(sc.bed);
+  test::Run run;
   try {
-    test::Run run = test::make_run(sc.physics, sc.bed, settings, nb);
+    run = test::make_run(sc.physics, sc.bed, settings, nb);
     for (Eigen::Index k = 0; k < m; ++k) {
       const auto t0 = std::chrono::steady_clock::now();
       run.integrator->advance_to(sc.outputs[static_cast<std::size_t>(k)]);
@@ -331,6 +332,7 @@ inline PointResult run_point(const Scene& sc, const IntegratorSettings& settings
   } catch (const std::exception& e) {
     r.failure = e.what();
     r.status = classify(r.failure);
+    if (run.integrator) r.stats = run.integrator->stats();  // the cost spent until the failure
   }
   return r;
 }
