@@ -3,10 +3,11 @@
 (1e-2, 1e-4, 1e-6 of err1) the cheapest point in RHS evaluations with status ok and err1 <= target (and, for
 scenes with a reference, err1 >= 100x the reference disagreement, so that the error is resolved), and the
 cheapest Verlet (E13a) point reaching the same target, with the ratios of RHS evaluations and wall time. Where
-no Verlet point of the grid (dt >= t_c/500) reaches the target, Verlet's cost is extrapolated from its two
-finest points with their fitted order (marked ≈).
+no Verlet point of the grid (dt >= t_c/500) reaches the target, Verlet's cost is extrapolated at first order
+from its finest point (marked ≈).
 
-    accuracy_table.py OUTDIR > table.md"""
+    accuracy_table.py OUTDIR > table.md
+    accuracy_table.py OUTDIR --per-eval     (median wall time per RHS evaluation, µs, per method family)"""
 import csv
 import glob
 import math
@@ -70,14 +71,15 @@ def main():
                     cells += ["–", "–"]
             else:
                 vs = sorted([r for r in ok if r["method"] == "verlet"], key=lambda r: fnum(r["rhs_total"]))
-                if len(vs) >= 2:
-                    # extrapolate from the two finest Verlet points with their fitted order p (error ∝ N^-p)
-                    a, b = vs[-2], vs[-1]
-                    p = -math.log(fnum(b["err1"]) / fnum(a["err1"])) / math.log(fnum(b["rhs_total"]) / fnum(a["rhs_total"]))
-                    f = (fnum(b["err1"]) / target) ** (1 / p) if p > 0.2 else math.inf
+                if vs:
+                    # Verlet is first order here (the dashpot's jump at contact onset/release, MODEL.md §10):
+                    # extrapolate from the finest point with error ∝ dt ∝ 1/N. Where the observed order is below
+                    # 1 (Walton, oblique), this underestimates Verlet's cost.
+                    b = vs[-1]
+                    f = fnum(b["err1"]) / target
                     n_x, w_x = fnum(b["rhs_total"]) * f, fnum(b["wall_s_median"]) * f
                     cells += [f"not reached (best {fnum(b['err1']):.1e} at dt = t_c/{1 / fnum(b['dt_over_tc']):.0f}); "
-                              f"extrapolated with order {p:.2f}", f"≈{n_x:.2g}", f"≈{w_x:.2g}"]
+                              f"first-order extrapolation", f"≈{n_x:.2g}", f"≈{w_x:.2g}"]
                     if best:
                         cells += [f"≈{n_x / fnum(best['rhs_total']):.2g}", f"≈{w_x / fnum(best['wall_s_median']):.2g}"]
                     else:
@@ -87,5 +89,26 @@ def main():
             print("| " + " | ".join(cells) + " |")
 
 
-if __name__ == "__main__":
+if __name__ == "__main__" and len(sys.argv) == 2:
     main()
+
+
+def per_eval_table(d):
+    """Median wall time per RHS evaluation (µs) of each method family per scene (ok points with wall > 1 ms)."""
+    import statistics
+    fams = ["verlet", "verlet_continuous", "erk", "imex", "dirk"]
+    print("| scene | " + " | ".join(FAMILY_LABEL[f] for f in fams) + " |")
+    print("|---|" + "---|" * len(fams))
+    for p in sorted(glob.glob(os.path.join(d, "wp_*.csv"))):
+        rows = list(csv.DictReader(open(p)))
+        cells = [rows[0]["scene"]]
+        for f in fams:
+            v = [1e6 * fnum(r["wall_s_median"]) / fnum(r["rhs_total"]) for r in rows
+                 if r["method"] == f and r["status"] == "ok" and r.get("linsol", "-") != "spgmr" and r.get("roots") != "1"
+                 and fnum(r["wall_s_median"]) > 1e-3]
+            cells.append(f"{statistics.median(v):.3g}" if v else "–")
+        print("| " + " | ".join(cells) + " |")
+
+
+if __name__ == "__main__" and len(sys.argv) > 2 and sys.argv[2] == "--per-eval":
+    per_eval_table(sys.argv[1])
