@@ -251,7 +251,8 @@ inline Scene make_scene(const std::string& name) {
 struct PointResult {
   Trajectory traj;
   RunStats stats;
-  std::string status = "ok";  ///< ok | blow-up | non-finite | newton-failure | too-much-work | through | error
+  std::string status = "ok";  ///< ok | blow-up | non-finite | newton-failure | too-much-work | through |
+                              ///< rhs-refused | error-test-failure | error
   std::string failure;        ///< exception text or what was detected
   double wall_s = 0;          ///< wall time of the advance calls only
   double max_overlap = 0;     ///< largest δ seen at the output times
@@ -286,7 +287,9 @@ inline std::string classify(const std::string& what) {
   if (has("TOO_MUCH_WORK") || has("too much work") || has("max_steps") || has("mxstep")) return "too-much-work";
   if (has("CONV_FAIL") || has("Newton") || has("nonlinear") || has("NLS") || has("LSETUP") || has("LSOLVE"))
     return "newton-failure";
-  if (has("overlap") || has("RHSFUNC") || has("recoverable") || has("REPTD_RHSFUNC")) return "through";
+  // the rhs refuses (recoverable) a stage with an overlap above 0.5 σ_s or a grain moved more than skin/2 since
+  // the last rebuild; fixed-step ARKODE cannot cut the step, so the run stops
+  if (has("RHSFUNC") || has("recoverable")) return "rhs-refused";
   if (has("ERR_FAIL") || has("error test")) return "error-test-failure";
   return "error";
 }

@@ -137,7 +137,7 @@ def wp_chart(path):
     return out
 
 
-STATUS_COLOUR = {"accurate": "#4caf50", "rough": "#c5e1a5", "garbage": "#ffd54f", "through": "#e53935", "blow-up": "#8e0000",
+STATUS_COLOUR = {"accurate": "#4caf50", "rough": "#c5e1a5", "garbage": "#ffd54f", "through": "#e53935", "rhs-refused": "#f48fb1", "blow-up": "#8e0000",
                  "non-finite": "#212121", "newton-failure": "#8e24aa", "too-much-work": "#795548",
                  "error-test-failure": "#ff9800", "error": "#9e9e9e"}
 
@@ -169,7 +169,7 @@ def stability_chart(path):
             st = status_of(r)
             ax.add_patch(plt.Rectangle((j - 0.5, i - 0.5), 1, 1, color=STATUS_COLOUR.get(st, "white")))
             e = fnum(r["err1"])
-            txt = f"{e:.0e}" if r["status"] == "ok" else {"through": "thru", "blow-up": "blow", "non-finite": "nan",
+            txt = f"{e:.0e}" if r["status"] == "ok" else {"through": "thru", "rhs-refused": "refus", "blow-up": "blow", "non-finite": "nan",
                                                           "newton-failure": "Newt", "too-much-work": "work"}.get(
                 r["status"], r["status"][:5])
             ax.text(j, i, txt, ha="center", va="center", fontsize=7,
@@ -181,13 +181,15 @@ def stability_chart(path):
         ax.set_yticks(range(len(names)))
         ax.set_yticklabels(names, fontsize=8)
         ax.set_xlabel(xlab)
-    extra = {"accurate": " (err < 1e-2)", "rough": " (1e-2 ≤ err < 1)", "garbage": " (bounded, err ≥ 1)"}
+    extra = {"accurate": " (err < 1e-2)", "rough": " (1e-2 ≤ err < 1)", "garbage": " (bounded, err ≥ 1)",
+             "through": " (overlap > 0.5 σ_s)", "blow-up": " (KE > 10 KE0)",
+             "rhs-refused": " (stage overlap > 0.5 or moved > skin/2)"}
     legend = [Patch(color=c, label=s + extra.get(s, "")) for s, c in STATUS_COLOUR.items()]
-    fig.legend(handles=legend, loc="lower center", ncol=6, fontsize=8, frameon=False)
+    fig.legend(handles=legend, loc="lower center", ncol=5, fontsize=8, frameon=False)
     what = ("rebound error |e − e_exact|/e" if scene == "r1" else "RMS position error at t = 14 t_c vs reference [σ_s]")
     fig.suptitle(f"{TITLE.get(scene, scene)}: stability map (only the final state sampled) — cell text = {what}, "
                  f"or the failure", fontsize=11)
-    fig.tight_layout(rect=(0, 0.1, 1, 0.95))
+    fig.tight_layout(rect=(0, 0.13, 1, 0.95))
     out = path[:-4] + ".png"
     fig.savefig(out, dpi=80)
     plt.close(fig)
