@@ -305,12 +305,14 @@ inline PointResult run_point(const Scene& sc, const IntegratorSettings& settings
   r.traj.x.setConstant(m, n * d, NAN), r.traj.v.setConstant(m, n * d, NAN), r.traj.w.setConstant(m, n * sd, NAN);
   const double ke0 = kinetic_energy(sc.bed);
   test::Run run;
+  std::chrono::steady_clock::time_point interval_start{};
   try {
     run = test::make_run(sc.physics, sc.bed, settings, nb);
     for (Eigen::Index k = 0; k < m; ++k) {
-      const auto t0 = std::chrono::steady_clock::now();
+      interval_start = std::chrono::steady_clock::now();
       run.integrator->advance_to(sc.outputs[static_cast<std::size_t>(k)]);
-      r.wall_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      r.wall_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - interval_start).count();
+      interval_start = {};
       const Bed b = run.bed();
       for (Eigen::Index i = 0; i < n; ++i) {
         for (int a = 0; a < d; ++a) r.traj.x(k, d * i + a) = b.x(a, i), r.traj.v(k, d * i + a) = b.v(a, i);
@@ -336,6 +338,8 @@ inline PointResult run_point(const Scene& sc, const IntegratorSettings& settings
     r.failure = e.what();
     r.status = classify(r.failure);
     if (run.integrator) r.stats = run.integrator->stats();  // the cost spent until the failure
+    if (interval_start != std::chrono::steady_clock::time_point{})
+      r.wall_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - interval_start).count();
   }
   return r;
 }
