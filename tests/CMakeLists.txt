@@ -28,7 +28,7 @@ function(dem_test source label)
   set_tests_properties(${name} PROPERTIES LABELS "${label};${kind}" TIMEOUT 900)
 endfunction()
 
-foreach(folder src models integrators app)
+foreach(folder src models integrators app regression)
   file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${folder}/test_*.cpp)
   foreach(source ${sources})
     dem_test(${source} ${folder})
