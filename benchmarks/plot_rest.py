@@ -20,12 +20,23 @@ import matplotlib.pyplot as plt
 
 TOL = 1e-10
 BEDS = [("unvibrated", "P0 → P2", "#4c72b0"), ("vibrated", "P0 → P1 → P2", "#c44e52")]
+# a bed continued beyond the script's cap (e.g. vibrated_3d_long, resumed from vibrated_3d) replaces its run
 
 
 def read(path):
     with open(path) as f:
         rows = list(csv.DictReader(f))
-    return {k: [float(r[k]) for r in rows] for k in rows[0]} if rows else None
+    if not rows:
+        return None
+    h = {k: [float(r[k]) for r in rows] for k in rows[0]}
+    # a resumed run appends rows whose wall clock restarts at 0: make it cumulative
+    offset, wall = 0.0, []
+    for k, w in enumerate(h["wall_s"]):
+        if k > 0 and w + offset < wall[-1]:
+            offset = wall[-1]
+        wall.append(w + offset)
+    h["wall_s"] = wall
+    return h
 
 
 def extrapolate(t, y):
@@ -55,7 +66,9 @@ def main(outdir, prefix):
         fig, (ax, axc) = plt.subplots(2, 1, figsize=(9, 7), sharex=True, gridspec_kw={"height_ratios": [3, 1.2]})
         plotted = False
         for name, label, colour in BEDS:
-            path = os.path.join(outdir, f"{name}_{dim}d.h5.history.csv")
+            path = os.path.join(outdir, f"{name}_{dim}d_long.h5.history.csv")
+            if not os.path.exists(path):
+                path = os.path.join(outdir, f"{name}_{dim}d.h5.history.csv")
             if not os.path.exists(path):
                 continue
             h = read(path)
