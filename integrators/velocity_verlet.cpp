@@ -63,40 +63,48 @@ class VelocityVerlet final : public Integrator {
     double* y = y_.data();
     const double* a = a_.data();
     const Eigen::Index v0 = l.v.offset, w_end = l.w.end(), nx = l.x.size;
+    // finiteness rides on loops that run anyway: a sum is NaN/inf iff some term is (or it overflows ~1e308)
+    double sum = 0.0;
     for (Eigen::Index k = v0; k < w_end; ++k) y[k] += 0.5 * h * a[k];          // 1. kick
-    for (Eigen::Index k = 0; k < nx; ++k) y[l.x.offset + k] += h * y[v0 + k];  // 2. drift
+    for (Eigen::Index k = 0; k < nx; ++k) sum += (y[l.x.offset + k] += h * y[v0 + k]);  // 2. drift
     t_ = t_new;
     system_.verlet_history_and_rhs(t_, h, y, a_.data(), discrete_);           // 3–4.
     a = a_.data();
-    for (Eigen::Index k = v0; k < w_end; ++k) y[k] += 0.5 * h * a[k];          // 5. kick
+    for (Eigen::Index k = v0; k < w_end; ++k) sum += a[k] + (y[k] += 0.5 * h * a[k]);  // 5. kick
     stats_.add("steps", 1);
     stats_.add("force_evals", 1);
     ++n_steps_;
-    check_health(l);
+    if (!std::isfinite(sum)) fail_non_finite(l);
+    // ζ is not in the sum: it only enters through the forces, which are (a non-finite ζ of a slot out of
+    // contact is zeroed by the step itself); the xi block is checked with the snapshot below
+    if (n_steps_ % 1000 == 0) snapshot(l);
     const bool force = rebuild_every_ > 0 && n_steps_ % rebuild_every_ == 0;
-    const RebuildResult r = system_.rebuild(t_, y_, force);
+    const RebuildResult r = system_.rebuild(t_, y_, force);  // sees only finite positions
     if (r.rebuilt) {
       stats_.add("rebuilds", 1);
       a_.resize(y_.size());  // the v and w blocks keep their place; the forces stay valid
-      good_y_ = y_;
-      good_t_ = t_;
+      snapshot(l);           // good_y_ must have the new layout
     }
   }
 
-  // every 1000 steps: a non-finite state is fatal; remember the last healthy state for the error report
-  void check_health(const StateLayout& l) {
-    if (n_steps_ % 1000 != 0) return;
+  // The last healthy state (at most 1000 steps old) is what a failure hands back: copying y every step
+  // would cost ~15% of a step, so it is refreshed every 1000 steps and at every rebuild, after a full check.
+  void snapshot(const StateLayout& l) {
     for (Eigen::Index k = 0; k < l.size(); ++k)
-      if (!std::isfinite(y_[k])) {
-        const std::string what = error_message("Verlet: non-finite state at t = ", t_, " (",
-                                               system_.describe_component(k), "), step ", dt_,
-                                               "; state reset to the last healthy one, t = ", good_t_);
-        y_ = good_y_;  // same size: good_y_ is refreshed at every rebuild
-        t_ = good_t_;
-        throw IntegrationError(what);
-      }
+      if (!std::isfinite(y_[k])) fail_non_finite(l);
     good_y_ = y_;
     good_t_ = t_;
+  }
+
+  [[noreturn]] void fail_non_finite(const StateLayout& l) {
+    Eigen::Index bad = 0;
+    while (bad < l.size() && std::isfinite(y_[bad])) ++bad;
+    const std::string where = bad < l.size() ? system_.describe_component(bad) : std::string("forces");
+    const std::string what = error_message("Verlet: non-finite state at t = ", t_, " (", where, "), step ", dt_,
+                                           "; state reset to the last healthy one, t = ", good_t_);
+    y_ = good_y_;  // same size: good_y_ is refreshed at every rebuild
+    t_ = good_t_;
+    throw IntegrationError(what);
   }
 
   OdeSystem& system_;

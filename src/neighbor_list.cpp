@@ -46,7 +46,13 @@ std::vector<NeighborPair> find_neighbor_pairs(const NeighborQuery& q, const Eige
     for (int k = 0; k < d; ++k) {
       double c = x(k, i);
       if (k < n_periodic) c -= q.box_length * std::floor(c / q.box_length);  // fold into [0, L)
-      std::int64_t ck = static_cast<std::int64_t>(std::floor(c / width[k]));
+      // a cell index must fit int64 with room for the ±1 offsets below: clamp huge and non-finite
+      // coordinates (NaN to 0) instead of casting them, which is undefined behaviour; such states are
+      // refused elsewhere (finiteness invariant, state-file validation), this only keeps the cast defined
+      double cell = std::floor(c / width[k]);
+      constexpr double kMaxCell = 4503599627370496.0;  // 2^52
+      cell = std::isnan(cell) ? 0.0 : std::clamp(cell, -kMaxCell, kMaxCell);
+      std::int64_t ck = static_cast<std::int64_t>(cell);
       if (k < n_periodic) ck = wrap(ck, n_cells[k]);
       key.c[k] = ck;
     }
