@@ -5,7 +5,12 @@
 //   N × dim row-major array, so the buffers go to HDF5 without copies and h5py shows one row per grain.
 // - Doubles are stored as IEEE F64LE and integers as fixed-width little-endian types. On a little-endian
 //   host the file and memory types coincide, HDF5 converts nothing and a round trip is bit for bit
-//   (−0 and NaN payloads included).
+//   (−0 and subnormals included).
+// - Format 2 (written): every non-empty dataset except /config is chunked with a Fletcher32 checksum, so a
+//   corrupted data byte fails the read. Format 1 (contiguous, no checksums) is still read.
+// - Values are validated on write and on read by the config's rules (finite; radius, mass, inertia > 0;
+//   species and fixed 0 or 1; ids >= 0; contact keys name existing grains); a message names the dataset
+//   and index of the first bad value, so a damaged file never starts a run and a blow-up is never saved.
 // - Strings are variable-length UTF-8 (h5py reads them as str). Such strings cannot hold NUL bytes, so the
 //   writer rejects those instead of truncating them silently. The reader also accepts fixed-length strings.
 // - Name order: /parameters and /integrator/stats hold an "order" attribute (names separated by '\n') that
@@ -23,6 +28,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
@@ -42,7 +48,7 @@ namespace {
 namespace fs = std::filesystem;
 
 constexpr const char* kFormatName = "demark-state";
-constexpr int kFormatVersion = 1;
+constexpr int kFormatVersion = 2;     // 2: datasets chunked with Fletcher32 checksums; 1 (contiguous) is still read
 constexpr const char* kOrderAttribute = "order";     // in /parameters and /integrator/stats
 constexpr const char* kIntegratorNameAttribute = "name";  // on /integrator
 
@@ -200,6 +206,30 @@ std::string matrix_problem(const char* name, const Eigen::MatrixXd& m, Eigen::In
   return error_message(name, " is ", m.rows(), "x", m.cols(), ", expected ", rows, "x", cols, " (", meaning, ")");
 }
 
+/// The first value outside the rules every bed obeys (the config's ranges), named by dataset and index, or "".
+/// Shapes are checked before this runs.
+std::string value_problem(const Bed& bed) {
+  if (!std::isfinite(bed.time)) return error_message("time = ", bed.time, ": must be finite");
+  const Eigen::Index n = bed.n_grains();
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    if (bed.grain_id[k] < 0) return error_message("/grains/id[", i, "] = ", bed.grain_id[k], ": must be >= 0");
+    if (bed.species[k] != 0 && bed.species[k] != 1)
+      return error_message("/grains/species[", i, "] = ", bed.species[k], ": must be 0 (small) or 1 (large)");
+    if (bed.fixed[k] > 1) return error_message("/grains/fixed[", i, "] = ", int{bed.fixed[k]}, ": must be 0 or 1");
+    for (const auto& [name, vec] : {std::pair<const char*, const Eigen::VectorXd*>{"radius", &bed.radius},
+                                    {"mass", &bed.mass}, {"inertia", &bed.inertia}})
+      if (!(std::isfinite((*vec)[i]) && (*vec)[i] > 0))
+        return error_message("/grains/", name, "[", i, "] = ", (*vec)[i], ": must be finite and > 0");
+  }
+  for (const auto& [name, m] : {std::pair<const char*, const Eigen::MatrixXd*>{"/grains/x", &bed.x},
+                                {"/grains/v", &bed.v}, {"/grains/w", &bed.w}, {"/contacts/xi", &bed.contacts.xi}})
+    for (Eigen::Index j = 0; j < m->cols(); ++j)  // column j is row j of the dataset
+      for (Eigen::Index a = 0; a < m->rows(); ++a)
+        if (!std::isfinite((*m)(a, j))) return error_message(name, "[", j, ", ", a, "] = ", (*m)(a, j), ": must be finite");
+  return {};
+}
+
 /// Why `bed` is not a consistent bed, or "" if it is.
 std::string bed_problem(const Bed& bed) {
   if (bed.dim != 2 && bed.dim != 3) return error_message("dim = ", bed.dim, ", expected 2 or 3");
@@ -231,8 +261,12 @@ std::string bed_problem(const Bed& bed) {
     if (k > 0 && !(keys[k - 1] < keys[k]))
       return error_message("contact keys are not strictly sorted: key ", k, " ", key_string(keys[k]),
                            " follows ", key_string(keys[k - 1]));
+    // a key names grains of this bed (second = -1 is the plate)
+    const auto known = [&](std::int64_t id) { return std::binary_search(ids.begin(), ids.end(), id); };
+    if (!known(keys[k].first) || (!keys[k].is_plate() && !known(keys[k].second)))
+      return error_message("/contacts key ", k, " ", key_string(keys[k]), " names a grain id not in /grains/id");
   }
-  return {};
+  return value_problem(bed);
 }
 
 /// Why a name cannot be stored as an ordered attribute name, or "".
@@ -350,10 +384,19 @@ void write_array(const FileContext& ctx, hid_t group, const char* name, const st
                  const std::vector<hsize_t>& shape, hid_t file_type, hid_t mem_type, const void* data) {
   const Handle space = own(ctx, H5Screate_simple(static_cast<int>(shape.size()), shape.data(), nullptr), H5Sclose,
                            "cannot create the dataspace of ", path);
-  const Handle ds = own(ctx, H5Dcreate2(group, name, file_type, space.get(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT),
-                        H5Dclose, "cannot create dataset ", path);
   hsize_t n = 1;
   for (const hsize_t d : shape) n *= d;
+  // format 2: chunked with a Fletcher32 checksum per chunk, so a flipped byte fails the read instead of
+  // entering a run. Chunks of up to 2^16 rows; an empty dataset cannot be chunked (and holds no data).
+  const Handle dcpl = own(ctx, H5Pcreate(H5P_DATASET_CREATE), H5Pclose, "H5Pcreate(H5P_DATASET_CREATE) failed");
+  if (n > 0) {
+    std::vector<hsize_t> chunk = shape;
+    chunk[0] = std::min<hsize_t>(chunk[0], hsize_t{1} << 16);
+    ctx.check(H5Pset_chunk(dcpl.get(), static_cast<int>(chunk.size()), chunk.data()), "H5Pset_chunk failed for ", path);
+    ctx.check(H5Pset_fletcher32(dcpl.get()), "H5Pset_fletcher32 failed for ", path);
+  }
+  const Handle ds = own(ctx, H5Dcreate2(group, name, file_type, space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT),
+                        H5Dclose, "cannot create dataset ", path);
   // HDF5 refuses a null buffer even for zero elements; an empty Eigen object has data() == nullptr
   if (n > 0) ctx.check(H5Dwrite(ds.get(), mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data), "cannot write ", path);
 }
@@ -623,8 +666,9 @@ Bed read_contents(const FileContext& ctx, hid_t file, StateFileMeta& meta) {
   if (has_format == 0) ctx.fail("not a demark state file (no attribute 'format' on /)");
   if (const std::string format = read_string_attribute(ctx, file, "/", "format"); format != kFormatName)
     ctx.fail("not a demark state file (format = '", format, "', expected '", kFormatName, "')");
-  if (const long long version = read_int_attribute(ctx, file, "/", "format_version"); version != kFormatVersion)
-    ctx.fail("not a demark state file of a supported version (format_version = ", version, ", expected ",
+  if (const long long version = read_int_attribute(ctx, file, "/", "format_version");
+      version != 1 && version != kFormatVersion)
+    ctx.fail("not a demark state file of a supported version (format_version = ", version, ", expected 1 or ",
              kFormatVersion, ")");
 
   // root attributes
@@ -635,6 +679,8 @@ Bed read_contents(const FileContext& ctx, hid_t file, StateFileMeta& meta) {
   meta.code_version = read_string_attribute(ctx, file, "/", "code_version");
   meta.plate_height = read_double_attribute(ctx, file, "/", "plate_height");
   meta.plate_velocity = read_double_attribute(ctx, file, "/", "plate_velocity");
+  if (!std::isfinite(meta.plate_height) || !std::isfinite(meta.plate_velocity))
+    ctx.fail("attribute 'plate_height' or 'plate_velocity' on / is not finite");
 
   {  // config text
     const Handle ds = open_dataset(ctx, file, "config", "/config");

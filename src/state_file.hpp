@@ -1,7 +1,7 @@
 // state_file.hpp — HDF5 state files: a Bed plus everything needed to know how it was made.
 //
 // Layout (documented in README "State files"):
-//   /                      attrs: format="demark-state", format_version=1, code_version, dim, time,
+//   /                      attrs: format="demark-state", format_version=2, code_version, dim, time,
 //                                 plate_height, plate_velocity
 //   /config                string dataset: the scene TOML text (after CLI overrides)
 //   /parameters            group; one double attribute per numeric parameter (dotted config key)
@@ -12,7 +12,8 @@
 //   /contacts/first, second  int64 (M)      /contacts/xi double (M × dim)
 //   /integrator            attrs: name, and every setting as a string attribute
 //   /integrator/stats      one double attribute per counter, in RunStats order (attribute "order" lists them)
-// Writes are atomic: the file is written as <path>.tmp and renamed over <path>.
+// Writes are atomic: the file is written as <path>.tmp and renamed over <path>. Datasets carry Fletcher32
+// checksums (format 2; format 1 files are still read); values are validated on write and read.
 #pragma once
 
 #include <string>

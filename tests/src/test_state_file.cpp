@@ -98,15 +98,16 @@ Bed random_bed(int dim, int n, int n_contacts, std::uint64_t seed) {
   fill(bed.radius);
   fill(bed.mass);
   fill(bed.inertia);
+  // radius, mass and inertia must be > 0 (the reader validates values)
+  for (auto* m : {&bed.radius, &bed.mass, &bed.inertia}) *m = m->cwiseAbs().array() + 1e-3;
   fill(bed.x);
   fill(bed.v);
   fill(bed.w);
   if (n >= 4) {  // values a lossy path would change
     bed.x(0, 0) = -0.0;
     bed.v(dim - 1, 1) = std::numeric_limits<double>::denorm_min();
-    bed.w(0, 2) = std::numeric_limits<double>::infinity();
-    std::uint64_t payload_nan = 0x7ff8dead'beef1234ULL;
-    std::memcpy(&bed.w(0, 3), &payload_nan, sizeof payload_nan);
+    bed.w(0, 2) = std::numeric_limits<double>::max();  // inf and NaN are refused since format 2
+    bed.w(0, 3) = -std::numeric_limits<double>::min();
     bed.mass(3) = std::nextafter(1.0, 2.0);
   }
 
@@ -416,17 +417,17 @@ BOOST_AUTO_TEST_CASE(read_hdf5_but_not_demark) {
   H5Fclose(file);
   BOOST_CHECK_EXCEPTION(dem::read_state_file(path), FileError, (MessageHas{{path, "not a demark state file"}}));
 
-  const std::string versioned = dir.file("v2.h5");
+  const std::string versioned = dir.file("v3.h5");
   dem::write_state_file(versioned, random_bed(2, 4, 2, 24), random_meta(25));
   edit_hdf5(versioned, [](hid_t f) {
-    const int two = 2;
+    const int three = 3;
     const hid_t attr = H5Aopen(f, "format_version", H5P_DEFAULT);
     BOOST_REQUIRE(attr >= 0);
-    BOOST_REQUIRE(H5Awrite(attr, H5T_NATIVE_INT, &two) >= 0);
+    BOOST_REQUIRE(H5Awrite(attr, H5T_NATIVE_INT, &three) >= 0);
     H5Aclose(attr);
   });
   BOOST_CHECK_EXCEPTION(dem::read_state_file(versioned), FileError,
-                        (MessageHas{{versioned, "not a demark state file", "format_version = 2"}}));
+                        (MessageHas{{versioned, "not a demark state file", "format_version = 3"}}));
   check_no_open_hdf5_objects();
 }
 
