@@ -35,6 +35,9 @@ namespace {
 // ---------------------------------------------------------------------------------------------------------
 // schema
 
+constexpr double kMaxMagnitude = 1e15;         // the largest |value| of any float key
+constexpr std::size_t kMaxStringLength = 4096;  // of any string key (PATH_MAX)
+
 enum class Kind { Float, Int, Bool, String, StringArray };
 
 struct KeySpec {
@@ -316,6 +319,8 @@ class Reader {
       fail_key(dotted, format_node(*n), "must be a number");
     }
     if (!std::isfinite(out)) fail_key(dotted, format_node(*n), "must be finite");
+    // no key has a meaning beyond this; larger values only overflow derived quantities (L, m g', dt)
+    if (std::abs(out) > kMaxMagnitude) fail_key(dotted, format_node(*n), "magnitude must be <= 1e15");
     return true;
   }
   /// integers (int, long, std::int64_t): a TOML integer that fits the target type
@@ -344,6 +349,9 @@ class Reader {
     if (!n) return false;
     if (!n->is_string()) fail_key(dotted, format_node(*n), "must be a string");
     out = n->as_string()->get();
+    if (out.size() > kMaxStringLength)  // PATH_MAX; show only the start of such a value
+      fail_key(dotted, quote(out.substr(0, 40)) + error_message("... (", out.size(), " characters)"),
+               "longer than 4096 characters");
     return true;
   }
   bool read(const std::string& dotted, std::vector<std::string>& out) const {
@@ -636,11 +644,12 @@ SceneConfig load_config(const std::string& path) {
   return parse_config(text.str(), path);
 }
 
-std::string apply_overrides(const std::string& text, const std::vector<std::string>& assignments) {
+std::string apply_overrides(const std::string& text, const std::vector<std::string>& assignments,
+                            const std::string& text_origin) {
   // nothing to do: keep the text (and its comments) verbatim
   if (assignments.empty()) return text;
 
-  toml::table root = parse_toml(text, "<string>");
+  toml::table root = parse_toml(text, text_origin);
   const std::string origin = "<override>";
   for (const std::string& assignment : assignments) {
     const auto malformed = [&](const std::string& why) {

@@ -80,7 +80,9 @@ SceneConfig parse_config(const std::string& text, const std::string& origin = "<
 /// Read a file and parse it; FileError if it cannot be read.
 SceneConfig load_config(const std::string& path);
 /// Apply "key=value" overrides (dotted keys, TOML values) to TOML text, returning the new text.
-std::string apply_overrides(const std::string& text, const std::vector<std::string>& assignments);
+/// `text_origin` names the text in a syntax error (the config file).
+std::string apply_overrides(const std::string& text, const std::vector<std::string>& assignments,
+                            const std::string& text_origin = "<string>");
 /// The default scene of the README quick start, as TOML text.
 std::string default_config_text();
 

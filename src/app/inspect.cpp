@@ -19,6 +19,9 @@ int inspect_state(const std::string& path) {
   } catch (const ConfigError& e) {
     throw FileError(error_message("state file '", path, "': its /config does not parse: ", e.what()));
   }
+  if (config.physics.dim != bed.dim)
+    throw FileError(error_message("state file '", path, "': dim = ", bed.dim, " but its /config has scene.dim = ",
+                                  config.physics.dim));
   config.physics.box_length = resolve_box_length(config, &meta);
   ModelOptions options;
   options.skin = config.neighbor.skin;

@@ -5,13 +5,35 @@
 // Errors: one line on stderr, exit status 1 (bad input) or 2 (integration failure; state saved).
 #include <CLI/CLI.hpp>
 #include <cstdio>
+#include <filesystem>
+#include <new>
 #include <fstream>
 #include <sstream>
 
 #include "config.hpp"
 #include "errors.hpp"
 #include "inspect.hpp"
+#include "preflight.hpp"
 #include "run_scene.hpp"
+
+namespace {
+
+/// The text of a config file: a regular file of at most 1 MB (so `demark run /dev/zero` does not read forever).
+std::string read_config_file(const std::string& path) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  const std::string shown = dem::shown_path(path);
+  if (!fs::exists(path, ec)) throw dem::FileError("config file '" + shown + "': no such file");
+  if (!fs::is_regular_file(path, ec)) throw dem::FileError("config file '" + shown + "': not a regular file");
+  if (fs::file_size(path, ec) > (1u << 20)) throw dem::FileError("config file '" + shown + "': larger than 1 MB");
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  if (!in) throw dem::FileError("config file '" + shown + "': cannot be read");
+  return ss.str();
+}
+
+}  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{"demark: DEM of granular beds sheared by a model fluid, for comparing time integrators"};
@@ -21,7 +43,7 @@ int main(int argc, char** argv) {
   std::vector<std::string> overrides;
   dem::RunOptions run_options;
   CLI::App* run = app.add_subcommand("run", "run a scene config (default: the README's default scene)");
-  run->add_option("config", config_path, "scene config (TOML); omitted = the default scene")->check(CLI::ExistingFile);
+  run->add_option("config", config_path, "scene config (TOML); omitted = the default scene");
   run->add_option("--set", overrides, "override a config key, e.g. --set contact.friction=0.3 (repeatable)");
   run->add_option("--resume", run_options.resume, "continue from this state file (checkpoint or output)");
   run->add_flag("--quiet", run_options.quiet, "no progress lines on stderr");
@@ -32,6 +54,15 @@ int main(int argc, char** argv) {
 
   app.add_subcommand("default-config", "print the default scene config (TOML)");
 
+  // CLI11 would report a mistyped subcommand as "A subcommand is required"; name it instead
+  if (argc > 1 && argv[1][0] != '-') {
+    const std::string first = argv[1];
+    if (first != "run" && first != "inspect" && first != "default-config") {
+      std::fprintf(stderr, "demark: unknown command '%s' (expected run, inspect or default-config; see demark --help)\n",
+                   dem::shown_path(first).c_str());
+      return 1;
+    }
+  }
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -46,13 +77,10 @@ int main(int argc, char** argv) {
     if (*run) {
       std::string text = dem::default_config_text(), origin = "<default scene>";
       if (!config_path.empty()) {
-        std::ifstream in(config_path);
-        std::stringstream ss;
-        ss << in.rdbuf();
-        text = ss.str();
+        text = read_config_file(config_path);
         origin = config_path;
       }
-      if (!overrides.empty()) text = dem::apply_overrides(text, overrides);
+      if (!overrides.empty()) text = dem::apply_overrides(text, overrides, origin);
       return dem::run_scene(dem::parse_config(text, origin), run_options);
     }
     if (*inspect) return dem::inspect_state(state_path);
@@ -62,6 +90,8 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "demark: %s\n", e.what());
   } catch (const dem::FileError& e) {
     std::fprintf(stderr, "demark: %s\n", e.what());
+  } catch (const std::bad_alloc&) {
+    std::fprintf(stderr, "demark: out of memory while setting up or running (reduce bed.n_grains or the bed)\n");
   } catch (const std::exception& e) {
     std::fprintf(stderr, "demark: error: %s\n", e.what());
   }

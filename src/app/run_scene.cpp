@@ -1,5 +1,6 @@
 #include "run_scene.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -9,6 +10,7 @@
 #include "errors.hpp"
 #include "integrator.hpp"
 #include "lattice.hpp"
+#include "preflight.hpp"
 
 namespace dem {
 
@@ -102,17 +104,31 @@ std::vector<std::pair<std::string, double>> flatten_parameters(const SceneConfig
 }
 
 int run_scene(SceneConfig config, const RunOptions& options) {
-  // 1. the initial bed
+  // 1. the initial bed; everything that can be checked is checked before the run computes anything
   Bed bed;
   StateFileMeta file_meta;
-  const bool from_file = !options.resume.empty() || config.bed.source != "lattice";
-  if (!options.resume.empty()) bed = read_state_file(options.resume, &file_meta);
-  else if (config.bed.source != "lattice") bed = read_state_file(config.bed.source, &file_meta);
+  std::string input;  // the state file the bed comes from, "" for the lattice
+  if (!options.resume.empty()) bed = read_resume_state(options.resume, &file_meta, &input);
+  else if (config.bed.source != "lattice") bed = read_state_file(input = config.bed.source, &file_meta);
+  else check_memory(config.bed.n_grains, error_message("key 'bed.n_grains' = ", config.bed.n_grains));
+  const bool from_file = !input.empty();
+  const std::string bed_origin = from_file ? "state file '" + shown_path(input) + "'" : "the P0 lattice";
+  if (from_file) check_memory(bed.n_grains(), bed_origin);
   else bed = make_lattice_bed(config);
   if (bed.dim != config.physics.dim)
-    throw ConfigError(error_message("key 'scene.dim' = ", config.physics.dim, ": the initial bed is ", bed.dim, "D"));
+    throw ConfigError(error_message("key 'scene.dim' = ", config.physics.dim, ": the initial bed (", bed_origin,
+                                    ") is ", bed.dim, "D"));
+  const std::string box_from =
+      config.physics.box_length > 0 ? error_message("key 'scene.box_length' = ", config.physics.box_length)
+      : from_file ? bed_origin + " (its scene.box_length)"
+                  : error_message("keys 'bed.sites_x' = ", config.bed.sites_x, ", 'bed.lattice_factor' = ",
+                                  config.bed.lattice_factor, ", 'grains.size_ratio' (derived box length)");
   config.physics.box_length = resolve_box_length(config, from_file ? &file_meta : nullptr);
-  if (config.integrator.dt <= 0) config.integrator.dt = default_time_step(config.physics);
+  const bool dt_derived = config.integrator.dt <= 0;
+  if (dt_derived) config.integrator.dt = default_time_step(config.physics);
+  check_run_scales(config, bed.time, box_from, dt_derived, bed_origin);
+  const std::string output = config.run.output;
+  check_output_path(output, {input, config.bed.source == "lattice" ? std::string() : config.bed.source});
 
   ModelOptions model_options;
   model_options.skin = config.neighbor.skin;
@@ -121,9 +137,10 @@ int run_scene(SceneConfig config, const RunOptions& options) {
   std::unique_ptr<Integrator> integrator =
       make_integrator(*model, config.integrator, config.neighbor, bed.time, model->initial_state());
 
-  const std::string output = config.run.output;
   const std::string checkpoint = output + ".checkpoint.h5";
+  const std::string previous = previous_checkpoint(checkpoint);
   const std::string failed = output + ".failed.h5";
+  remove_stale_tmp({output, checkpoint, failed});  // left by a write that was killed midway
   // statistics of the whole run: a resumed run adds the counters stored with the state it resumed from
   auto run_stats = [&] {
     RunStats s = integrator->stats();
@@ -134,6 +151,12 @@ int run_scene(SceneConfig config, const RunOptions& options) {
   auto save = [&](const std::string& path) {
     const double t = integrator->time();
     write_state_file(path, model->bed_at(t, integrator->state().data()), make_meta(config, *model, t, run_stats()));
+  };
+  // the last two checkpoints are kept: a kill or a damaged file costs one interval, not the run
+  auto save_checkpoint = [&] {
+    std::error_code ec;
+    if (std::filesystem::is_regular_file(checkpoint, ec)) std::filesystem::rename(checkpoint, previous, ec);
+    save(checkpoint);
   };
 
   const double t0 = integrator->time(), t_end = config.run.t_end;
@@ -153,6 +176,10 @@ int run_scene(SceneConfig config, const RunOptions& options) {
       integrator->advance_to(t_next);
       const double t = integrator->time();
       const double* y = integrator->state().data();
+      // backstop of the finiteness invariant (the integrators check every step): never test or save NaN
+      const std::vector<double>& state = integrator->state();
+      if (!std::all_of(state.begin(), state.end(), [](double v) { return std::isfinite(v); }))
+        throw IntegrationError(error_message("non-finite state at t = ", t, " after an accepted step"));
       at_rest = model->at_rest(t, y, config.run.stop_tolerance);
       const double wall = seconds_since(start);
       if (!options.quiet && (seconds_since(last_progress) >= config.run.progress_interval || at_rest || t >= t_end)) {
@@ -170,21 +197,27 @@ int run_scene(SceneConfig config, const RunOptions& options) {
         last_progress = Clock::now();
       }
       if (config.run.checkpoint_interval > 0 && seconds_since(last_checkpoint) >= config.run.checkpoint_interval) {
-        save(checkpoint);
+        save_checkpoint();
         last_checkpoint = Clock::now();
       }
       if (at_rest && config.run.stop_at_rest) break;
     }
   } catch (const IntegrationError& e) {
     std::fprintf(stderr, "demark: integration failed: %s\n", e.what());
-    save(failed);
+    try {
+      save(failed);  // refuses a non-finite state: a failure file is always a state one can resume from
+    } catch (const FileError& f) {
+      std::fprintf(stderr, "demark: no failure state saved: %s\n", f.what());
+      return 2;
+    }
     std::fprintf(stderr, "demark: last good state (t = %.9g) written to %s; %s left untouched\n", integrator->time(),
-                 failed.c_str(), output.c_str());
+                 shown_path(failed).c_str(), shown_path(output).c_str());
     return 2;
   }
   save(output);
   std::error_code ec;
-  std::filesystem::remove(checkpoint, ec);  // the output supersedes it
+  std::filesystem::remove(checkpoint, ec);  // the output supersedes them
+  std::filesystem::remove(previous, ec);
 
   const double t = integrator->time();
   const BedDiagnostics d = model->diagnostics(t, integrator->state().data());

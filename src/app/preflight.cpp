@@ -1,0 +1,167 @@
+#include "preflight.hpp"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+
+#include "errors.hpp"
+#include "run_scene.hpp"
+
+namespace dem {
+
+namespace {
+
+namespace fs = std::filesystem;
+
+// A step h is resolvable at time scale T if h >= kMinRelativeStep * T: t + h then differs from t by about
+// 1e6 ulps, so steps neither round to nothing (the run spinning at t = 1e12) nor get distorted by rounding.
+constexpr double kMinRelativeStep = 1e-10;
+// More stopping tests than this is a run that crawls (check_interval = 1e-300).
+constexpr double kMaxChecks = 1e10;
+// Generous bytes per grain: the bed and its copies, ~6 neighbour slots with ζ, and the integrator's vectors
+// (ARKODE keeps ~15 state-sized vectors and a sparse Jacobian). Only meant to refuse the absurd early.
+constexpr double kBytesPerGrain = 8192;
+
+bool ends_with(const std::string& s, const std::string& tail) {
+  return s.size() >= tail.size() && s.compare(s.size() - tail.size(), tail.size(), tail) == 0;
+}
+
+[[noreturn]] void fail_output(const std::string& output, const std::string& why) {
+  throw ConfigError(error_message("key 'run.output' = \"", shown_path(output), "\": ", why));
+}
+
+bool same_file(const std::string& a, const std::string& b) {
+  std::error_code ec;
+  if (fs::exists(a, ec) && fs::exists(b, ec)) return fs::equivalent(a, b, ec);
+  return fs::weakly_canonical(a, ec) == fs::weakly_canonical(b, ec);
+}
+
+std::string gigabytes(double bytes) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.3g GB", bytes / 1e9);
+  return buf;
+}
+
+}  // namespace
+
+std::string shown_path(const std::string& path) {
+  constexpr std::size_t kMax = 200;
+  if (path.size() <= kMax) return path;
+  return path.substr(0, kMax) + error_message("... (", path.size(), " characters)");
+}
+
+void check_memory(std::int64_t n_grains, const std::string& what) {
+  const long pages = ::sysconf(_SC_PHYS_PAGES), page = ::sysconf(_SC_PAGE_SIZE);
+  if (pages <= 0 || page <= 0) return;  // unknown: let the allocator decide
+  const double need = static_cast<double>(n_grains) * kBytesPerGrain;
+  const double have = static_cast<double>(pages) * static_cast<double>(page);
+  if (need > have)
+    throw ConfigError(error_message(what, ": ", n_grains, " grains need about ", gigabytes(need),
+                                    " of memory, more than this machine's ", gigabytes(have)));
+}
+
+void check_output_path(const std::string& output, const std::vector<std::string>& inputs) {
+  std::error_code ec;
+  const fs::path out(output);
+  if (output.back() == '/' || fs::is_directory(out, ec)) fail_output(output, "is a directory, not a file name");
+  const fs::file_status status = fs::symlink_status(out, ec);
+  if (fs::exists(status) && !fs::is_regular_file(status))
+    fail_output(output, "exists and is not a regular file (it would be replaced)");
+  for (const std::string& in : inputs)
+    for (const std::string& written : {output, output + ".failed.h5"})
+      if (!in.empty() && same_file(written, in))
+        fail_output(output, error_message("'", shown_path(written), "' is the input '", shown_path(in),
+                                          "'; writing it would replace the input"));
+
+  // the directory: created now as the final write would create it, then a probe file made and removed
+  const fs::path dir = out.parent_path().empty() ? fs::path(".") : out.parent_path();
+  if (!fs::exists(dir, ec)) {
+    fs::create_directories(dir, ec);
+    if (ec) fail_output(output, error_message("cannot create directory '", shown_path(dir.string()), "': ", ec.message()));
+  }
+  if (!fs::is_directory(dir, ec)) fail_output(output, error_message("'", shown_path(dir.string()), "' is not a directory"));
+  // as long as the longest name written next to the output (<output>.checkpoint.prev.h5)
+  const std::string probe = output + error_message(".probe", ::getpid() % 1000000, "-demark");
+  const int fd = ::open(probe.c_str(), O_WRONLY | O_CREAT | O_EXCL, 0600);
+  if (fd < 0) fail_output(output, error_message("cannot create files there: ", std::strerror(errno)));
+  ::close(fd);
+  ::unlink(probe.c_str());
+}
+
+void check_run_scales(const SceneConfig& config, double t0, const std::string& box_from, bool dt_derived,
+                      const std::string& bed_origin) {
+  const PhysicsParams& p = config.physics;
+  const RunSettings& run = config.run;
+
+  // minimum image (E19) for every box length, derived or explicit
+  const double min_length = 2.0 * (p.grains.ratio(p.dim) + config.neighbor.skin);
+  if (!(std::isfinite(p.box_length) && p.box_length > min_length))
+    throw ConfigError(error_message(box_from, ": box length L = ", p.box_length,
+                                    " must be finite and > 2*(sigma_l + neighbor.skin) = ", min_length,
+                                    " for the minimum image"));
+
+  if (!(run.t_end > t0))
+    throw ConfigError(error_message("key 'run.t_end' = ", run.t_end, ": not after the time of the initial bed, t = ",
+                                    t0, " (", bed_origin, "); there is nothing to run"));
+  const double scale = std::max({std::abs(t0), std::abs(run.t_end), 1.0});
+  const auto require_resolvable = [&](double h, const std::string& what) {
+    if (!(h >= kMinRelativeStep * scale))
+      throw ConfigError(error_message(what, ": a step of ", h, " cannot advance t at the run's time scale ", scale,
+                                      " (needs >= ", kMinRelativeStep * scale, ")"));
+  };
+  require_resolvable(run.check_interval, error_message("key 'run.check_interval' = ", run.check_interval));
+  if ((run.t_end - t0) / run.check_interval > kMaxChecks)
+    throw ConfigError(error_message("key 'run.check_interval' = ", run.check_interval, ": ",
+                                    (run.t_end - t0) / run.check_interval, " stopping tests to reach run.t_end = ",
+                                    run.t_end, " (at most ", kMaxChecks, ")"));
+  // the contact time sets every integrator's step (t_c/50 is Verlet's default)
+  require_resolvable(default_time_step(p), error_message("key 'contact.stiffness' = ", p.contact.stiffness,
+                                                         " (contact time t_c/50 = ", default_time_step(p), ")"));
+  const IntegratorSettings& in = config.integrator;
+  const bool verlet = in.method == "verlet" || in.method == "verlet_continuous";
+  if ((verlet || in.fixed_step) && !dt_derived) {
+    const std::string key = error_message("key 'integrator.dt' = ", in.dt);
+    require_resolvable(in.dt, key);
+    // (ARKODE's fixed-step mode is also cut by its tstop at each check; tests rely on that to force failures)
+    if (verlet && in.dt > run.check_interval)
+      throw ConfigError(error_message(key, ": larger than run.check_interval = ", run.check_interval,
+                                      "; the step would silently be cut to the check interval"));
+  }
+}
+
+std::string previous_checkpoint(const std::string& checkpoint) {
+  const std::string stem = ends_with(checkpoint, ".h5") ? checkpoint.substr(0, checkpoint.size() - 3) : checkpoint;
+  return stem + ".prev.h5";
+}
+
+Bed read_resume_state(const std::string& path, StateFileMeta* meta, std::string* used) {
+  *used = path;
+  try {
+    return read_state_file(path, meta);
+  } catch (const FileError& e) {
+    // a checkpoint killed or damaged: the one before it is kept for exactly this case
+    const std::string prev = previous_checkpoint(path);
+    std::error_code ec;
+    if (!ends_with(path, ".checkpoint.h5") || !fs::is_regular_file(prev, ec)) throw;
+    std::fprintf(stderr, "demark: warning: %s; resuming from the previous checkpoint '%s'\n", e.what(),
+                 shown_path(prev).c_str());
+    *used = prev;
+    return read_state_file(prev, meta);
+  }
+}
+
+void remove_stale_tmp(const std::vector<std::string>& paths) {
+  for (const std::string& p : paths) {
+    std::error_code ec;
+    const std::string tmp = p + ".tmp";
+    if (fs::is_regular_file(fs::symlink_status(tmp, ec))) fs::remove(tmp, ec);
+  }
+}
+
+}  // namespace dem

@@ -1,0 +1,44 @@
+// preflight.hpp — checks made before a run computes anything (issue 9), so that no computation is lost to
+// an unwritable output, a horizon that cannot be reached or a machine too small, and no input is replaced.
+// Each check throws ConfigError (naming the key) or FileError (naming the file) with a one-line message.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "bed.hpp"
+#include "config.hpp"
+#include "state_file.hpp"
+
+namespace dem {
+
+/// A path for a message: long ones are cut (a 1 MB name must not give 1 MB of stderr).
+std::string shown_path(const std::string& path);
+
+/// A rough upper estimate of the memory a run of n grains needs, against the machine's physical memory.
+/// `what` names where n comes from ("key 'bed.n_grains' = 1000000000", "state file 'x.h5'").
+void check_memory(std::int64_t n_grains, const std::string& what);
+
+/// run.output can be written: its directory exists or can be created, the name is not a directory, and a
+/// probe file created next to it can be removed again. Neither the output nor its failure file may be one of
+/// `inputs` (same file by inode, or the same canonical path).
+void check_output_path(const std::string& output, const std::vector<std::string>& inputs);
+
+/// Derived and explicit scales: the periodic box holds the minimum image, the time step and the check
+/// interval advance t at the run's time scale (t + h > t with a wide margin), t_end lies ahead of the bed.
+/// `box_from` names where box_length came from; dt_derived says integrator.dt was 0 (t_c/50).
+void check_run_scales(const SceneConfig& config, double t0, const std::string& box_from, bool dt_derived,
+                      const std::string& bed_origin);
+
+/// The previous checkpoint kept next to `checkpoint` (<output>.checkpoint.prev.h5 for <output>.checkpoint.h5).
+std::string previous_checkpoint(const std::string& checkpoint);
+
+/// Read the state to resume from. If it is a checkpoint that is missing, truncated or corrupt and the
+/// previous checkpoint exists, warn on stderr and read that one; `used` is the file actually read.
+Bed read_resume_state(const std::string& path, StateFileMeta* meta, std::string* used);
+
+/// Remove <path>.tmp leftovers of writes killed midway (regular files only).
+void remove_stale_tmp(const std::vector<std::string>& paths);
+
+}  // namespace dem
