@@ -905,8 +905,12 @@ void ArkodeIntegrator::advance_to(double t_out) {
     }
 
     // accepted: ARKODE's y_nv() holds the state at t_ret
-    t_ = t_ret;
     const double* yv = N_VGetArrayPointer(y_nv());
+    // finiteness invariant: a step can overflow with every rhs value finite (fixed steps have no error
+    // test); (t_, y_) then stay at the last finite state, which the failure report saves
+    if (!std::all_of(yv, yv + y_.size(), [](double v) { return std::isfinite(v); }))
+      fail(call("Evolve"), ARK_RHSFUNC_FAIL, "non-finite state after an accepted step");
+    t_ = t_ret;
     std::copy(yv, yv + y_.size(), y_.begin());
     ++steps_this_call;
     ++steps_since_rebuild_;
