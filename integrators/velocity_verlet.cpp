@@ -99,7 +99,7 @@ class VelocityVerlet final : public Integrator {
   [[noreturn]] void fail_non_finite(const StateLayout& l) {
     Eigen::Index bad = 0;
     while (bad < l.size() && std::isfinite(y_[bad])) ++bad;
-    const std::string where = bad < l.size() ? system_.describe_component(bad) : std::string("forces");
+    const std::string where = bad < l.size() ? system_.describe_component(bad) : std::string("forces, or a sum beyond 1e308");
     const std::string what = error_message("Verlet: non-finite state at t = ", t_, " (", where, "), step ", dt_,
                                            "; state reset to the last healthy one, t = ", good_t_);
     y_ = good_y_;  // same size: good_y_ is refreshed at every rebuild

@@ -246,6 +246,7 @@ std::string bed_problem(const Bed& bed) {
                               matrix_problem("contacts.xi", bed.contacts.xi, bed.dim, bed.contacts.size(),
                                              "dim x n_contacts")})
     if (!problem.empty()) return problem;
+  if (std::string problem = value_problem(bed); !problem.empty()) return problem;
 
   // grain ids are unique (contact keys refer to them)
   std::vector<std::int64_t> ids = bed.grain_id;
@@ -266,7 +267,7 @@ std::string bed_problem(const Bed& bed) {
     if (!known(keys[k].first) || (!keys[k].is_plate() && !known(keys[k].second)))
       return error_message("/contacts key ", k, " ", key_string(keys[k]), " names a grain id not in /grains/id");
   }
-  return value_problem(bed);
+  return {};
 }
 
 /// Why a name cannot be stored as an ordered attribute name, or "".

@@ -1,4 +1,4 @@
-# One Boost.Test executable per tests/<folder>/test_*.cpp, labelled by folder (src, models, integrators, app).
+# One Boost.Test executable per tests/<folder>/test_*.cpp, labelled by folder (src, models, integrators, app, robustness).
 find_package(Boost 1.74 REQUIRED COMPONENTS unit_test_framework)
 
 function(dem_test source label)
@@ -14,7 +14,7 @@ function(dem_test source label)
   set_tests_properties(${name} PROPERTIES LABELS ${label} TIMEOUT 900)
 endfunction()
 
-foreach(folder src models integrators app)
+foreach(folder src models integrators app robustness)
   file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${folder}/test_*.cpp)
   foreach(source ${sources})
     dem_test(${source} ${folder})
