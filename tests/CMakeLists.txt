@@ -20,3 +20,7 @@ foreach(folder src models integrators app robustness)
     dem_test(${source} ${folder})
   endforeach()
 endforeach()
+
+# The pile-convergence study takes ~40 s in Release and many minutes under the sanitizers: .ci/sanitize runs
+# `ctest -LE slow` (see the reason there).
+set_tests_properties(test_arkode_dem PROPERTIES LABELS "integrators;slow")
