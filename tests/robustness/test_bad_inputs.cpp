@@ -103,6 +103,7 @@ BOOST_AUTO_TEST_CASE(output_path_checked_before_the_run) {
     fs::permissions(dir.file("ro"), fs::perms::owner_all);
     fs::remove(dir.file("ro"));
   }
+  expect_unchanged(before, dir.path(), "output paths");
   // a 1 MB name: refused with a short message, not megabytes of stderr
   const std::string config = dir.file("long_name.toml");
   write_text(config, "[run]\noutput = \"" + std::string(1000000, 'a') + "\"\n");
@@ -110,8 +111,7 @@ BOOST_AUTO_TEST_CASE(output_path_checked_before_the_run) {
   const Result r = demark("run '" + config + "' --quiet");
   expect_error(r, 1, {"'run.output'", "1000000 characters"}, "1 MB name");
   BOOST_TEST(r.err.size() < 400u);
-  expect_unchanged(with_config, dir.path(), "output paths");
-  (void)before;
+  expect_unchanged(with_config, dir.path(), "1 MB name");
 }
 
 // defects 2, 4, 6: a blow-up ends with status 2, no output, and the last finite state in <output>.failed.h5
@@ -249,10 +249,24 @@ BOOST_AUTO_TEST_CASE(messages_name_the_culprit) {
   expect_error(demark("frobnicate"), 1, {"'frobnicate'"}, "unknown command");
   expect_error(demark("run --quiet --set scene.dim=3 --set run.t_end=200 --resume '" + in + "' " + output_to(out)), 1,
                {"'scene.dim'", in}, "dim mismatch");
+  expect_unchanged(before, dir.path(), "messages");
+  // a file whose /config says 3D while its data are 2D: inspect names the file
+  const std::string mixed = copy_good(dir, "mixed.h5");
+  edit_hdf5(mixed, [](hid_t f) {
+    BOOST_REQUIRE(H5Ldelete(f, "/config", H5P_DEFAULT) >= 0);
+    const hid_t type = H5Tcopy(H5T_C_S1), space = H5Screate(H5S_SCALAR);
+    H5Tset_size(type, H5T_VARIABLE);
+    const hid_t ds = H5Dcreate2(f, "/config", type, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
+    const char* text = "[scene]\ndim = 3\n";
+    BOOST_REQUIRE(H5Dwrite(ds, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, &text) >= 0);
+    H5Dclose(ds), H5Sclose(space), H5Tclose(type);
+  });
+  const Snapshot with_mixed = snapshot(dir.path());
+  expect_error(demark("inspect '" + mixed + "'"), 1, {mixed, "scene.dim = 3"}, "inspect: /config dim differs");
   expect_error(demark("run --quiet --set bed.sites_x=1 --set run.t_end=20 " + output_to(out)), 1,
                {"'bed.sites_x'", "minimum image"}, "sites_x = 1");
   expect_error(demark("run /dev/zero --quiet " + output_to(out)), 1, {"/dev/zero", "not a regular file"}, "/dev/zero");
-  expect_unchanged(before, dir.path(), "messages");
+  expect_unchanged(with_mixed, dir.path(), "messages after inspect");
 }
 
 // defect 10: checksums catch a flipped data byte; format 1 files are still read
