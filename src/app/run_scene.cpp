@@ -152,11 +152,14 @@ int run_scene(SceneConfig config, const RunOptions& options) {
     const double t = integrator->time();
     write_state_file(path, model->bed_at(t, integrator->state().data()), make_meta(config, *model, t, run_stats()));
   };
-  // the last two checkpoints are kept: a kill or a damaged file costs one interval, not the run
+  // the last two checkpoints are kept: a kill or a damaged file costs one interval, not the run. After a
+  // fallback to the previous checkpoint the newest is the damaged one: replace it instead of keeping it.
+  bool rotate = input != previous;
   auto save_checkpoint = [&] {
     std::error_code ec;
-    if (std::filesystem::is_regular_file(checkpoint, ec)) std::filesystem::rename(checkpoint, previous, ec);
+    if (rotate && std::filesystem::is_regular_file(checkpoint, ec)) std::filesystem::rename(checkpoint, previous, ec);
     save(checkpoint);
+    rotate = true;
   };
 
   const double t0 = integrator->time(), t_end = config.run.t_end;

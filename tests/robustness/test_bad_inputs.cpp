@@ -313,6 +313,19 @@ BOOST_AUTO_TEST_CASE(checkpoint_fallback_and_tmp_leftovers) {
   BOOST_TEST(inspected_time(out) == 110.0);
   BOOST_TEST(!fs::exists(out + ".tmp"));
   BOOST_TEST(!fs::exists(ckpt + ".tmp"));
+  // after a fallback the damaged newest checkpoint is replaced, not rotated over the good previous one: the
+  // exploding bed as the previous checkpoint, one new checkpoint at t = 110, failure before t = 120
+  {
+    TempDir d2;
+    const std::string o = d2.file("o.h5"), c = o + ".checkpoint.h5", p = o + ".checkpoint.prev.h5";
+    fs::copy_file(exploding_bed(d2), p);
+    write_text(c, bytes.substr(0, bytes.size() / 3));
+    const Result f = demark("run --quiet --set run.t_end=200 --set run.check_interval=10 --set fluid.viscosity=0 "
+                            "--set run.checkpoint_interval=1e-9 --resume '" + c + "' " + output_to(o));
+    BOOST_TEST(f.status == 2, f.err);
+    BOOST_TEST(inspected_time(p) == 100.0);  // still the good previous one
+    BOOST_TEST(inspected_time(c) == 110.0);
+  }
   // without a previous checkpoint a damaged one is an error naming it
   fs::remove(prev);
   write_text(ckpt, bytes.substr(0, bytes.size() / 2));
