@@ -143,9 +143,8 @@ BOOST_AUTO_TEST_CASE(wrong_type) {
   expect_error(demark(dir, bad_run(dir, "bed.n_grains=1.5")), {"'bed.n_grains'", "1.5"});
 }
 
-// A missing config file is rejected by CLI11's ExistingFile check before main's own error handling: status 105
-// and a second line "Run with --help for more information." (main.cpp documents one line and status 1). The
-// one-line check is expected to fail until main.cpp routes CLI11 errors through the one-line format.
+// A missing config file is reported by main.cpp itself (not CLI11's ExistingFile check, which printed a second
+// line and exited 105): one line naming the file, status 1.
 BOOST_AUTO_TEST_CASE(missing_config_file_names_it) {
   TempDir dir;
   const std::string missing = dir.file("no_such_scene.toml");
