@@ -21,6 +21,6 @@ foreach(folder src models integrators app robustness)
   endforeach()
 endforeach()
 
-# The pile-convergence study takes ~40 s in Release and many minutes under the sanitizers: .ci/sanitize runs
-# `ctest -LE slow` (see the reason there).
+# The pile-convergence study takes ~40 s in Release and ~2 min under the sanitizers; `ctest -LE slow` skips it
+# (.ci/sanitize with DEM_SANITIZE_FAST=1).
 set_tests_properties(test_arkode_dem PROPERTIES LABELS "integrators;slow")
