@@ -28,9 +28,13 @@ function(dem_test source label)
   set_tests_properties(${name} PROPERTIES LABELS "${label};${kind}" TIMEOUT 900)
 endfunction()
 
-foreach(folder src models integrators app regression)
+foreach(folder src models integrators app regression robustness)
   file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${folder}/test_*.cpp)
   foreach(source ${sources})
     dem_test(${source} ${folder})
   endforeach()
 endforeach()
+
+# The pile-convergence study takes ~40 s in Release and ~2 min under the sanitizers; `ctest -LE slow` skips it
+# (.ci/sanitize with DEM_SANITIZE_FAST=1).
+set_property(TEST test_arkode_dem APPEND PROPERTY LABELS slow)
