@@ -1,4 +1,4 @@
-// cli_support.hpp — running `demark` as a child process (DEM_BINARY) for the robustness corpus, and a
+// cli_support.hpp — running `demark` as a child process (DEM_BINARY) for tests/app and the robustness corpus, and a
 // snapshot of a directory (content hash and mtime of every file) to prove that a refused run changed nothing.
 #pragma once
 
