@@ -6,7 +6,8 @@ Reads OUTDIR/{unvibrated,vibrated}_{2,3}d.h5.history.csv and writes PNG_PREFIX_2
 (default OUTDIR/rest): |v|max, |w|max and |F|max against t (log scale), and the contacts at the Coulomb cap.
 Prints one table row per bed: the time S(1e-10) held (or the state at the cap) and, for a bed not at rest,
 when S would hold if the slowest of |v|max, |w|max, |F|max, |T|max kept decaying exponentially at the rate
-fitted over the last 30% of the run (log-linear least squares); "never" if it is not decaying there.
+fitted over the last 30% of the run (log-linear least squares); "never" if it is not decaying there, and no
+estimate while |v|max > 1e-6 (grains still falling or rolling, no creep tail to fit).
 """
 import csv
 import math
@@ -83,8 +84,9 @@ def main(outdir, prefix):
             at_rest = all(h[k][-1] < TOL for k in ("max_speed", "max_spin", "max_force", "max_torque"))
             t_s = max(extrapolate(t, h[k]) for k in ("max_speed", "max_spin", "max_force", "max_torque"))
             s = f"{t[-1]:.4g} (at rest)" if at_rest else f"{t[-1]:.4g} (cap)"
-            ext = ("holds" if at_rest else "never (not decaying)" if math.isinf(t_s)
-                   else "> 1e9" if t_s > 1e9 else f"≈ {t_s:.2g}")
+            settling = h["max_speed"][-1] > 1e-6  # grains still falling or rolling: no creep tail to fit
+            ext = ("holds" if at_rest else "– (still settling)" if settling
+                   else "never (not decaying)" if math.isinf(t_s) else "> 1e9" if t_s > 1e9 else f"≈ {t_s:.2g}")
             print(f"| {dim}D {label} | {s} | {h['wall_s'][-1]:.0f} | {h['max_speed'][-1]:.2e} | "
                   f"{h['max_spin'][-1]:.2e} | {h['max_force'][-1]:.2e} | {h['at_cap'][-1]:.0f} | "
                   f"{h['contacts'][-1]:.0f} + {h['plate_contacts'][-1]:.0f} | {h['bed_height'][-1]:.3f} | "

@@ -6,8 +6,8 @@
 # every history_interval time units to <bed>.h5.history.csv (plotted by benchmarks/plot_rest.py). Runs
 # checkpoint every 5 wall minutes; running the script again resumes an unfinished run from its checkpoint.
 # Usage: benchmarks/time_to_rest.sh [build] [outdir] [quick|full] [jobs]
-#   quick: cap 2e4 (a few minutes); full: cap 1e6 in 2D (~15 min per bed on one core) and 3e5 in 3D (~10 min;
-#   1e6 would take ~30 min per bed alone, over an hour with two runs sharing the 2 cores)
+#   quick: cap 2e4 (a few minutes); full: cap 1e6 (2D ~45–60 min, 3D ~25–50 min per bed with two runs sharing
+#   the 2 cores; the README's figures)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 demark=${1:-build}/src/app/demark
@@ -16,7 +16,7 @@ mode=${3:-quick}
 jobs=${4:-1}
 case $mode in
   quick) cap2=2e4; cap3=2e4; hist=200 ;;
-  full) cap2=1e6; cap3=3e5; hist=2000 ;;
+  full) cap2=1e6; cap3=1e6; hist=2000 ;;
   *) echo "time_to_rest.sh: mode must be quick or full, not '$mode'" >&2; exit 1 ;;
 esac
 mkdir -p "$out"
