@@ -653,6 +653,11 @@ SceneConfig load_config(const std::string& path) {
   return parse_config(text.str(), path);
 }
 
+bool config_sets(const std::string& text, const std::string& dotted, const std::string& origin) {
+  const toml::table root = parse_toml(text, origin);
+  return static_cast<bool>(root.at_path(std::string_view(dotted)));
+}
+
 std::string apply_overrides(const std::string& text, const std::vector<std::string>& assignments,
                             const std::string& text_origin) {
   // nothing to do: keep the text (and its comments) verbatim

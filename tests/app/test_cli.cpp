@@ -10,6 +10,7 @@
 #include <boost/test/unit_test.hpp>
 
 #include "cli_support.hpp"
+#include "state_file.hpp"
 
 #include <sys/wait.h>
 #include <unistd.h>
@@ -204,4 +205,28 @@ BOOST_AUTO_TEST_CASE(help_exits_zero) {
   }
   // and no subcommand at all is an error
   BOOST_TEST(demark(dir, "").status != 0);
+}
+
+// A bed read from a state file supplies its dimension and size ratio unless the user sets them: a 3D bed runs
+// as 3D without --set scene.dim=3; an explicit scene.dim that contradicts the file is still an error naming it.
+BOOST_AUTO_TEST_CASE(bed_file_supplies_dimension_and_size_ratio) {
+  TempDir dir;
+  const std::string bed3 = dir.file("bed3.h5"), next = dir.file("next.h5");
+  BOOST_REQUIRE(demark(dir, "run --set scene.dim=3 --set bed.n_grains=20 --set bed.sites_x=3 "
+                            "--set grains.size_ratio=1.1 --set run.t_end=20 " + output_to(bed3) + " --quiet")
+                    .status == 0);
+  const std::string from_file = "run --quiet --set 'bed.source=\"" + bed3 + "\"' --set run.t_end=30 ";
+  BOOST_REQUIRE(demark(dir, from_file + output_to(next)).status == 0);
+  const Result shown = demark(dir, "inspect '" + next + "'");
+  BOOST_TEST(field(shown.out, "dimension") == "3");
+  BOOST_TEST(field(shown.out, "time") == "30");
+  // the file's σ_l/σ_s = 1.1 is the new run's (not the 3D default 1.2)
+  dem::StateFileMeta meta;
+  dem::read_state_file(next, &meta);
+  double ratio = 0;
+  for (const auto& [key, value] : meta.parameters)
+    if (key == "grains.size_ratio") ratio = value;
+  BOOST_TEST(ratio == 1.1);
+  expect_error(demark(dir, from_file + "--set scene.dim=2 " + output_to(dir.file("never.h5"))),
+               {"'scene.dim' = 2", bed3, "3D"});
 }
