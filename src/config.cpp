@@ -717,6 +717,12 @@ std::string apply_overrides(const std::string& text, const std::vector<std::stri
   return write_toml(root);
 }
 
+std::vector<std::string> config_keys() {
+  std::vector<std::string> keys;
+  for (const KeySpec& k : kSchema) keys.emplace_back(k.dotted);
+  return keys;
+}
+
 std::string default_config_text() {
   return R"(# demark default scene (README quick start): a 2D bed of N = 800 grains built on the P0 lattice and left to
 # settle under gravity in a fluid at rest (SPEC P2). Units: sigma_s = m_s = K = 1 (SPEC §1); time is

@@ -84,6 +84,8 @@ SceneConfig load_config(const std::string& path);
 /// `text_origin` names the text in a syntax error (the config file).
 std::string apply_overrides(const std::string& text, const std::vector<std::string>& assignments,
                             const std::string& text_origin = "<string>");
+/// Every config key ("table.key"), in schema order.
+std::vector<std::string> config_keys();
 /// Whether the TOML text sets the dotted key (e.g. "scene.dim") itself.
 bool config_sets(const std::string& text, const std::string& dotted, const std::string& origin = "<string>");
 /// The default scene of the README quick start, as TOML text.

@@ -3,6 +3,7 @@
 #define BOOST_TEST_MODULE test_config
 #include <boost/test/unit_test.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -400,4 +401,28 @@ BOOST_AUTO_TEST_CASE(malformed_overrides) {
   // a syntax error in the base text
   BOOST_CHECK_EXCEPTION(dem::apply_overrides("a = = 1", {"contact.friction=1"}), ConfigError,
                         (MessageHas{{"TOML syntax error at line 1"}}));
+}
+
+// The README's key table documents every key of the schema exactly once, and nothing else, and
+// `demark default-config` shows every key: a key added in one place fails here until the others have it.
+BOOST_AUTO_TEST_CASE(readme_and_default_config_list_every_key) {
+  std::ifstream in(std::string(DEM_TEST_DATA_DIR) + "/../README.md");
+  BOOST_REQUIRE(in);
+  std::vector<std::string> documented;
+  std::string line;
+  bool in_table = false;
+  while (std::getline(in, line)) {
+    if (line.rfind("### Config keys", 0) == 0) in_table = true;
+    else if (in_table && line.rfind("## ", 0) == 0) break;
+    else if (in_table && line.rfind("| `", 0) == 0) documented.push_back(line.substr(3, line.find('`', 3) - 3));
+  }
+  const std::vector<std::string> keys = dem::config_keys();
+  BOOST_TEST(documented.size() == keys.size());
+  const std::string shown = dem::default_config_text();
+  for (const std::string& key : keys) {
+    BOOST_TEST(std::count(documented.begin(), documented.end(), key) == 1, key << " in the README key table");
+    BOOST_TEST(dem::config_sets(shown, key), key << " in demark default-config");
+  }
+  for (const std::string& d : documented)
+    BOOST_TEST(std::count(keys.begin(), keys.end(), d) == 1, d << " (README) is a config key");
 }
