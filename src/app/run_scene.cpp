@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <memory>
 
 #include "dem_model.hpp"
 #include "errors.hpp"
@@ -189,28 +190,25 @@ int run_scene(SceneConfig config, const RunOptions& options) {
   long long checks_done = 0;  // check times are t0 + k·Δt_chk (§8.0)
   // the rest report as a time series: one row at the first check at or after each multiple of history_interval
   const std::string history_path = output + ".history.csv";
-  std::FILE* history = nullptr;
+  std::unique_ptr<std::FILE, int (*)(std::FILE*)> history(nullptr, &std::fclose);
   double next_history = t0;
   if (config.run.history_interval > 0) {
     const bool append = !options.resume.empty() && std::filesystem::exists(history_path);
-    history = std::fopen(history_path.c_str(), append ? "a" : "w");
+    history.reset(std::fopen(history_path.c_str(), append ? "a" : "w"));
     if (!history) throw FileError(error_message("cannot write the history file '", history_path, "'"));
     if (!append)
-      std::fprintf(history, "t,wall_s,kinetic_energy,max_force,max_torque,max_speed,max_spin,contacts,plate_contacts,"
-                            "at_cap,max_slip_speed,single_contact_spinners,bed_height,packing_fraction,max_overlap\n");
+      std::fprintf(history.get(), "t,wall_s,kinetic_energy,max_force,max_torque,max_speed,max_spin,contacts,"
+                                  "plate_contacts,at_cap,max_slip_speed,single_contact_spinners,bed_height,"
+                                  "packing_fraction,max_overlap\n");
   }
-  struct FileCloser {
-    std::FILE*& f;
-    ~FileCloser() { if (f) std::fclose(f); }
-  } close_history{history};
   auto write_history = [&](double t, const BedDiagnostics& d) {
-    std::fprintf(history, "%.9g,%.4f,%.6e,%.6e,%.6e,%.6e,%.6e,%lld,%lld,%lld,%.6e,%lld,%.6f,%.6f,%.6e\n", t,
+    std::fprintf(history.get(), "%.9g,%.4f,%.6e,%.6e,%.6e,%.6e,%.6e,%lld,%lld,%lld,%.6e,%lld,%.6f,%.6f,%.6e\n", t,
                  seconds_since(start), d.kinetic_energy, d.max_force, d.max_torque, d.max_speed, d.max_spin,
                  static_cast<long long>(d.n_contacts), static_cast<long long>(d.n_plate_contacts),
                  static_cast<long long>(d.n_at_cap), d.max_slip_speed,
                  static_cast<long long>(d.n_single_contact_spinners), d.bed_height, d.packing_fraction,
                  d.max_overlap);
-    std::fflush(history);
+    std::fflush(history.get());
   };
   try {
     while (integrator->time() < t_end) {
@@ -218,11 +216,8 @@ int run_scene(SceneConfig config, const RunOptions& options) {
       // the end of the plate's vibration (a discontinuity of the rhs) (§8.0)
       const double t_now = integrator->time();
       const double t_stop = plate.active(t_now) && plate.vibration_end < t_end ? plate.vibration_end : t_end;
-      double t_check = t0 + static_cast<double>(checks_done + 1) * dt_check;
-      if (t_check <= t_now) {  // skip check times the last step jumped over
-        checks_done = static_cast<long long>(std::floor((t_now - t0) / dt_check));
-        t_check = t0 + static_cast<double>(checks_done + 1) * dt_check;
-      }
+      // checks_done counts the check times at or before t_now, so this is the next one (one step may pass several)
+      const double t_check = t0 + static_cast<double>(checks_done + 1) * dt_check;
       if (!(t_check > t_now))
         throw ConfigError(error_message("key 'run.check_interval' = ", dt_check, ": does not advance t = ", t_now));
       integrator->advance_past(std::min(t_check, t_stop), t_stop);

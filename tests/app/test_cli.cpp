@@ -33,26 +33,10 @@ using robust::TempDir;
 using robust::read_text;
 using robust::write_text;
 
-struct Result {
-  int status = -1;   ///< exit status (−1 if killed by a signal)
-  std::string out, err;
-};
+using robust::Result;
 
-/// Run `demark ARGS` through the shell (ARGS is shell text), capturing stdout and stderr in files of dir.
-Result demark(const TempDir& dir, const std::string& args) {
-  static int counter = 0;
-  const std::string out = dir.file("stdout_" + std::to_string(counter)), err = dir.file("stderr_" + std::to_string(counter));
-  ++counter;
-  const std::string cmd = std::string("'") + DEM_BINARY + "' " + args + " >'" + out + "' 2>'" + err + "'";
-  const int raw = std::system(cmd.c_str());
-  Result r;
-  r.status = (raw != -1 && WIFEXITED(raw)) ? WEXITSTATUS(raw) : -1;
-  r.out = read_text(out);
-  r.err = read_text(err);
-  fs::remove(out), fs::remove(err);
-  BOOST_TEST_MESSAGE("demark " << args << "\n  -> status " << r.status << ", stderr: " << r.err);
-  return r;
-}
+/// Run `demark ARGS` (shell text), capturing stdout and stderr (cli_support.hpp; outside dir).
+Result demark(const TempDir&, const std::string& args) { return robust::demark(args); }
 
 std::size_t count_lines(const std::string& s) { return static_cast<std::size_t>(std::count(s.begin(), s.end(), '\n')); }
 

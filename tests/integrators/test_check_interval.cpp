@@ -6,7 +6,6 @@
 // steps, bitwise the same state. Checked on the 50-grain 2D and 3D piles (contacts forming and ending,
 // rebuilds, E14 resets) with Verlet (both variants), ERK and IMEX, and through the `demark run` loop.
 
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <cstdlib>
@@ -14,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "cli_support.hpp"
 #include "state_file.hpp"
 #include "test_support.hpp"
 
@@ -61,10 +61,6 @@ IntegratorSettings adaptive(const char* method) {
   return s;
 }
 
-int shell_status(const std::string& cmd) {
-  const int raw = std::system(cmd.c_str());
-  return (raw != -1 && WIFEXITED(raw)) ? WEXITSTATUS(raw) : -1;
-}
 
 }  // namespace
 
@@ -90,11 +86,11 @@ BOOST_AUTO_TEST_CASE(run_loop_output_does_not_depend_on_check_interval) {
     std::vector<double> steps;
     for (const char* interval : {"10", "2.5", "37"}) {
       const std::string out = (dir / (std::string(method) + "_" + interval + ".h5")).string();
-      const std::string cmd = std::string("'") + DEM_BINARY + "' run --set bed.n_grains=40 --set bed.sites_x=10" +
-                              " --set integrator.method=" + method + " --set run.t_end=150" +
-                              " --set run.stop_at_rest=false --set run.check_interval=" + interval +
-                              " --set 'run.output=\"" + out + "\"' --quiet >/dev/null 2>&1";
-      BOOST_REQUIRE_EQUAL(shell_status(cmd), 0);
+      const std::string args = std::string("run --set bed.n_grains=40 --set bed.sites_x=10") +
+                               " --set integrator.method=" + method + " --set run.t_end=150" +
+                               " --set run.stop_at_rest=false --set run.check_interval=" + interval +
+                               " --set 'run.output=\"" + out + "\"' --quiet";
+      BOOST_REQUIRE_EQUAL(robust::demark(args).status, 0);
       StateFileMeta meta;
       beds.push_back(read_state_file(out, &meta));
       steps.push_back(meta.stats.get("steps"));

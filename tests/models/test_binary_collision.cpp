@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "dem_system.hpp"
+#include "order_check.hpp"
 #include "test_support.hpp"
 
 namespace tt = boost::test_tools;
@@ -27,7 +28,6 @@ using namespace dem::test;
 
 namespace {
 
-constexpr double kOrderRatioLo = 2.5, kOrderRatioHi = 6.4;  // see the header comment
 
 /// R1 closed form (E30, E31, E44–E46) for reduced mass m_ij and K = 1, computed here from E10 directly.
 struct HeadOn {
@@ -134,14 +134,6 @@ HeadOnErrors run_head_on(int dim, double s1, double s2, Restitution mode, double
   return err;
 }
 
-void check_order(const std::string& what, double coarse, double fine, double tol_fine) {
-  const double ratio = coarse / fine;
-  BOOST_TEST_MESSAGE("    " << what << ": err(dt) " << coarse << " err(dt/4) " << fine << " ratio " << ratio
-                            << " (order " << std::log(ratio) / std::log(4.0) << "), tolerance at dt/4 " << tol_fine);
-  BOOST_TEST(fine < tol_fine);
-  BOOST_TEST(ratio > kOrderRatioLo);
-  BOOST_TEST(ratio < kOrderRatioHi);
-}
 
 }  // namespace
 
@@ -212,15 +204,15 @@ BOOST_AUTO_TEST_CASE(head_on_vs_closed_form) {
     //  t_d: exact ≈ 2e-4 → 5e-4. Paper ≈ 7e-3 → 1.5e-2: near release δ' = −e v0 ≈ −5e-6, so an overlap error ε
     //  moves the zero crossing by ε/(e v0); the duration is ill-conditioned by 1/e.
     //  rebound |v_sep − e v0|/v0: exact ≈ 7e-4 → 1.5e-3 (3% of e v0); paper ≈ 4e-6 → 1e-5.
-    check_order("history E44 (/delta_max)", a.mean_abs.history, b.mean_abs.history, paper ? 3e-3 : 8e-3);
+    check_first_order("history E44 (/delta_max)", a.mean_abs.history, b.mean_abs.history, paper ? 3e-3 : 8e-3);
     BOOST_TEST(b.max_abs.history < (paper ? 6e-3 : 1.5e-2));
-    check_order("t_d (relative)", a.mean_abs.duration, b.mean_abs.duration, paper ? 1.5e-2 : 5e-4);
+    check_first_order("t_d (relative)", a.mean_abs.duration, b.mean_abs.duration, paper ? 1.5e-2 : 5e-4);
     BOOST_TEST(b.max_abs.duration < (paper ? 1.5e-2 : 5e-4));
-    check_order("rebound |v_sep - e v0|/v0", a.mean_abs.rebound, b.mean_abs.rebound, paper ? 1e-5 : 1.5e-3);
+    check_first_order("rebound |v_sep - e v0|/v0", a.mean_abs.rebound, b.mean_abs.rebound, paper ? 1e-5 : 1.5e-3);
     BOOST_TEST(b.max_abs.rebound < (paper ? 1e-5 : 1.5e-3));
-    check_order("velocities E47 (/v0)", a.mean_abs.velocity, b.mean_abs.velocity, paper ? 1e-3 : 3e-3);
+    check_first_order("velocities E47 (/v0)", a.mean_abs.velocity, b.mean_abs.velocity, paper ? 1e-3 : 3e-3);
     BOOST_TEST(b.max_abs.velocity < (paper ? 1e-3 : 3e-3));
-    check_order("delta_max E46 (relative)", a.mean_abs.delta_max, b.mean_abs.delta_max, paper ? 3e-3 : 8e-3);
+    check_first_order("delta_max E46 (relative)", a.mean_abs.delta_max, b.mean_abs.delta_max, paper ? 3e-3 : 8e-3);
     // Richardson extrapolation of the phase-averaged signed values removes the O(dt) term: what remains is
     // O(dt²) plus the phase-average scatter. Measured: e 0.8–1.1% (paper), 3–5e-4 (exact); t_d 4–5e-4 (paper),
     // 2e-5 (exact). Bounds ~2–5× those.
@@ -461,9 +453,9 @@ BOOST_AUTO_TEST_CASE(sliding_impact_on_plate) {
       BOOST_TEST_MESSAGE("Walton dim " << dim << (paper ? " paper" : " exact") << " dt " << dt << " / " << dt / 4
                                        << ": max err at dt/4: dv_t " << Bmax.dvt << " a dw " << Bmax.spin
                                        << " rebound/v0 " << Bmax.rebound);
-      check_order("Walton dv_t (/mu(1+e)v0)", A.dvt, B.dvt, 1e-2);
-      check_order("Walton a dw (relative)", A.spin, B.spin, 1e-2);
-      check_order("Walton rebound (/v0)", A.rebound, B.rebound, paper ? 1e-5 : 2e-3);
+      check_first_order("Walton dv_t (/mu(1+e)v0)", A.dvt, B.dvt, 1e-2);
+      check_first_order("Walton a dw (relative)", A.spin, B.spin, 1e-2);
+      check_first_order("Walton rebound (/v0)", A.rebound, B.rebound, paper ? 1e-5 : 2e-3);
     }
 }
 

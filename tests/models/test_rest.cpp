@@ -6,7 +6,7 @@
 // grains spinning about their only contact's normal, the grains farthest from S(tol)) on hand-made states.
 //
 // Verlet evaluates the drag at the half-step spin (SPEC §11), so it is first order in dt there: its errors are
-// checked by the ratio for dt → dt/4 (accepted band [2.5, 6.4], a fitted order in [0.66, 1.34]).
+// checked by the ratio for dt → dt/4 (order_check.hpp).
 
 #include <cmath>
 #include <vector>
@@ -14,6 +14,7 @@
 #include <unsupported/Eigen/MatrixFunctions>
 
 #include "contact_store.hpp"
+#include "order_check.hpp"
 #include "test_support.hpp"
 
 namespace tt = boost::test_tools;
@@ -57,14 +58,6 @@ IntegratorSettings arkode(const char* method) {
   return s;
 }
 
-void check_order(const char* what, double coarse, double fine, double tol_fine) {
-  const double ratio = coarse / fine;
-  BOOST_TEST_MESSAGE("    " << what << ": err(dt) " << coarse << " err(dt/4) " << fine << " ratio " << ratio);
-  BOOST_TEST(fine < tol_fine);
-  BOOST_TEST(ratio > 2.5);
-  BOOST_TEST(ratio < 6.4);
-}
-
 }  // namespace
 
 // E20b on a 3D grain resting on the plate and spinning about z: the contact makes no slip (ω ∥ n), so the only
@@ -91,7 +84,7 @@ BOOST_AUTO_TEST_CASE(spin_about_the_contact_normal_decays) {
     BOOST_TEST_MESSAGE("  " << m << ": max relative error " << err);
     BOOST_TEST(err < 1e-7, m);
   }
-  for (bool discrete : {true, false}) check_order(discrete ? "verlet" : "verlet_continuous",
+  for (bool discrete : {true, false}) check_first_order(discrete ? "verlet" : "verlet_continuous",
                                                   error_of(verlet(0.01, discrete)), error_of(verlet(0.0025, discrete)),
                                                   0.025);
 }
@@ -160,7 +153,7 @@ BOOST_AUTO_TEST_CASE(rolling_with_drag_relaxes_to_the_linear_solution) {
       BOOST_TEST_MESSAGE("  " << dim << "D " << method << ": max error / v0 " << err);
       BOOST_TEST(err < tol, dim << "D " << method);
     }
-    check_order(dim == 2 ? "2D verlet" : "3D verlet", error_of(verlet(0.02)), error_of(verlet(0.005)), 3e-3);
+    check_first_order(dim == 2 ? "2D verlet" : "3D verlet", error_of(verlet(0.02)), error_of(verlet(0.005)), 3e-3);
   }
 }
 

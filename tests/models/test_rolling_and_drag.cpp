@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "fluid_drag.hpp"
+#include "order_check.hpp"
 #include "test_support.hpp"
 
 namespace tt = boost::test_tools;
@@ -19,17 +20,6 @@ using namespace dem;
 using namespace dem::test;
 
 namespace {
-
-constexpr double kOrderRatioLo = 2.5, kOrderRatioHi = 6.4;
-
-void check_order(const char* what, double coarse, double fine, double tol_fine) {
-  const double ratio = coarse / fine;
-  BOOST_TEST_MESSAGE("    " << what << ": err(dt) " << coarse << " err(dt/4) " << fine << " ratio " << ratio
-                            << " (order " << std::log(ratio) / std::log(4.0) << "), tolerance at dt/4 " << tol_fine);
-  BOOST_TEST(fine < tol_fine);
-  BOOST_TEST(ratio > kOrderRatioLo);
-  BOOST_TEST(ratio < kOrderRatioHi);
-}
 
 struct G { Eigen::VectorXd x, v, w; };
 G grain0(const Run& run) {
@@ -144,8 +134,8 @@ BOOST_AUTO_TEST_CASE(drag_relaxation_2d_flow) {
     BOOST_TEST_MESSAGE("R6 2D flow sigma " << sigma << ": v err " << ev1 << " / " << ev2 << ", x err " << ex1 << " / "
                                            << ex2 << " (dt 0.02 / 0.005)");
     // Measured at dt = 0.005: v 7.4e-4 (s), 5.3e-4 (l); x 2.0e-3, 1.4e-3. Tolerances 2e-3 (v), 5e-3 (x).
-    check_order("E54 v(t)", ev1, ev2, 2e-3);
-    check_order("E54 x(t)", ex1, ex2, 5e-3);
+    check_first_order("E54 v(t)", ev1, ev2, 2e-3);
+    check_first_order("E54 x(t)", ex1, ex2, 5e-3);
   }
 }
 
@@ -175,7 +165,7 @@ BOOST_AUTO_TEST_CASE(drag_settling_2d) {
     const double e1 = run_err(0.02, ve1), e2 = run_err(0.005, ve2);
     BOOST_TEST_MESSAGE("R6 2D settling sigma " << sigma << ": max |v_z - E55|/v_T " << e1 << " / " << e2
                                                << " (dt 0.02 / 0.005); final v_z/v_T " << ve2);
-    check_order("E55 v_z(t)", e1, e2, 2e-3);  // measured 7.4e-4 (s), 5.3e-4 (l) at dt = 0.005
+    check_first_order("E55 v_z(t)", e1, e2, 2e-3);  // measured 7.4e-4 (s), 5.3e-4 (l) at dt = 0.005
     // after 12 drag times e^(−12) = 6e-6; the discrete terminal velocity of this Verlet is exact (fixed point)
     BOOST_TEST(ve2 == -1.0, tt::tolerance(2e-5));
   }
@@ -226,8 +216,8 @@ BOOST_AUTO_TEST_CASE(drag_relaxation_3d_quadratic) {
                                       << ex2 << " (dt 0.02 / 0.005); sideways " << s2);
     // Measured at dt = 0.005: w 1.2e-3 (s), 8.4e-4 (l); x 3.0e-3, 2.1e-3. Tolerances 3e-3 (w), 7e-3 (x).
     // Without B2 the error would be ≈ b2 w0/b1 ≈ 8%, so the quadratic term is tested.
-    check_order("E56 w(t)", ev1, ev2, 3e-3);
-    check_order("E57 x(t)", ex1, ex2, 7e-3);
+    check_first_order("E56 w(t)", ev1, ev2, 3e-3);
+    check_first_order("E57 x(t)", ex1, ex2, 7e-3);
     BOOST_TEST(s2 < 1e-9);  // off r̂_f only the residual weight (≤ 1e-10 relative to w0) and roundoff
   }
 }
