@@ -48,26 +48,10 @@ struct Scene {
   std::string err1_name, err2_name;
 };
 
-// ---- closed-form helpers (MODEL.md E30, E31, E44–E46) ----
+// ---- closed-form helpers (MODEL.md E30, E31, E44–E46: test::HeadOn in tests/test_support.hpp) ----
 
-struct HeadOn {
-  double omega0, beta, omega_d, zeta, t_d, e, t_m, delta_max_per_v0;
-  HeadOn(double m_ij, double e_n, Restitution mode) {
-    const double ln_e = std::log(e_n), t_c = M_PI * std::sqrt(m_ij);
-    double gamma = -2.0 * ln_e / t_c;  // E10
-    if (mode == Restitution::Exact) gamma *= M_PI / std::sqrt(M_PI * M_PI + ln_e * ln_e);
-    omega0 = 1 / std::sqrt(m_ij);
-    beta = 0.5 * gamma;
-    zeta = beta / omega0;
-    omega_d = omega0 * std::sqrt(1.0 - zeta * zeta);
-    t_d = M_PI / omega_d;
-    e = std::exp(-zeta * M_PI / std::sqrt(1.0 - zeta * zeta));
-    t_m = std::atan(omega_d / beta) / omega_d;
-    delta_max_per_v0 = std::exp(-(zeta / std::sqrt(1 - zeta * zeta)) * std::atan(std::sqrt(1 - zeta * zeta) / zeta)) /
-                       omega0;
-  }
-  double delta(double tau, double v0) const { return v0 / omega_d * std::exp(-beta * tau) * std::sin(omega_d * tau); }
-};
+using test::HeadOn;
+
 
 /// Multiples of t_c/5 from first to last (inclusive, rounded outwards).
 inline std::vector<double> grid_times(double first, double last) {

@@ -71,25 +71,6 @@ double height(const Run& run, Eigen::Index k) {
 double wall_beta(double m, double e_n = 0.05) { return -std::log(e_n) / (M_PI * std::sqrt(m)); }
 
 // ---- R1 -------------------------------------------------------------------------------------------------
-struct HeadOn {
-  double omega0, beta, omega_d, zeta, t_d, e, t_m, delta_max_per_v0;
-  HeadOn(double m_ij, double e_n, Restitution mode, double K = 1.0) {
-    const double ln_e = std::log(e_n);
-    const double t_c = M_PI * std::sqrt(m_ij / K);
-    double gamma = -2.0 * ln_e / t_c;
-    if (mode == Restitution::Exact) gamma *= M_PI / std::sqrt(M_PI * M_PI + ln_e * ln_e);
-    omega0 = std::sqrt(K / m_ij);
-    beta = 0.5 * gamma;
-    zeta = beta / omega0;
-    omega_d = omega0 * std::sqrt(1.0 - zeta * zeta);
-    t_d = M_PI / omega_d;
-    e = std::exp(-zeta * M_PI / std::sqrt(1.0 - zeta * zeta));
-    t_m = std::atan(omega_d / beta) / omega_d;
-    delta_max_per_v0 =
-        std::exp(-(zeta / std::sqrt(1 - zeta * zeta)) * std::atan(std::sqrt(1 - zeta * zeta) / zeta)) / omega0;
-  }
-  double delta(double t, double v0) const { return v0 / omega_d * std::exp(-beta * t) * std::sin(omega_d * t); }
-};
 
 struct R1Errors { double history = 0, delta_max = 0, rebound = 0; RunStats stats; };
 

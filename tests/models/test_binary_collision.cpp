@@ -29,29 +29,6 @@ using namespace dem::test;
 namespace {
 
 
-/// R1 closed form (E30, E31, E44–E46) for reduced mass m_ij and K = 1, computed here from E10 directly.
-struct HeadOn {
-  double omega0, beta, omega_d, zeta, t_d, e, t_m, delta_max_per_v0;
-  HeadOn(double m_ij, double e_n, Restitution mode, double K = 1.0) {
-    const double ln_e = std::log(e_n);
-    const double t_c = M_PI * std::sqrt(m_ij / K);
-    double gamma = -2.0 * ln_e / t_c;  // E10
-    if (mode == Restitution::Exact) gamma *= M_PI / std::sqrt(M_PI * M_PI + ln_e * ln_e);  // E31b
-    omega0 = std::sqrt(K / m_ij);
-    beta = 0.5 * gamma;
-    zeta = beta / omega0;
-    omega_d = omega0 * std::sqrt(1.0 - zeta * zeta);
-    t_d = M_PI / omega_d;
-    e = std::exp(-zeta * M_PI / std::sqrt(1.0 - zeta * zeta));  // E31
-    t_m = std::atan(omega_d / beta) / omega_d;
-    delta_max_per_v0 = std::exp(-(zeta / std::sqrt(1 - zeta * zeta)) * std::atan(std::sqrt(1 - zeta * zeta) / zeta)) /
-                       omega0;  // E46
-  }
-  double delta(double t, double v0) const { return v0 / omega_d * std::exp(-beta * t) * std::sin(omega_d * t); }  // E44
-  double delta_dot(double t, double v0) const {
-    return v0 * std::exp(-beta * t) * (std::cos(omega_d * t) - beta / omega_d * std::sin(omega_d * t));  // E45
-  }
-};
 
 Eigen::VectorXd direction(int dim) {
   Eigen::VectorXd d = dim == 2 ? vec({3.0, 2.0}) : vec({3.0, 1.0, 2.0});
