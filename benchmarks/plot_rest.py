@@ -96,7 +96,7 @@ def main(outdir, prefix):
             continue
         ax.axhline(TOL, color="k", linewidth=0.8)
         ax.text(0.01, TOL * 1.5, "S tolerance 1e-10", transform=ax.get_yaxis_transform(), fontsize=8)
-        ax.set_ylabel("largest |v|, |ω|, |F| over mobile grains")
+        ax.set_ylabel("largest |v|, |ω|, |F| over mobile grains\n(units σ_s = m_s = K = 1)")
         ax.set_title(f"{dim}D, N = 800, μ = 1, Verlet t_c/50: settling in fluid at rest (ν = 0.1)")
         ax.legend(fontsize=7, ncol=2)
         ax.grid(True, which="major", alpha=0.3)
