@@ -400,12 +400,12 @@ inline std::pair<double, double> errors(const Scene& sc, const Trajectory& tr, c
 inline IntegratorSettings adaptive(const Scene& sc, const std::string& method, const std::string& table, double rtol,
                                    bool roots = false, const std::string& linsol = "klu") {
   IntegratorSettings s;
-  s.method = method;
+  s.method = method_named(method);
   s.table = table;
   s.rtol = rtol;
   s.atol_x = s.atol_v = s.atol_w = s.atol_xi = rtol * sc.atol_scale;
   s.root_events = roots;
-  s.linear_solver = linsol;
+  s.linear_solver = linear_solver_named(linsol);
   s.max_steps = 200000;  // per output interval: beyond, "too much work"
   return s;
 }
@@ -422,7 +422,7 @@ inline IntegratorSettings reference_settings(const Scene& sc, double rtol) {
 /// ARK436L2SA (KLU) at rtol 1e-6.
 inline std::vector<std::pair<std::string, IntegratorSettings>> regression_runs(const Scene& sc) {
   IntegratorSettings v;
-  v.method = "verlet", v.dt = kTc / 50;
+  v.method = IntegratorMethod::Verlet, v.dt = kTc / 50;
   return {{"reference", reference_settings(sc, 1e-11)},
           {"reference_check", reference_settings(sc, 1e-10)},
           {"verlet", v},

@@ -39,8 +39,8 @@ const char* kHeader =
 std::string settings_text(const IntegratorSettings& s) {
   char buf[512];
   std::snprintf(buf, sizeof buf, "method=%s table=%s dt=%.17g rtol=%.3g atol=%.3g fixed_step=%d root_events=%d linsol=%s",
-                s.method.c_str(), s.table.c_str(), s.dt, s.rtol, s.atol_x, s.fixed_step ? 1 : 0,
-                s.root_events ? 1 : 0, s.linear_solver.c_str());
+                method_name(s.method), s.table.c_str(), s.dt, s.rtol, s.atol_x, s.fixed_step ? 1 : 0,
+                s.root_events ? 1 : 0, linear_solver_name(s.linear_solver));
   return buf;
 }
 

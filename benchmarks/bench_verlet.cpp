@@ -31,7 +31,7 @@ int main(int argc, char** argv) {
     const dem::Bed bed = dem::read_state_file(path, &meta);
     dem::SceneConfig config = dem::parse_config(meta.config_text, path + ":/config");
     config.physics.box_length = dem::resolve_box_length(config, &meta);
-    config.integrator.method = method;
+    config.integrator.method = dem::method_named(method);
     config.integrator.dt = dem::default_time_step(config.physics);
     std::vector<double> ns_per_grain_step;
     long long contacts = 0, rebuilds = 0, slots = 0;

@@ -121,7 +121,7 @@ sun::ButcherTable load_table(const std::string& name, bool erk) {
 MethodChoice choose_method(const IntegratorSettings& s) {
   MethodChoice c;
   const std::string& t = s.table;
-  if (s.method == "erk") {
+  if (s.method == IntegratorMethod::Erk) {
     c.method = Method::kErk;
     c.explicit_table = t.empty() ? kDefaultErkTable : t;
     if (!in_list(c.explicit_table, kErkTables))
@@ -129,7 +129,7 @@ MethodChoice choose_method(const IntegratorSettings& s) {
     if (!s.fixed_step)
       require_embedding(ARKodeButcherTable_LoadERKByName(c.explicit_table.c_str()), c.explicit_table);
     c.label = "erk:" + c.explicit_table;
-  } else if (s.method == "imex") {
+  } else if (s.method == IntegratorMethod::Imex) {
     c.method = Method::kImex;
     const ArkPair* p = find_ark_pair(t.empty() ? kDefaultArkPair : t);
     if (p == nullptr)
@@ -137,7 +137,7 @@ MethodChoice choose_method(const IntegratorSettings& s) {
     c.implicit_table = p->dirk;
     c.explicit_table = p->erk;
     c.label = std::string("imex:") + p->base;
-  } else if (s.method == "dirk") {
+  } else if (s.method == IntegratorMethod::Dirk) {
     c.method = Method::kDirk;
     if (t.empty()) {
       c.implicit_table = kDefaultDirkTable;
@@ -153,17 +153,11 @@ MethodChoice choose_method(const IntegratorSettings& s) {
       require_embedding(ARKodeButcherTable_LoadDIRKByName(c.implicit_table.c_str()), c.implicit_table);
     c.label = "dirk:" + c.implicit_table;
   } else {
-    throw ConfigError(error_message("key 'integrator.method' = \"", s.method, "\": not an ARKODE method"));
+    throw ConfigError(error_message("key 'integrator.method' = \"", method_name(s.method), "\": not an ARKODE method"));
   }
   if (c.method != Method::kErk) {
-    if (s.linear_solver == "klu")
-      c.linear_solver = LinearSolverKind::kKlu;
-    else if (s.linear_solver == "spgmr")
-      c.linear_solver = LinearSolverKind::kSpgmr;
-    else
-      throw ConfigError(error_message("key 'integrator.linear_solver' = \"", s.linear_solver,
-                                      "\": unknown linear solver (klu | spgmr)"));
-    c.label += "/" + s.linear_solver;
+    c.linear_solver = s.linear_solver == LinearSolver::Klu ? LinearSolverKind::kKlu : LinearSolverKind::kSpgmr;
+    c.label += std::string("/") + linear_solver_name(s.linear_solver);
   }
   if (s.fixed_step && !(s.dt > 0.0))
     throw ConfigError(error_message("key 'integrator.dt' = ", s.dt, ": must be > 0 with integrator.fixed_step"));
@@ -171,7 +165,7 @@ MethodChoice choose_method(const IntegratorSettings& s) {
   if (s.post_step_truncation)
     throw ConfigError("key 'integrator.post_step_truncation' = true: not supported by the ARKODE adapter "
                       "(the model has no post-step E13a hook; E13b is part of the RHS)");
-  if (s.method == "imex" && (s.implicit_terms & kTermAll) == 0)
+  if (s.method == IntegratorMethod::Imex && (s.implicit_terms & kTermAll) == 0)
     throw ConfigError("key 'integrator.implicit_terms': empty implicit part for integrator.method = \"imex\"");
   return c;
 }

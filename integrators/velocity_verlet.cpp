@@ -24,17 +24,17 @@ class VelocityVerlet final : public Integrator {
   VelocityVerlet(OdeSystem& system, const IntegratorSettings& settings, const NeighborSettings& neighbor, double t0,
                  std::vector<double> y0)
       : system_(system), second_order_(dynamic_cast<SecondOrderSystem*>(&system)),
-        discrete_(settings.method == "verlet"), dt_(settings.dt),
+        discrete_(settings.method == IntegratorMethod::Verlet), dt_(settings.dt),
         rebuild_every_(neighbor.rebuild_every), t_origin_(t0), t_(t0), y_(std::move(y0)) {
     if (!(dt_ > 0) || !std::isfinite(dt_))
       throw ConfigError(error_message("key 'integrator.dt' = ", dt_, ": Verlet needs a step > 0"));
     if (static_cast<Eigen::Index>(y_.size()) != system_.size())
       throw IntegrationError(error_message("Verlet: state has ", y_.size(), " entries, system expects ", system_.size()));
     if (!second_order_ && system_.layout().xi.size > 0)
-      throw ConfigError(error_message("integrator.method = \"", settings.method, "\": the system has ",
+      throw ConfigError(error_message("integrator.method = \"", method_name(settings.method), "\": the system has ",
                                       system_.layout().xi.size, " history variables but no SecondOrderSystem "
                                       "update for them"));
-    stats_.integrator = settings.method;
+    stats_.integrator = method_name(settings.method);
     for (const char* c : {"steps", "force_evals", "rebuilds", "wall_time_s"}) stats_.set(c, 0.0);
     a_.resize(y_.size());
     // forces at the initial state (h = 0: ζ is only projected and, for E13a, clipped)

@@ -3,6 +3,7 @@ add_library(dem_core
   contact_store.cpp
   neighbor_list.cpp
   config.cpp
+  config_schema.cpp
   state_file.cpp
   lattice.cpp
   scene.cpp

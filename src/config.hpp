@@ -6,6 +6,7 @@
 #pragma once
 
 #include <cstdint>
+#include <ostream>
 #include <string>
 #include <utility>
 #include <vector>
@@ -27,9 +28,25 @@ struct BedSpec {
   double velocity_noise = 1e-3;
 };
 
+/// Time steppers (SPEC §11); config names in method_name().
+enum class IntegratorMethod { Verlet, VerletContinuous, Erk, Imex, Dirk };
+/// Linear solvers of the implicit stages: sparse direct (KLU) or matrix-free Krylov (SPGMR).
+enum class LinearSolver { Klu, Spgmr };
+
+/// Config names: "verlet", "verlet_continuous", "erk", "imex", "dirk"; "klu", "spgmr".
+const char* method_name(IntegratorMethod method);
+const char* linear_solver_name(LinearSolver solver);
+/// The method of a config name; ConfigError naming key 'integrator.method' if there is none.
+IntegratorMethod method_named(const std::string& name);
+/// The linear solver of a config name; ConfigError naming key 'integrator.linear_solver' if there is none.
+LinearSolver linear_solver_named(const std::string& name);
+inline std::ostream& operator<<(std::ostream& os, IntegratorMethod m) { return os << method_name(m); }
+inline std::ostream& operator<<(std::ostream& os, LinearSolver s) { return os << linear_solver_name(s); }
+inline bool is_verlet(IntegratorMethod m) { return m == IntegratorMethod::Verlet || m == IntegratorMethod::VerletContinuous; }
+
 /// Time integrator and its settings.
 struct IntegratorSettings {
-  std::string method = "verlet";   ///< verlet | verlet_continuous | erk | imex | dirk
+  IntegratorMethod method = IntegratorMethod::Verlet;
   double dt = 0.0;                 ///< fixed step; 0 = t_c,ss/50 (Verlet) [time]
   std::string table;               ///< ARKODE table name; empty = method default
   double rtol = 1e-6;
@@ -42,7 +59,7 @@ struct IntegratorSettings {
   long max_steps = 100000000;      ///< per advance call
   bool fixed_step = false;         ///< ARKODE fixed-step mode with step dt
   bool root_events = false;        ///< locate contact onset/release (δ = 0) with root finding
-  std::string linear_solver = "klu";  ///< klu | spgmr
+  LinearSolver linear_solver = LinearSolver::Klu;
   TermMask implicit_terms = kDefaultImplicitTerms;
   bool post_step_truncation = false;  ///< ARKODE: apply E13a in the post-step hook (voids error control)
 };
@@ -55,7 +72,7 @@ struct NeighborSettings {
 
 /// Run control: horizon, stopping test S(tol) (§8.0), outputs.
 struct RunSettings {
-  double t_end = 1e7;
+  double t_end = 1e6;              ///< time cap; P5–P7 run to T_d = 1e7
   bool stop_at_rest = true;        ///< end early once S(stop_tolerance) holds
   double stop_tolerance = 1e-10;
   double check_interval = 10.0;    ///< Δt_chk
@@ -88,7 +105,13 @@ std::string apply_overrides(const std::string& text, const std::vector<std::stri
 std::vector<std::string> config_keys();
 /// Whether the TOML text sets the dotted key (e.g. "scene.dim") itself.
 bool config_sets(const std::string& text, const std::string& dotted, const std::string& origin = "<string>");
-/// The default scene of the README quick start, as TOML text.
+/// The default scene of the README quick start, as TOML text: every key at its default, with its doc.
 std::string default_config_text();
+/// The README key table (markdown), generated from the key table; `demark keys` prints it.
+std::string config_keys_markdown();
+/// Every key's value for the state file's /parameters group: numbers (floats and integers) ...
+std::vector<std::pair<std::string, double>> config_numbers(const SceneConfig& config);
+/// ... and every other key (bools, strings, choices, lists) as its TOML text.
+std::vector<std::pair<std::string, std::string>> config_texts(const SceneConfig& config);
 
 }  // namespace dem

@@ -291,6 +291,11 @@ std::string meta_problem(const StateFileMeta& meta) {
     if (auto p = name_problem("parameter", name, kOrderAttribute, true); !p.empty()) return p;
     names.push_back(name);
   }
+  for (const auto& [name, text] : meta.parameter_texts) {
+    if (auto p = name_problem("parameter", name, kOrderAttribute, true); !p.empty()) return p;
+    if (has_nul(text)) return "parameter '" + name + "' has a value containing a NUL byte";
+    names.push_back(name);
+  }
   if (const auto dup = first_duplicate(names)) return "parameter '" + *dup + "' occurs more than once";
 
   names.clear();
@@ -414,10 +419,14 @@ void write_contents(const FileContext& ctx, hid_t file, const Bed& bed, const St
 
   write_string_dataset(ctx, file, "config", "/config", meta.config_text);
 
-  {  // numeric parameters, order kept by "order"
+  {  // parameters: numbers as doubles, the rest as TOML text; order kept by "order" (numbers first)
     const Handle g = create_group(ctx, file, "parameters", "/parameters");
     for (const auto& [name, value] : meta.parameters) write_double_attribute(ctx, g.get(), "/parameters", name, value);
-    write_string_attribute(ctx, g.get(), "/parameters", kOrderAttribute, order_string(meta.parameters));
+    for (const auto& [name, text] : meta.parameter_texts) write_string_attribute(ctx, g.get(), "/parameters", name, text);
+    std::string order = order_string(meta.parameters);
+    const std::string texts = order_string(meta.parameter_texts);
+    if (!texts.empty()) order += (order.empty() ? "" : "\n") + texts;
+    write_string_attribute(ctx, g.get(), "/parameters", kOrderAttribute, order);
   }
 
   {  // grains: one row per grain
@@ -643,19 +652,33 @@ void read_array(const FileContext& ctx, hid_t loc, const char* name, const std::
   if (n > 0) ctx.check(H5Dread(ds.get(), mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, out), "cannot read ", path);
 }
 
-/// Entries of a group whose double attributes are listed, in order, by its "order" attribute.
-std::vector<std::pair<std::string, double>> read_ordered_doubles(const FileContext& ctx, hid_t group,
-                                                                  const std::string& path) {
+/// Whether attribute loc/name holds a string (else it must be a number).
+bool is_string_attribute(const FileContext& ctx, hid_t loc, const std::string& loc_path, const std::string& name) {
+  const Handle attr = open_attribute(ctx, loc, loc_path, name);
+  const Handle type = own(ctx, H5Aget_type(attr.get()), H5Tclose, "cannot get the type of ",
+                          attribute_label(loc_path, name));
+  return H5Tget_class(type.get()) == H5T_STRING;
+}
+
+/// The attributes of a group, in the order its "order" attribute lists them: numbers into `numbers`,
+/// strings into `texts` (nullptr: every attribute must be a number).
+void read_ordered_attributes(const FileContext& ctx, hid_t group, const std::string& path,
+                             std::vector<std::pair<std::string, double>>* numbers,
+                             std::vector<std::pair<std::string, std::string>>* texts) {
   const std::vector<std::string> order = split_lines(read_string_attribute(ctx, group, path, kOrderAttribute));
   if (const auto dup = first_duplicate(order))
     ctx.fail(attribute_label(path, kOrderAttribute), " lists '", *dup, "' twice");
   for (const auto& name : attribute_names(ctx, group, path))
     if (name != kOrderAttribute && std::find(order.begin(), order.end(), name) == order.end())
       ctx.fail(attribute_label(path, name), " is not listed in its 'order' attribute");
-  std::vector<std::pair<std::string, double>> entries;
-  entries.reserve(order.size());
-  for (const auto& name : order) entries.emplace_back(name, read_double_attribute(ctx, group, path, name));
-  return entries;
+  numbers->clear();
+  if (texts) texts->clear();
+  for (const auto& name : order) {
+    if (texts && is_string_attribute(ctx, group, path, name))
+      texts->emplace_back(name, read_string_attribute(ctx, group, path, name));
+    else
+      numbers->emplace_back(name, read_double_attribute(ctx, group, path, name));
+  }
 }
 
 Bed read_contents(const FileContext& ctx, hid_t file, StateFileMeta& meta) {
@@ -690,7 +713,7 @@ Bed read_contents(const FileContext& ctx, hid_t file, StateFileMeta& meta) {
 
   {  // parameters
     const Handle g = open_group(ctx, file, "parameters", "/parameters");
-    meta.parameters = read_ordered_doubles(ctx, g.get(), "/parameters");
+    read_ordered_attributes(ctx, g.get(), "/parameters", &meta.parameters, &meta.parameter_texts);
   }
 
   {  // grains: N from /grains/id, every other array must agree
@@ -740,7 +763,7 @@ Bed read_contents(const FileContext& ctx, hid_t file, StateFileMeta& meta) {
       if (name != kIntegratorNameAttribute)
         meta.integrator_settings.emplace_back(name, read_string_attribute(ctx, g.get(), "/integrator", name));
     const Handle s = open_group(ctx, g.get(), "stats", "/integrator/stats");
-    meta.stats.counters = read_ordered_doubles(ctx, s.get(), "/integrator/stats");
+    read_ordered_attributes(ctx, s.get(), "/integrator/stats", &meta.stats.counters, nullptr);
   }
 
   // shapes are right by now; this catches unsorted or non-canonical keys and repeated ids

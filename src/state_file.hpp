@@ -4,7 +4,8 @@
 //   /                      attrs: format="demark-state", format_version=2, code_version, dim, time,
 //                                 plate_height, plate_velocity
 //   /config                string dataset: the scene TOML text (after CLI overrides)
-//   /parameters            group; one double attribute per numeric parameter (dotted config key)
+//   /parameters            group; every config key at the value used: numbers as double attributes, bools,
+//                          strings and lists as their TOML text (string attributes); derived.flow_speed
 //   /grains/id             int64 (N)        /grains/species  int32 (N)   /grains/fixed uint8 (N)
 //   /grains/radius, mass, inertia  double (N)
 //   /grains/x, v           double (N × dim) unwrapped positions, velocities
@@ -30,7 +31,8 @@ struct StateFileMeta {
   std::string config_text;
   double plate_height = 0.0;
   double plate_velocity = 0.0;
-  std::vector<std::pair<std::string, double>> parameters;          ///< flattened numeric parameters
+  std::vector<std::pair<std::string, double>> parameters;          ///< numeric parameters (config keys, derived.*)
+  std::vector<std::pair<std::string, std::string>> parameter_texts;  ///< the other keys, as TOML text
   std::vector<std::pair<std::string, std::string>> integrator_settings;
   RunStats stats;
 };

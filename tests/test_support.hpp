@@ -78,7 +78,7 @@ inline Run make_run(const PhysicsParams& p, const Bed& bed, IntegratorSettings s
 
 inline IntegratorSettings verlet(double dt, bool discrete = true) {
   IntegratorSettings s;
-  s.method = discrete ? "verlet" : "verlet_continuous";
+  s.method = discrete ? IntegratorMethod::Verlet : IntegratorMethod::VerletContinuous;
   s.dt = dt;
   return s;
 }

@@ -82,12 +82,13 @@ int main(int argc, char** argv) {
   inspect->add_option("file", state_path, "HDF5 state file")->required();
 
   app.add_subcommand("default-config", "print the default scene config (TOML)");
+  CLI::App* keys = app.add_subcommand("keys", "print the table of config keys (markdown, as in the README)");
 
   // CLI11 would report a mistyped subcommand as "A subcommand is required"; name it instead
   if (argc > 1 && argv[1][0] != '-') {
     const std::string first = argv[1];
-    if (first != "run" && first != "inspect" && first != "default-config") {
-      std::fprintf(stderr, "demark: unknown command '%s' (expected run, inspect or default-config; see demark --help)\n",
+    if (first != "run" && first != "inspect" && first != "default-config" && first != "keys") {
+      std::fprintf(stderr, "demark: unknown command '%s' (expected run, inspect, default-config or keys; see demark --help)\n",
                    dem::shown_path(first).c_str());
       return 1;
     }
@@ -119,6 +120,10 @@ int main(int argc, char** argv) {
       return dem::run_scene(std::move(config), run_options);
     }
     if (*inspect) return dem::inspect_state(state_path);
+    if (*keys) {
+      std::printf("%s", dem::config_keys_markdown().c_str());
+      return 0;
+    }
     std::printf("%s", dem::default_config_text().c_str());
     return 0;
   } catch (const dem::ConfigError& e) {

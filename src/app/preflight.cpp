@@ -124,7 +124,7 @@ void check_run_scales(const SceneConfig& config, double t0, const std::string& b
   require_resolvable(default_time_step(p), error_message("key 'contact.stiffness' = ", p.contact.stiffness,
                                                          " (contact time t_c/50 = ", default_time_step(p), ")"));
   const IntegratorSettings& in = config.integrator;
-  const bool verlet = in.method == "verlet" || in.method == "verlet_continuous";
+  const bool verlet = is_verlet(in.method);
   if ((verlet || in.fixed_step) && !dt_derived) {
     const std::string key = error_message("key 'integrator.dt' = ", in.dt);
     require_resolvable(in.dt, key);

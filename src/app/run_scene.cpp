@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <memory>
 
+#include "config_schema.hpp"
 #include "dem_model.hpp"
 #include "errors.hpp"
 #include "integrator.hpp"
@@ -22,19 +23,20 @@ using Clock = std::chrono::steady_clock;
 
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
+/// /integrator's settings: the integrator.* and neighbor.* keys under their short names ("method", "skin"),
+/// strings as they are, everything else as TOML text
 std::vector<std::pair<std::string, std::string>> integrator_settings(const SceneConfig& c) {
-  const IntegratorSettings& s = c.integrator;
-  auto num = [](double v) { return error_message(v); };
-  return {{"method", s.method},         {"dt", num(s.dt)},
-          {"table", s.table},           {"rtol", num(s.rtol)},
-          {"atol_x", num(s.atol_x)},    {"atol_v", num(s.atol_v)},
-          {"atol_w", num(s.atol_w)},    {"atol_xi", num(s.atol_xi)},
-          {"h_init", num(s.h_init)},    {"h_max", num(s.h_max)},
-          {"fixed_step", s.fixed_step ? "true" : "false"},
-          {"root_events", s.root_events ? "true" : "false"},
-          {"linear_solver", s.linear_solver},
-          {"implicit_terms", num(s.implicit_terms)},
-          {"skin", num(c.neighbor.skin)},   {"rebuild_every", num(c.neighbor.rebuild_every)}};
+  std::vector<std::pair<std::string, std::string>> settings;
+  for (const ConfigKey& k : config_schema()) {
+    const std::string dotted = k.dotted;
+    const std::size_t dot = dotted.find('.');
+    const std::string table = dotted.substr(0, dot);
+    if (table != "integrator" && table != "neighbor") continue;
+    const KeyValue v = k.get(c);
+    const std::string* str = std::get_if<std::string>(&v);
+    settings.emplace_back(dotted.substr(dot + 1), str ? *str : toml_text(v));
+  }
+  return settings;
 }
 
 StateFileMeta make_meta(const SceneConfig& config, const DemModel& model, double t, const RunStats& stats) {
@@ -43,7 +45,7 @@ StateFileMeta make_meta(const SceneConfig& config, const DemModel& model, double
   meta.config_text = config.text;
   meta.plate_height = model.physics().plate.height(t);
   meta.plate_velocity = model.physics().plate.velocity(t);
-  meta.parameters = flatten_parameters(config);
+  record_parameters(config, &meta);
   meta.integrator_settings = integrator_settings(config);
   meta.stats = stats;
   return meta;
@@ -85,37 +87,14 @@ std::string format_rest_report(const BedDiagnostics& d, double tol) {
   return out;
 }
 
-std::vector<std::pair<std::string, double>> flatten_parameters(const SceneConfig& c) {
-  const PhysicsParams& p = c.physics;
-  return {{"scene.dim", p.dim},
-          {"scene.box_length", p.box_length},
-          {"bed.n_grains", c.bed.n_grains},
-          {"bed.seed", static_cast<double>(c.bed.seed)},
-          {"bed.lattice_factor", c.bed.lattice_factor},
-          {"grains.size_ratio", p.grains.ratio(p.dim)},
-          {"grains.gravity", p.grains.gravity},
-          {"contact.stiffness", p.contact.stiffness},
-          {"contact.tangential_stiffness", p.contact.tangential_stiffness},
-          {"contact.restitution_coefficient", p.contact.restitution_coefficient},
-          {"contact.restitution_exact", p.contact.restitution == Restitution::Exact ? 1.0 : 0.0},
-          {"contact.friction", p.contact.friction},
-          {"contact.wall_friction", p.contact.mu_wall()},
-          {"contact.rolling_term_mean", p.contact.rolling_term == RollingTerm::Mean ? 1.0 : 0.0},
-          {"contact.fixed_real_mass", p.contact.fixed_real_mass ? 1.0 : 0.0},
-          {"fluid.viscosity", p.fluid.viscosity},
-          {"fluid.shields", p.fluid.shields},
-          {"fluid.flow_speed", p.flow_speed()},
-          {"fluid.flow_angle_deg", p.fluid.flow_angle_deg},
-          {"fluid.b", p.fluid.b},
-          {"fluid.phi_m_2d", p.fluid.phi_m_2d},
-          {"fluid.phi_t_3d", p.fluid.phi_t_3d},
-          {"fluid.phi_m_3d", p.fluid.phi_m_3d},
-          {"fluid.clamp_3d", p.fluid.clamp_3d ? 1.0 : 0.0},
-          {"plate.vibrate", p.plate.vibrate ? 1.0 : 0.0},
-          {"plate.amplitude", p.plate.amplitude},
-          {"plate.frequency", p.plate.frequency},
-          {"plate.vibration_end", p.plate.vibration_end},
-          {"run.stop_tolerance", c.run.stop_tolerance}};
+void record_parameters(const SceneConfig& config, StateFileMeta* meta) {
+  // the values the run used: derived defaults resolved (box length and dt are resolved by run_scene)
+  SceneConfig used = config;
+  used.physics.grains.size_ratio = config.physics.grains.ratio(config.physics.dim);
+  used.physics.contact.wall_friction = config.physics.contact.mu_wall();
+  meta->parameters = config_numbers(used);
+  meta->parameters.emplace_back("derived.flow_speed", used.physics.flow_speed());  // v_f0 of E28
+  meta->parameter_texts = config_texts(used);
 }
 
 int run_scene(SceneConfig config, const RunOptions& options) {
@@ -178,7 +157,7 @@ int run_scene(SceneConfig config, const RunOptions& options) {
   if (!options.quiet)
     std::fprintf(stderr, "demark: %dD, %lld grains (%lld mobile), %s, dt = %.4g, from t = %.6g to %.6g%s\n",
                  config.physics.dim, static_cast<long long>(bed.n_grains()), static_cast<long long>(bed.n_mobile()),
-                 config.integrator.method.c_str(), config.integrator.dt, t0, t_end,
+                 method_name(config.integrator.method), config.integrator.dt, t0, t_end,
                  config.run.stop_at_rest ? " or rest" : "");
   const Clock::time_point start = Clock::now();
   Clock::time_point last_progress = start, last_checkpoint = start;

@@ -22,7 +22,8 @@ int run_scene(SceneConfig config, const RunOptions& options);
 
 /// The lines of a summary (run, inspect) that say whether S(tol) holds and, if not, why (§8.0).
 std::string format_rest_report(const BedDiagnostics& d, double tol);
-/// Numeric parameters under their config keys, for the state file's /parameters group.
-std::vector<std::pair<std::string, double>> flatten_parameters(const SceneConfig& config);
+/// The state file's /parameters: every config key at the value the run used (size ratio and wall friction
+/// resolved; numbers as doubles, the rest as TOML text) and derived.flow_speed (E28).
+void record_parameters(const SceneConfig& config, StateFileMeta* meta);
 
 }  // namespace dem

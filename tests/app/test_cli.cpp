@@ -10,6 +10,8 @@
 #include <boost/test/unit_test.hpp>
 
 #include "cli_support.hpp"
+#include "config.hpp"
+#include "config_schema.hpp"
 #include "state_file.hpp"
 
 #include <sys/wait.h>
@@ -25,6 +27,7 @@
 #include <vector>
 
 namespace fs = std::filesystem;
+namespace tt = boost::test_tools;
 
 namespace {
 
@@ -213,4 +216,56 @@ BOOST_AUTO_TEST_CASE(bed_file_supplies_dimension_and_size_ratio) {
   BOOST_TEST(ratio == 1.1);
   expect_error(demark(dir, from_file + "--set scene.dim=2 " + output_to(dir.file("never.h5"))),
                {"'scene.dim' = 2", bed3, "3D"});
+}
+
+// /parameters records every config key at the value the run used, under its key name: numbers as doubles,
+// the rest as TOML text; the derived defaults (size ratio, wall friction, box length, dt) resolved. Written back
+// as TOML, the record parses to the run's configuration.
+BOOST_AUTO_TEST_CASE(parameters_record_every_key) {
+  TempDir dir;
+  const std::string out = dir.file("p.h5");
+  BOOST_REQUIRE(demark(dir, "run --set bed.n_grains=40 --set bed.sites_x=10 --set run.t_end=5 --set contact.friction=0.3 "
+                            "--set integrator.method=verlet_continuous --set fluid.clamp_3d=false "
+                            "--set 'integrator.implicit_terms=[\"gravity\"]' " + output_to(out) + " --quiet")
+                    .status == 0);
+  dem::StateFileMeta meta;
+  dem::read_state_file(out, &meta);
+  std::vector<std::string> recorded;
+  std::string toml;
+  auto add = [&](const std::string& dotted, const std::string& value) {
+    recorded.push_back(dotted);
+    if (dotted.rfind("derived.", 0) == 0) return;
+    const std::size_t dot = dotted.find('.');
+    toml += "[" + dotted.substr(0, dot) + "]\n" + dotted.substr(dot + 1) + " = " + value + "\n";
+  };
+  for (const auto& [key, value] : meta.parameters) {
+    const dem::ConfigKey* k = dem::find_config_key(key);
+    add(key, k && k->kind == dem::KeyKind::Int ? std::to_string(static_cast<long long>(value)) : dem::format_double(value));
+  }
+  for (const auto& [key, text] : meta.parameter_texts) add(key, text);
+  std::vector<std::string> expected = dem::config_keys();
+  expected.push_back("derived.flow_speed");
+  std::sort(recorded.begin(), recorded.end());
+  std::sort(expected.begin(), expected.end());
+  BOOST_TEST(recorded == expected, tt::per_element());
+
+  // TOML allows a table header once; merge the per-key sections by re-parsing through apply_overrides
+  std::vector<std::string> sets;
+  std::istringstream lines(toml);
+  for (std::string header, line; std::getline(lines, header) && std::getline(lines, line);)
+    sets.push_back(header.substr(1, header.size() - 2) + "." + line.substr(0, line.find(" = ")) + "=" +
+                   line.substr(line.find(" = ") + 3));
+  const dem::SceneConfig used = dem::parse_config(dem::apply_overrides("", sets), "/parameters");
+  const dem::SceneConfig asked = dem::parse_config(meta.config_text, "/config");
+  BOOST_TEST(used.physics.contact.friction == 0.3);
+  BOOST_TEST(used.physics.contact.wall_friction == 0.3);  // "< 0 = same as friction", resolved
+  BOOST_TEST(asked.physics.contact.wall_friction == -1.0);
+  BOOST_TEST(used.physics.grains.size_ratio == 1.4);      // "0 = dimension default", resolved
+  BOOST_TEST(used.physics.box_length == 10 * 1.01 * 1.4, tt::tolerance(1e-15));
+  BOOST_TEST(used.integrator.dt > 0);
+  BOOST_TEST(used.integrator.method == dem::IntegratorMethod::VerletContinuous);
+  BOOST_TEST(used.integrator.implicit_terms == dem::TermMask{dem::kTermGravity});
+  BOOST_TEST(!used.physics.fluid.clamp_3d);
+  BOOST_TEST(used.bed.n_grains == 40);
+  BOOST_TEST(used.run.output == out);
 }

@@ -52,9 +52,9 @@ struct Scales { double x, v, w, xi; };
 /// Adaptive settings for method m: rtol, atol_block = rtol × sc.block, optional root events on δ.
 IntegratorSettings tight(const MethodSpec& m, double rtol, Scales sc, bool roots = false) {
   IntegratorSettings s;
-  s.method = m.method;
+  s.method = dem::method_named(m.method);
   s.table = m.table;
-  s.linear_solver = m.linear_solver;
+  s.linear_solver = dem::linear_solver_named(m.linear_solver);
   s.rtol = rtol;
   s.atol_x = rtol * sc.x, s.atol_v = rtol * sc.v, s.atol_w = rtol * sc.w, s.atol_xi = rtol * sc.xi;
   s.root_events = roots;
@@ -452,7 +452,7 @@ double r2_fixed(const std::string& table, double h) {
   Bed bed = empty_bed(3);
   add_grain(bed, 1.0, vec({50.0, 50.0, a - 0.5 * delta_s}), vec({0.0, 0.0, 0.0}));
   IntegratorSettings s;
-  s.method = "erk";
+  s.method = dem::IntegratorMethod::Erk;
   s.table = table;
   s.fixed_step = true;
   s.dt = h;

@@ -99,11 +99,11 @@ Snapshot run_to(const PhysicsParams& p, const Bed& bed, const IntegratorSettings
 /// dominate the error test once rtol is small and stop the sequence from converging).
 IntegratorSettings adaptive(const std::string& method, double rtol) {
   IntegratorSettings s;
-  s.method = method;
+  s.method = dem::method_named(method);
   s.rtol = rtol;
   s.atol_x = rtol;
   s.atol_v = s.atol_w = s.atol_xi = 1e-2 * rtol;
-  s.linear_solver = "klu";
+  s.linear_solver = dem::LinearSolver::Klu;
   return s;
 }
 

@@ -45,10 +45,10 @@ double max_abs_diff(const std::vector<double>& a, const std::vector<double>& b) 
 
 IntegratorSettings settings_for(const std::string& method, double rtol, const std::string& linear_solver = "klu") {
   IntegratorSettings s;
-  s.method = method;
+  s.method = dem::method_named(method);
   s.rtol = rtol;
   s.atol_x = s.atol_v = s.atol_w = s.atol_xi = 1e-3 * rtol;
-  s.linear_solver = linear_solver;
+  s.linear_solver = dem::linear_solver_named(linear_solver);
   return s;
 }
 
@@ -880,7 +880,7 @@ BOOST_AUTO_TEST_CASE(verlet_without_history_block_is_second_order) {
   double err[2];
   for (int k = 0; k < 2; ++k) {
     IntegratorSettings s;
-    s.method = "verlet";
+    s.method = dem::IntegratorMethod::Verlet;
     s.dt = k == 0 ? 0.02 : 0.01;
     auto integ = make_integrator(chain, s, NeighborSettings{}, 0.0, y0);
     integ->advance_to(5.0);
@@ -895,7 +895,7 @@ BOOST_AUTO_TEST_CASE(verlet_without_history_block_is_second_order) {
 BOOST_AUTO_TEST_CASE(verlet_checks_the_force_status) {
   GuardedDecay toy(GuardedDecay::Mode::kFatalAfter, 0.5);
   IntegratorSettings s;
-  s.method = "verlet";
+  s.method = dem::IntegratorMethod::Verlet;
   s.dt = 0.01;
   auto integ = make_integrator(toy, s, NeighborSettings{}, 0.0, {1.0, 1.0});
   BOOST_CHECK_EXCEPTION(integ->advance_to(1.0), IntegrationError, [](const IntegrationError& e) {

@@ -44,19 +44,19 @@ Outcome run_with_checks(int dim, const IntegratorSettings& s, double t_end, doub
 
 void check_independent(int dim, const IntegratorSettings& s, double t_end) {
   const Outcome one = run_with_checks(dim, s, t_end, 0.0);
-  BOOST_TEST_MESSAGE("  " << dim << "D " << s.method << ": " << one.steps << " steps to t = " << t_end);
+  BOOST_TEST_MESSAGE("  " << dim << "D " << dem::method_name(s.method) << ": " << one.steps << " steps to t = " << t_end);
   BOOST_TEST(one.steps > 10);
   for (double dt_check : {10.0, 3.7, 0.01}) {
     const Outcome checked = run_with_checks(dim, s, t_end, dt_check);
     BOOST_TEST(checked.t == t_end);
-    BOOST_TEST(checked.steps == one.steps, dim << "D " << s.method << ", checks every " << dt_check);
-    BOOST_TEST(checked.y == one.y, dim << "D " << s.method << ", checks every " << dt_check << ": bitwise state");
+    BOOST_TEST(checked.steps == one.steps, dim << "D " << dem::method_name(s.method) << ", checks every " << dt_check);
+    BOOST_TEST(checked.y == one.y, dim << "D " << dem::method_name(s.method) << ", checks every " << dt_check << ": bitwise state");
   }
 }
 
 IntegratorSettings adaptive(const char* method) {
   IntegratorSettings s;
-  s.method = method;
+  s.method = dem::method_named(method);
   s.rtol = 1e-5;
   return s;
 }

@@ -309,7 +309,7 @@ BOOST_AUTO_TEST_CASE(energy_elastic_sticking) {
     p.contact.rolling_term = term;
     const Bed bed = oblique_pair(3, 1.2);
     IntegratorSettings s = verlet(dt);
-    s.method = method;
+    s.method = dem::method_named(method);
     Run run = make_run(p, bed, s);
     auto* sys = dynamic_cast<DemSystem<3>*>(run.model.get());
     BOOST_REQUIRE(sys);

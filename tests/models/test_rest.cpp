@@ -52,7 +52,7 @@ Eigen::VectorXd spin_of(const Run& r) {
 
 IntegratorSettings arkode(const char* method) {
   IntegratorSettings s;
-  s.method = method;
+  s.method = dem::method_named(method);
   s.rtol = 1e-9;
   s.atol_x = 1e-12, s.atol_v = 1e-14, s.atol_w = 1e-14, s.atol_xi = 1e-14;
   return s;

@@ -71,7 +71,7 @@ BOOST_AUTO_TEST_CASE(verlet_keeps_the_last_finite_state) {
   for (const bool rebuild : {false, true}) {
     Unstable system(1e4, rebuild);
     IntegratorSettings s;
-    s.method = "verlet";
+    s.method = dem::IntegratorMethod::Verlet;
     s.dt = 0.5;  // x grows by ~2500 per step: inf after ~90 steps (t ≈ 45)
     NeighborSettings nb;
     auto verlet = make_integrator(system, s, nb, 0.0, {1.0, 0.0, 0.0, 0.0});
@@ -92,7 +92,7 @@ BOOST_AUTO_TEST_CASE(verlet_keeps_the_last_finite_state) {
 BOOST_AUTO_TEST_CASE(arkode_fixed_step_fails_on_overflow_with_finite_state) {
   Unstable system(1e4, false);
   IntegratorSettings s;
-  s.method = "erk";
+  s.method = dem::IntegratorMethod::Erk;
   s.fixed_step = true;
   s.dt = 0.5;
   NeighborSettings nb;

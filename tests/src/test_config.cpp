@@ -45,13 +45,13 @@ std::string describe(const SceneConfig& c) {
      << "\nplate.amplitude = " << p.plate.amplitude << "\nplate.frequency = " << p.plate.frequency
      << "\nplate.duration = " << p.plate.duration << "\nplate.vibration_end = " << p.plate.vibration_end;
   const dem::IntegratorSettings& in = c.integrator;
-  os << "\nintegrator.method = " << in.method << "\nintegrator.dt = " << in.dt << "\nintegrator.table = " << in.table
+  os << "\nintegrator.method = " << dem::method_name(in.method) << "\nintegrator.dt = " << in.dt << "\nintegrator.table = " << in.table
      << "\nintegrator.rtol = " << in.rtol << "\nintegrator.atol_x = " << in.atol_x
      << "\nintegrator.atol_v = " << in.atol_v << "\nintegrator.atol_w = " << in.atol_w
      << "\nintegrator.atol_xi = " << in.atol_xi << "\nintegrator.h_init = " << in.h_init
      << "\nintegrator.h_max = " << in.h_max << "\nintegrator.max_steps = " << in.max_steps
      << "\nintegrator.fixed_step = " << in.fixed_step << "\nintegrator.root_events = " << in.root_events
-     << "\nintegrator.linear_solver = " << in.linear_solver << "\nintegrator.implicit_terms = " << in.implicit_terms
+     << "\nintegrator.linear_solver = " << dem::linear_solver_name(in.linear_solver) << "\nintegrator.implicit_terms = " << in.implicit_terms
      << "\nintegrator.post_step_truncation = " << in.post_step_truncation;
   const dem::RunSettings& r = c.run;
   os << "\nneighbor.skin = " << c.neighbor.skin << "\nneighbor.rebuild_every = " << c.neighbor.rebuild_every
@@ -104,13 +104,10 @@ BOOST_AUTO_TEST_CASE(empty_text_keeps_struct_defaults) {
   BOOST_TEST(c.physics.plate.vibration_end == 0.0);  // not vibrating: nothing derived
 }
 
-BOOST_AUTO_TEST_CASE(default_config_text_parses_to_defaults_except_the_scene_keys) {
+BOOST_AUTO_TEST_CASE(default_config_text_parses_to_the_defaults) {
   const std::string text = dem::default_config_text();
   const SceneConfig c = parse(text);
-  SceneConfig expected;
-  expected.run.t_end = 1e6;
-  expected.run.output = "runs/default/bed.h5";
-  BOOST_TEST(describe(c) == describe(expected));
+  BOOST_TEST(describe(c) == describe(SceneConfig{}));
   BOOST_TEST(c.text == text);
   // the README scene as stated
   BOOST_TEST(c.physics.dim == 2);
@@ -118,7 +115,7 @@ BOOST_AUTO_TEST_CASE(default_config_text_parses_to_defaults_except_the_scene_key
   BOOST_TEST(c.bed.source == "lattice");
   BOOST_TEST(c.physics.fluid.shields == 0.0);
   BOOST_TEST(!c.physics.plate.vibrate);
-  BOOST_TEST(c.integrator.method == "verlet");
+  BOOST_TEST(c.integrator.method == dem::IntegratorMethod::Verlet);
   BOOST_TEST(c.run.stop_at_rest);
 }
 
@@ -156,10 +153,10 @@ linear_solver = "spgmr"
   BOOST_TEST(c.physics.contact.fixed_real_mass);
   BOOST_TEST(c.physics.fluid.flow_angle_deg == 90.0);
   BOOST_TEST(c.physics.fluid.shields == 0.8);
-  BOOST_TEST(c.integrator.method == "imex");
+  BOOST_TEST(c.integrator.method == dem::IntegratorMethod::Imex);
   BOOST_TEST(c.integrator.table == "ARK324L2SA_DIRK_4_2_3");
   BOOST_TEST(c.integrator.max_steps == 5);
-  BOOST_TEST(c.integrator.linear_solver == "spgmr");
+  BOOST_TEST(c.integrator.linear_solver == dem::LinearSolver::Spgmr);
 }
 
 // ---------------------------------------------------------------------------------------------------------
@@ -347,7 +344,7 @@ BOOST_AUTO_TEST_CASE(overrides_set_values) {
   BOOST_TEST(c.physics.contact.friction == 0.3);  // number
   BOOST_TEST(c.physics.plate.vibrate);           // bool
   BOOST_TEST(c.run.output == "x.h5");            // quoted string
-  BOOST_TEST(c.integrator.method == "erk");      // bare string
+  BOOST_TEST(c.integrator.method == dem::IntegratorMethod::Erk);  // bare string
   BOOST_TEST(c.bed.n_grains == 400);             // integer, spaces around '='
   BOOST_TEST(c.physics.fluid.viscosity == 2.0);  // integer for a float key
   BOOST_TEST(c.integrator.implicit_terms == dem::kTermGravity);
@@ -401,6 +398,24 @@ BOOST_AUTO_TEST_CASE(malformed_overrides) {
   // a syntax error in the base text
   BOOST_CHECK_EXCEPTION(dem::apply_overrides("a = = 1", {"contact.friction=1"}), ConfigError,
                         (MessageHas{{"TOML syntax error at line 1"}}));
+}
+
+// The README's key table is the one `demark keys` generates from the key table (so it documents every key
+// exactly once, with its default, unit and range), and `demark default-config` shows every key.
+BOOST_AUTO_TEST_CASE(readme_key_table_is_generated_from_the_key_table) {
+  std::ifstream in(std::string(DEM_TEST_DATA_DIR) + "/../README.md");
+  BOOST_REQUIRE(in);
+  std::string readme_table, line;
+  bool in_section = false, in_table = false;
+  while (std::getline(in, line)) {
+    if (line.rfind("### Config keys", 0) == 0) in_section = true;
+    else if (in_section && line.rfind("## ", 0) == 0) break;
+    if (in_section && line.rfind("|", 0) == 0) in_table = true;
+    else if (in_table) break;
+    if (in_table) readme_table += line + "\n";
+  }
+  BOOST_TEST(readme_table == dem::config_keys_markdown(),
+             "README \"Config keys\" table is out of date: replace it with the output of `demark keys`");
 }
 
 // The README's key table documents every key of the schema exactly once, and nothing else, and

@@ -142,6 +142,9 @@ StateFileMeta random_meta(std::uint64_t seed) {
                      {"a.b.c", -0.0},
                      {"fluid.drag.c_d", random_double(rng)},
                      {"contact.e_n", 0.9}};
+  meta.parameter_texts = {{"integrator.method", "\"verlet\""},
+                          {"fluid.clamp_3d", "true"},
+                          {"integrator.implicit_terms", "[\"kinematics\", \"gravity\"]"}};
   meta.integrator_settings = {{"method", "ARKODE_DORMAND_PRINCE_7_4_5"},
                               {"rtol", "1e-8"},
                               {"atol", "1e-12"},
@@ -201,6 +204,7 @@ void check_same_meta(const StateFileMeta& a, const StateFileMeta& b) {
   BOOST_TEST(same_bits(a.plate_height, b.plate_height));
   BOOST_TEST(same_bits(a.plate_velocity, b.plate_velocity));
   BOOST_TEST(same_entries(a.parameters, b.parameters));
+  BOOST_TEST(a.parameter_texts == b.parameter_texts);
   BOOST_TEST(same_entries(a.integrator_settings, b.integrator_settings));
   BOOST_TEST(a.stats.integrator == b.stats.integrator);
   BOOST_TEST(same_entries(a.stats.counters, b.stats.counters));
@@ -353,6 +357,10 @@ BOOST_AUTO_TEST_CASE(invalid_bed_leaves_previous_file) {
   StateFileMeta reserved = meta;
   reserved.parameters.emplace_back("order", 1.0);
   BOOST_CHECK_EXCEPTION(dem::write_state_file(path, good, reserved), FileError, (MessageHas{{path, "reserved"}}));
+  StateFileMeta twice = meta;  // a name both as a number and as a text
+  twice.parameter_texts.emplace_back("contact.e_n", "0.9");
+  BOOST_CHECK_EXCEPTION(dem::write_state_file(path, good, twice), FileError,
+                        (MessageHas{{path, "parameter 'contact.e_n' occurs more than once"}}));
 
   StateFileMeta nul = meta;
   nul.config_text += std::string(1, '\0') + "tail";

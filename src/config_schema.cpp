@@ -1,0 +1,362 @@
+// config_schema.cpp — the key table (see config_schema.hpp). A new key is one entry here plus its field
+// in config.hpp / params.hpp and its use; parsing, default-config, the README table and /parameters follow.
+// Units are those of MODEL.md §1 (σ_s = m_s = K = 1); equation numbers are MODEL.md's (= SPEC's).
+#include "config_schema.hpp"
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <stdexcept>
+#include <type_traits>
+
+#include "errors.hpp"
+
+namespace dem {
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr Range kAny{};
+constexpr Range kPositive{0, kInf, true, false};
+constexpr Range kNonNegative{0, kInf, false, false};
+constexpr Range kFraction{0, 1, true, true};
+constexpr Range kAtLeastOne{1, kInf, false, false};
+
+/// the field a key sets, as an accessor that works on const and non-const configs
+#define DEM_FIELD(path) [](auto& c) -> auto& { return c.path; }
+
+template <typename Field>
+using FieldType = std::remove_reference_t<decltype(std::declval<Field>()(std::declval<SceneConfig&>()))>;
+
+/// a float, integer, bool or string key
+template <typename Field>
+ConfigKey key(const char* dotted, const char* unit, Range range, const char* note, const char* doc, Field field) {
+  using T = FieldType<Field>;
+  ConfigKey k{dotted, KeyKind::Float, unit, range, note, doc, {}, false, {}, {}};
+  if constexpr (std::is_same_v<T, double>) {
+    k.get = [field](const SceneConfig& c) { return KeyValue(field(c)); };
+    k.set = [field](SceneConfig& c, const KeyValue& v) { field(c) = std::get<double>(v); };
+  } else if constexpr (std::is_same_v<T, bool>) {
+    k.kind = KeyKind::Bool;
+    k.get = [field](const SceneConfig& c) { return KeyValue(field(c)); };
+    k.set = [field](SceneConfig& c, const KeyValue& v) { field(c) = std::get<bool>(v); };
+  } else if constexpr (std::is_integral_v<T>) {
+    k.kind = KeyKind::Int;
+    k.get = [field](const SceneConfig& c) { return KeyValue(static_cast<std::int64_t>(field(c))); };
+    k.set = [field](SceneConfig& c, const KeyValue& v) {
+      const std::int64_t i = std::get<std::int64_t>(v);
+      if (i < static_cast<std::int64_t>(std::numeric_limits<T>::min()) ||
+          (i > 0 && static_cast<std::uint64_t>(i) > static_cast<std::uint64_t>(std::numeric_limits<T>::max())))
+        throw std::invalid_argument("out of range for its integer type");
+      field(c) = static_cast<T>(i);
+    };
+  } else {
+    static_assert(std::is_same_v<T, std::string>, "key(): unsupported field type");
+    k.kind = KeyKind::String;
+    k.get = [field](const SceneConfig& c) { return KeyValue(field(c)); };
+    k.set = [field](SceneConfig& c, const KeyValue& v) { field(c) = std::get<std::string>(v); };
+  }
+  return k;
+}
+
+/// a string key with a fixed set of names; `names[i]` is the enum value static_cast<E>(i)
+template <typename Field>
+ConfigKey choice(const char* dotted, const char* doc, std::vector<std::string> names, Field field) {
+  using E = FieldType<Field>;
+  static_assert(std::is_enum_v<E>, "choice(): the field must be an enum");
+  ConfigKey k{dotted, KeyKind::Choice, "–", kAny, "", doc, names, false, {}, {}};
+  k.get = [field, names](const SceneConfig& c) { return KeyValue(names.at(static_cast<std::size_t>(field(c)))); };
+  k.set = [field, names](SceneConfig& c, const KeyValue& v) {
+    for (std::size_t i = 0; i < names.size(); ++i)
+      if (names[i] == std::get<std::string>(v)) field(c) = static_cast<E>(i);
+  };
+  return k;
+}
+
+/// TermMask bits by config name (ode_system.hpp), in bit order
+const std::vector<std::pair<std::string, Term>>& term_names() {
+  static const std::vector<std::pair<std::string, Term>> names = {
+      {"kinematics", kTermKinematics},       {"normal_spring", kTermNormalSpring},
+      {"normal_dashpot", kTermNormalDashpot}, {"tangential", kTermTangential},
+      {"gravity", kTermGravity},             {"drag_linear", kTermDragLinear},
+      {"drag_quadratic", kTermDragQuadratic}, {"fluid_forcing", kTermFluidForcing},
+      {"drag_rotational", kTermDragRotational}};
+  return names;
+}
+
+ConfigKey implicit_terms_key() {
+  std::vector<std::string> names;
+  for (const auto& [name, bit] : term_names()) names.push_back(name);
+  ConfigKey k{"integrator.implicit_terms", KeyKind::StringList, "–", kAny, "",
+              "terms in the implicit part f_I of IMEX (§11); the rest are explicit", names, false, {}, {}};
+  k.get = [](const SceneConfig& c) {
+    std::vector<std::string> listed;
+    for (const auto& [name, bit] : term_names())
+      if (c.integrator.implicit_terms & bit) listed.push_back(name);
+    return KeyValue(listed);
+  };
+  k.set = [](SceneConfig& c, const KeyValue& v) {
+    TermMask mask = 0;
+    for (const std::string& name : std::get<std::vector<std::string>>(v)) {
+      for (const auto& [known, bit] : term_names()) {
+        if (name != known) continue;
+        if (mask & bit) throw std::invalid_argument("term " + toml_quote(name) + " listed twice");
+        mask |= bit;
+      }
+    }
+    c.integrator.implicit_terms = mask;
+  };
+  return k;
+}
+
+std::vector<ConfigKey> make_schema() {
+  return {
+      // [scene]
+      key("scene.dim", "–", Range{2, 3}, "", "dimension (2D uses the x–z plane)", DEM_FIELD(physics.dim)),
+      key("scene.box_length", "σ_s", kNonNegative, "0 = derived, else > 2·(σ_l + `neighbor.skin`)",
+          "periodic length L_x (= L_y in 3D) (E19); 0 = `sites_x`·l_c from the lattice (P0)",
+          DEM_FIELD(physics.box_length)),
+      // [bed] (P0)
+      [] {
+        ConfigKey k = key("bed.source", "–", kAny, "`\"lattice\"` or a path (non-empty)",
+                          "initial bed: the P0 lattice or a state file; a state file also supplies `scene.dim`, "
+                          "`grains.size_ratio` (and the box length) unless you set them",
+                          DEM_FIELD(bed.source));
+        k.non_empty = true;
+        return k;
+      }(),
+      key("bed.n_grains", "–", kAtLeastOne, "even for `\"lattice\"`", "N, half small and half large",
+          DEM_FIELD(bed.n_grains)),
+      key("bed.seed", "–", kNonNegative, "", "seed of the random species permutation (P0); identifies the bed",
+          DEM_FIELD(bed.seed)),
+      key("bed.lattice_factor", "–", kAtLeastOne, "", "l_c = lattice_factor·σ_l (P0), ≥ 1 so that sites do not overlap",
+          DEM_FIELD(bed.lattice_factor)),
+      key("bed.sites_x", "–", kNonNegative, "", "lattice sites along x (and y in 3D); 0 = 200 (2D) or 13 (3D)",
+          DEM_FIELD(bed.sites_x)),
+      key("bed.velocity_noise", "velocity", kNonNegative, "",
+          "[C, decided] initial velocity components uniform in [−s, s] (seeded, P0); 0 = at rest, which keeps "
+          "perfect columns (see \"Model choices\")",
+          DEM_FIELD(bed.velocity_noise)),
+      // [grains] (MODEL §1)
+      key("grains.size_ratio", "–", Range{1, kInf, false, false, true}, "", "σ_l/σ_s; 0 = 1.4 (2D) or 1.2 (3D)",
+          DEM_FIELD(physics.grains.size_ratio)),
+      key("grains.gravity", "σ_s/time²", kNonNegative, "", "g′; the weight is m_i g′ along −z",
+          DEM_FIELD(physics.grains.gravity)),
+      // [contact] (E8–E18)
+      key("contact.stiffness", "K", kPositive, "", "K, normal spring (E8)", DEM_FIELD(physics.contact.stiffness)),
+      key("contact.tangential_stiffness", "K", kPositive, "", "K_t, tangential spring (E11)",
+          DEM_FIELD(physics.contact.tangential_stiffness)),
+      key("contact.restitution_coefficient", "–", Range{0, 1, true, false}, "", "e_n, sets the dashpot γ (E10)",
+          DEM_FIELD(physics.contact.restitution_coefficient)),
+      choice("contact.restitution",
+             "`paper`: γ as printed in E10 (effective e ≈ 5e-5); `exact`: inverted so that e = e_n (§7)",
+             {"paper", "exact"}, DEM_FIELD(physics.contact.restitution)),
+      key("contact.friction", "–", kNonNegative, "", "μ, grain–grain Coulomb coefficient (E11, E13)",
+          DEM_FIELD(physics.contact.friction)),
+      key("contact.wall_friction", "–", kAny, "", "μ_wall at the plate (E18); < 0 = same as `friction`",
+          DEM_FIELD(physics.contact.wall_friction)),
+      choice("contact.rolling_term", "E12 rotation term: `weighted` (a_iω_i + a_jω_j)/σ_ij or `mean` ½(ω_i + ω_j)",
+             {"weighted", "mean"}, DEM_FIELD(physics.contact.rolling_term)),
+      key("contact.fixed_real_mass", "–", kAny, "", "fixed grains act with their true mass instead of ∞ (§4)",
+          DEM_FIELD(physics.contact.fixed_real_mass)),
+      // [fluid] (E20–E28)
+      key("fluid.viscosity", "σ_s²/time", kNonNegative, "", "ν; linear drag B1 = 3πρ_fνσ (E3, E20); 0 = no drag",
+          DEM_FIELD(physics.fluid.viscosity)),
+      key("fluid.shields", "–", kNonNegative, "> 0 needs `viscosity` > 0",
+          "Θ; sets the flow speed v_f0 through E28 (0 = fluid at rest)", DEM_FIELD(physics.fluid.shields)),
+      key("fluid.flow_angle_deg", "degrees", kAny, "0 or 180 in 2D", "α, flow direction (E21)",
+          DEM_FIELD(physics.fluid.flow_angle_deg)),
+      key("fluid.b", "–", kPositive, "", "exponent b of f(φ) (E25, E26)", DEM_FIELD(physics.fluid.b)),
+      key("fluid.phi_m_2d", "–", kFraction, "", "φ_m of f_2D (E25)", DEM_FIELD(physics.fluid.phi_m_2d)),
+      key("fluid.phi_t_3d", "–", kFraction, "< `phi_m_3d`", "φ_t of f_3D (E26)", DEM_FIELD(physics.fluid.phi_t_3d)),
+      key("fluid.phi_m_3d", "–", kFraction, "> `phi_t_3d`", "φ_m of f_3D (E26)", DEM_FIELD(physics.fluid.phi_m_3d)),
+      key("fluid.clamp_3d", "–", kAny, "", "clamp f_3D at 0 (E26)", DEM_FIELD(physics.fluid.clamp_3d)),
+      choice("fluid.rotational_drag",
+             "[C, decided] E20b torque −B3ω, B3 = B1σ²/3: `auto` = on in 3D, off in 2D; `off` = the paper's "
+             "literal model. Acts only with spins in the state and ν > 0",
+             {"auto", "on", "off"}, DEM_FIELD(physics.fluid.rotational_drag)),
+      // [plate] (E17, P1)
+      key("plate.vibrate", "–", kAny, "", "vibrate the bottom plate, z_b = z0 sin(ω_b t) (E17, P1)",
+          DEM_FIELD(physics.plate.vibrate)),
+      key("plate.amplitude", "σ_s", kNonNegative, "", "z0 (E17)", DEM_FIELD(physics.plate.amplitude)),
+      key("plate.frequency", "1/time", kPositive, "", "ω_b (E17)", DEM_FIELD(physics.plate.frequency)),
+      key("plate.duration", "time", kNonNegative, "", "T_b (P1)", DEM_FIELD(physics.plate.duration)),
+      key("plate.vibration_end", "time", kNonNegative, "",
+          "when vibration stops; 0 with `vibrate` = the first (2k+1)π/ω_b ≥ T_b (P1: 319π for T_b = 1000, ω_b = 1)",
+          DEM_FIELD(physics.plate.vibration_end)),
+      // [integrator] (§11)
+      choice("integrator.method", "time stepper (§11)", {"verlet", "verlet_continuous", "erk", "imex", "dirk"},
+             DEM_FIELD(integrator.method)),
+      key("integrator.dt", "time", kNonNegative, "", "fixed step; 0 = t_c,ss/50 ≈ 0.044 (Verlet)",
+          DEM_FIELD(integrator.dt)),
+      key("integrator.table", "–", kAny, "", "ARKODE Butcher table name; \"\" = the method's default",
+          DEM_FIELD(integrator.table)),
+      key("integrator.rtol", "–", kPositive, "", "ARKODE relative tolerance", DEM_FIELD(integrator.rtol)),
+      key("integrator.atol_x", "σ_s", kPositive, "", "absolute tolerance of positions", DEM_FIELD(integrator.atol_x)),
+      key("integrator.atol_v", "velocity", kPositive, "", "absolute tolerance of velocities",
+          DEM_FIELD(integrator.atol_v)),
+      key("integrator.atol_w", "1/time", kPositive, "", "absolute tolerance of spins", DEM_FIELD(integrator.atol_w)),
+      key("integrator.atol_xi", "σ_s", kPositive, "", "absolute tolerance of tangential elongations ζ",
+          DEM_FIELD(integrator.atol_xi)),
+      key("integrator.h_init", "time", kNonNegative, "", "first ARKODE step; 0 = ARKODE's estimate",
+          DEM_FIELD(integrator.h_init)),
+      key("integrator.h_max", "time", kNonNegative, "", "largest ARKODE step; 0 = no limit",
+          DEM_FIELD(integrator.h_max)),
+      key("integrator.max_steps", "–", kAtLeastOne, "", "steps allowed per advance call",
+          DEM_FIELD(integrator.max_steps)),
+      key("integrator.fixed_step", "–", kAny, "", "ARKODE fixed-step mode with step `dt`",
+          DEM_FIELD(integrator.fixed_step)),
+      key("integrator.root_events", "–", kAny, "", "locate contact onset/release (δ = 0) by root finding",
+          DEM_FIELD(integrator.root_events)),
+      choice("integrator.linear_solver",
+             "linear solver of implicit stages: sparse direct (`klu`) or matrix-free Krylov (`spgmr`)",
+             {"klu", "spgmr"}, DEM_FIELD(integrator.linear_solver)),
+      implicit_terms_key(),
+      key("integrator.post_step_truncation", "–", kAny, "",
+          "ARKODE: apply E13a after each step (voids error control; the default is E13b)",
+          DEM_FIELD(integrator.post_step_truncation)),
+      // [neighbor]
+      key("neighbor.skin", "σ_s", kPositive, "", "neighbour-list skin; slots cover pairs within cut-off + skin",
+          DEM_FIELD(neighbor.skin)),
+      key("neighbor.rebuild_every", "steps", kNonNegative, "",
+          "0 = rebuild when a displacement exceeds 0.4·skin (a stage that moved more than skin/2 is refused); "
+          "n > 0 = every n steps",
+          DEM_FIELD(neighbor.rebuild_every)),
+      // [run] (§8.0)
+      key("run.t_end", "time", kPositive, "",
+          "time cap; the run ends earlier at rest (the protocols P5–P7 run to T_d = 1e7)", DEM_FIELD(run.t_end)),
+      key("run.stop_at_rest", "–", kAny, "", "end early once S(`stop_tolerance`) holds (§8.0)",
+          DEM_FIELD(run.stop_at_rest)),
+      key("run.stop_tolerance", "–", kPositive, "",
+          "tol of S: |F|, |T|, |v|, |ω| < tol for every mobile grain (§8.0)",
+          DEM_FIELD(run.stop_tolerance)),
+      key("run.check_interval", "time", kPositive, "",
+          "Δt_chk: S is tested at the end of the first accepted step at or after each t0 + kΔt_chk; a check "
+          "never ends or shortens a step (§8.0)",
+          DEM_FIELD(run.check_interval)),
+      [] {
+        ConfigKey k = key("run.output", "–", kAny, "writable, not the input", "final state file (HDF5)",
+                          DEM_FIELD(run.output));
+        k.non_empty = true;
+        return k;
+      }(),
+      key("run.checkpoint_interval", "wall s", kNonNegative, "", "wall-clock seconds between checkpoints; 0 = never",
+          DEM_FIELD(run.checkpoint_interval)),
+      key("run.progress_interval", "wall s", kNonNegative, "", "wall-clock seconds between progress lines on stderr",
+          DEM_FIELD(run.progress_interval)),
+      key("run.history_interval", "time", kNonNegative, "",
+          "simulated time between rows of `<output>.history.csv` (the rest report as a time series); 0 = none; "
+          "appended on `--resume`",
+          DEM_FIELD(run.history_interval)),
+      key("run.overlap_warn", "σ_s", kPositive, "", "warn when the largest overlap exceeds this (§12.1)",
+          DEM_FIELD(run.overlap_warn)),
+      key("run.overlap_limit", "σ_s", kPositive, "",
+          "above this overlap the rhs returns \"recoverable\" and the step is cut", DEM_FIELD(run.overlap_limit)),
+  };
+}
+
+#undef DEM_FIELD
+
+std::string format_number(double x) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%g", x);
+  return buf;
+}
+
+}  // namespace
+
+bool Range::contains(double v) const {
+  if (zero_allowed && v == 0) return true;
+  const bool above = lo_open ? v > lo : v >= lo;
+  const bool below = hi_open ? v < hi : v <= hi;
+  return above && below;
+}
+
+std::string Range::text(bool unicode) const {
+  const std::string ge = unicode ? "≥ " : ">= ", le = unicode ? "≤ " : "<= ";
+  const std::string zero = zero_allowed ? "0 or " : "";
+  const bool has_lo = std::isfinite(lo), has_hi = std::isfinite(hi);
+  if (has_lo && has_hi && !lo_open && !hi_open && hi - lo == 1 && lo == std::floor(lo))  // two integers
+    return zero + format_number(lo) + " or " + format_number(hi);
+  if (has_lo && has_hi)
+    return zero + "in " + (lo_open ? "(" : "[") + format_number(lo) + ", " + format_number(hi) + (hi_open ? ")" : "]");
+  if (has_lo) return zero + (lo_open ? "> " : ge) + format_number(lo);
+  if (has_hi) return zero + (hi_open ? "< " : le) + format_number(hi);
+  return "";
+}
+
+const std::vector<ConfigKey>& config_schema() {
+  static const std::vector<ConfigKey> schema = make_schema();
+  return schema;
+}
+
+const ConfigKey* find_config_key(const std::string& dotted) {
+  for (const ConfigKey& k : config_schema())
+    if (dotted == k.dotted) return &k;
+  return nullptr;
+}
+
+std::string format_double(double x) {
+  if (std::isnan(x)) return "nan";
+  if (std::isinf(x)) return x > 0 ? "inf" : "-inf";
+  // fewest significant digits that round-trip
+  char buf[64];
+  int digits = 1;
+  for (; digits < 17; ++digits) {
+    std::snprintf(buf, sizeof buf, "%.*e", digits - 1, x);
+    if (std::strtod(buf, nullptr) == x) break;
+  }
+  std::snprintf(buf, sizeof buf, "%.*e", digits - 1, x);
+  const int exponent = std::atoi(std::strchr(buf, 'e') + 1);
+  // fixed notation for moderate magnitudes, scientific otherwise
+  if (exponent >= -5 && exponent < 6) std::snprintf(buf, sizeof buf, "%.*f", std::max(0, digits - 1 - exponent), x);
+  else std::snprintf(buf, sizeof buf, "%.*g", digits, x);
+  std::string s = buf;
+  if (const std::size_t e = s.find('e'); e != std::string::npos) {  // "1e+06" -> "1e6", "2.5e-07" -> "2.5e-7"
+    std::string mantissa = s.substr(0, e), exp = s.substr(e + 1);
+    const bool negative = exp[0] == '-';
+    exp.erase(0, exp.find_first_not_of("+-0"));
+    s = mantissa + "e" + (negative ? "-" : "") + exp;
+  }
+  if (s.find_first_of(".eE") == std::string::npos) s += ".0";
+  return s;
+}
+
+std::string toml_quote(const std::string& s) {
+  std::string out = "\"";
+  for (const char c : s) {
+    switch (c) {
+      case '"': out += "\\\""; break;
+      case '\\': out += "\\\\"; break;
+      case '\n': out += "\\n"; break;
+      case '\t': out += "\\t"; break;
+      case '\r': out += "\\r"; break;
+      default:
+        if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f) {  // TOML: control characters escaped
+          char buf[8];
+          std::snprintf(buf, sizeof buf, "\\u%04x", static_cast<unsigned>(c));
+          out += buf;
+        } else {
+          out += c;
+        }
+    }
+  }
+  return out + "\"";
+}
+
+std::string toml_text(const KeyValue& value) {
+  struct Visitor {
+    std::string operator()(double x) const { return format_double(x); }
+    std::string operator()(std::int64_t i) const { return std::to_string(i); }
+    std::string operator()(bool b) const { return b ? "true" : "false"; }
+    std::string operator()(const std::string& s) const { return toml_quote(s); }
+    std::string operator()(const std::vector<std::string>& list) const {
+      std::string out = "[";
+      for (std::size_t k = 0; k < list.size(); ++k) out += (k ? ", " : "") + toml_quote(list[k]);
+      return out + "]";
+    }
+  };
+  return std::visit(Visitor{}, value);
+}
+
+}  // namespace dem
