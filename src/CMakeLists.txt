@@ -4,7 +4,9 @@ add_library(dem_core
   neighbor_list.cpp
   config.cpp
   config_schema.cpp
-  state_file.cpp
+  state_file_check.cpp
+  state_file_read.cpp
+  state_file_write.cpp
   lattice.cpp
   scene.cpp
 )
