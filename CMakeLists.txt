@@ -18,13 +18,14 @@ find_package(SUNDIALS 6.4 REQUIRED)
 find_package(tomlplusplus REQUIRED)
 find_package(CLI11 REQUIRED)
 
-# the code version written into every state file
-execute_process(COMMAND git describe --always --dirty
-                WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}
-                OUTPUT_VARIABLE DEM_GIT_VERSION OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
-if(NOT DEM_GIT_VERSION)
-  set(DEM_GIT_VERSION "unknown")
-endif()
+# the code version written into every state file: `git describe --always --dirty` at every build (not only
+# at configure time), into a generated source that is rewritten, and so recompiled, only when it changes
+set(DEM_CODE_VERSION_CPP ${CMAKE_BINARY_DIR}/generated/code_version.cpp)
+add_custom_target(dem_code_version_file
+  COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${CMAKE_SOURCE_DIR} -DOUTPUT=${DEM_CODE_VERSION_CPP}
+          -P ${CMAKE_SOURCE_DIR}/src/code_version.cmake
+  BYPRODUCTS ${DEM_CODE_VERSION_CPP}
+  COMMENT "code version")
 
 add_library(dem_warnings INTERFACE)
 target_compile_options(dem_warnings INTERFACE -Wall -Wextra -Wpedantic)

@@ -18,6 +18,7 @@
 #include <string>
 
 #include "accuracy_scenes.hpp"
+#include "code_version.hpp"
 
 using namespace dem;
 using namespace dem::accuracy;
@@ -80,7 +81,7 @@ int main(int argc, char** argv) {
     const Scene sc = sparse_outputs ? sparse(make_scene(scene_name)) : make_scene(scene_name);
     const std::vector<std::pair<std::string, std::string>> file_attrs = {
         {"scene", sc.name}, {"description", sc.description}, {"command", command},
-        {"code_version", DEM_CODE_VERSION}, {"format", "demark-trajectory"},
+        {"code_version", dem::code_version()}, {"format", "demark-trajectory"},
         {"content", "groups of t (n), x, v, w (n x N*d, N*d, N*s): unwrapped positions, velocities, spins of every "
                     "grain at the output times, grain by grain"}};
     if (!write_ref.empty()) {

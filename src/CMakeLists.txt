@@ -9,8 +9,9 @@ add_library(dem_core
   state_file_write.cpp
   lattice.cpp
   scene.cpp
+  ${DEM_CODE_VERSION_CPP}
 )
+add_dependencies(dem_core dem_code_version_file)
 target_include_directories(dem_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(dem_core PUBLIC Eigen3::Eigen PRIVATE ${HDF5_C_LIBRARIES} tomlplusplus::tomlplusplus dem_warnings)
 target_include_directories(dem_core PRIVATE ${HDF5_C_INCLUDE_DIRS})
-target_compile_definitions(dem_core PUBLIC DEM_CODE_VERSION="${DEM_GIT_VERSION}")

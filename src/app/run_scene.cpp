@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <memory>
 
+#include "code_version.hpp"
 #include "config_schema.hpp"
 #include "dem_model.hpp"
 #include "errors.hpp"
@@ -41,7 +42,7 @@ std::vector<std::pair<std::string, std::string>> integrator_settings(const Scene
 
 StateFileMeta make_meta(const SceneConfig& config, const DemModel& model, double t, const RunStats& stats) {
   StateFileMeta meta;
-  meta.code_version = DEM_CODE_VERSION;
+  meta.code_version = code_version();
   meta.config_text = config.text;
   meta.plate_height = model.physics().plate.height(t);
   meta.plate_velocity = model.physics().plate.velocity(t);
