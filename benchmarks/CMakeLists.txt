@@ -4,6 +4,7 @@ target_link_libraries(bench_verlet PRIVATE dem_core dem_models dem_integrators C
 
 # work-precision points (issue 8); the scenes are shared with tests/regression
 add_executable(bench_accuracy bench_accuracy.cpp)
+target_compile_definitions(bench_accuracy PRIVATE DEM_DATA_DIR="${CMAKE_SOURCE_DIR}/data")
 target_include_directories(bench_accuracy PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${HDF5_C_INCLUDE_DIRS})
 target_link_libraries(bench_accuracy PRIVATE dem_core dem_models dem_integrators CLI11::CLI11 dem_warnings
   ${HDF5_C_LIBRARIES})

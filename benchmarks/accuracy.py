@@ -18,8 +18,10 @@ import time
 
 SLOW_S = 2.0
 TC = math.pi * math.sqrt(0.5)
-REF_SCENES = {"r5", "oblique", "pile2d_mu0", "pile2d_mu1", "pile3d_mu0", "pile3d_mu1"}
-ALL_SCENES = ["r1", "walton", "r5", "oblique", "pile2d_mu0", "pile2d_mu1", "pile3d_mu0", "pile3d_mu1"]
+REF_SCENES = {"r5", "oblique", "pile2d_mu0", "pile2d_mu1", "pile3d_mu0", "pile3d_mu1", "flow2d", "flow3d"}
+ALL_SCENES = ["r1", "walton", "r5", "oblique", "pile2d_mu0", "pile2d_mu1", "pile3d_mu0", "pile3d_mu1",
+              "flow2d", "flow3d"]
+POINT_TIMEOUT_S = 900  # one point; beyond, the row says "timeout"
 ERK = ["ARKODE_HEUN_EULER_2_1_2", "ARKODE_BOGACKI_SHAMPINE_4_2_3", "ARKODE_DORMAND_PRINCE_7_4_5",
        "ARKODE_VERNER_8_5_6", "ARKODE_ARK436L2SA_ERK_6_3_4"]
 IMEX = ["ARK324L2SA", "ARK436L2SA", "ARK548L2SA"]
@@ -35,7 +37,24 @@ def grid(mode):
     return dict(k=[5, 20, 100, 500], rtol=[1e-2, 1e-4, 1e-6, 1e-8], rtol_implicit=[1e-2, 1e-4, 1e-6], repeats=1)
 
 
+def flow_points(scene, mode):
+    """N = 800 beds: 2-3 points per method family, the best table of each (the piles' charts choose them)."""
+    pts = [dict(method="verlet", dt=TC / k) for k in (20, 50, 200)]
+    pts += [dict(method="verlet_continuous", dt=TC / 50)]
+    for t in ("ARKODE_DORMAND_PRINCE_7_4_5", "ARKODE_VERNER_8_5_6"):
+        pts += [dict(method="erk", table=t, rtol=r) for r in (1e-4, 1e-6, 1e-8)]
+    implicit = (1e-4, 1e-6) if scene == "flow2d" else (1e-4,)  # 3D: one point (seconds per step, issue 10)
+    pts += [dict(method="imex", table="ARK436L2SA", rtol=r) for r in implicit]
+    # no DIRK: it puts every term in f_I, and the fluid forcing has no Jacobian (it depends on x through φ_i),
+    # so the KLU setup refuses flow scenes (ConfigError; test_arkode_closed_forms r6_drag checks it)
+    if mode == "quick":
+        pts = [p for p in pts if p.get("rtol", 1e-4) == 1e-4 and p.get("dt", TC / 50) == TC / 50]
+    return pts
+
+
 def points(scene, mode):
+    if scene.startswith("flow"):
+        return flow_points(scene, mode)
     g = grid(mode)
     pts = []
     for m in ("verlet", "verlet_continuous"):
@@ -115,8 +134,14 @@ def run_rows(exe, scene, pts, refs, repeats, log):
                 continue  # a failed point is not repeated, nor one slower than SLOW_S (less relative noise)
             a = argv_of(exe, scene, p, refs)
             t0 = time.time()
-            pr = subprocess.run(a, capture_output=True, text=True)
-            if pr.returncode != 0:
+            try:
+                pr = subprocess.run(a, capture_output=True, text=True, timeout=POINT_TIMEOUT_S)
+            except subprocess.TimeoutExpired:
+                pr = subprocess.CompletedProcess(a, -1, "", f"timeout: more than {POINT_TIMEOUT_S} s")
+            if pr.returncode == -1 and pr.stderr.startswith("timeout"):
+                row = dict(scene=scene, method=p["method"], table=p.get("table", "-"), status="timeout",
+                           failure=pr.stderr, wall_s_median=f"{POINT_TIMEOUT_S:.6e}")
+            elif pr.returncode != 0:
                 row = dict(scene=scene, method=p["method"], table=p.get("table", "-"), status="error",
                            failure=pr.stderr.strip().replace(",", ";")[:300])
             else:

@@ -22,7 +22,14 @@
 #include <vector>
 
 #include "../tests/test_support.hpp"
+#include "config.hpp"
 #include "errors.hpp"
+#include "scene.hpp"
+#include "state_file.hpp"
+
+#ifndef DEM_DATA_DIR  // data/ of the source tree (the tests define DEM_TEST_DATA_DIR)
+#define DEM_DATA_DIR DEM_TEST_DATA_DIR
+#endif
 
 namespace dem::accuracy {
 
@@ -45,6 +52,7 @@ struct Scene {
   double atol_scale = 1e-2;     ///< ARKODE absolute tolerances = rtol × atol_scale (every block)
   ClosedForm closed_form;       ///< empty: errors against a reference trajectory
   bool reference_primary = false;  ///< err1 against a reference trajectory, err2 from closed_form (R5)
+  double ke_slack = 1e-6;       ///< "blow-up" = kinetic energy above 10× its start + ke_slack
   std::string err1_name, err2_name;
 };
 
@@ -214,8 +222,35 @@ inline Scene pile_scene(int dim, double mu) {
   return s;
 }
 
+/// The settled N = 800 beds of data/beds/ (2D: P0 → P2 at t = 1e6, still creeping; 3D: at rest, S(1e-10) at
+/// t = 729,150; see data/README.md) under flow at Θ = 0.5, below the paper's Θ_c range, from the moment the
+/// flow is switched on (t reset to 0) for 20 t_c ≈ 44, outputs every t_c. The top grains speed up towards the
+/// flow and settle into new contacts. Errors against a reference trajectory: max over outputs of the RMS
+/// position error (σ_s); ⟨u_g⟩ = the mean grain velocity along the flow at the end, relative.
+inline Scene flow_scene(int dim) {
+  Scene s;
+  s.name = dim == 2 ? "flow2d" : "flow3d";
+  s.description = std::string(dim == 2 ? "2D" : "3D") + " settled N = 800 bed under flow at Theta = 0.5, t = 0..20 t_c";
+  const std::string path = std::string(DEM_DATA_DIR) + "/beds/settled_" + (dim == 2 ? "2d" : "3d") + ".h5";
+  StateFileMeta meta;
+  s.bed = read_state_file(path, &meta);
+  SceneConfig config = parse_config(meta.config_text, path + ":/config");
+  config.physics.box_length = resolve_box_length(config, &meta);
+  s.physics = config.physics;
+  s.physics.fluid.shields = 0.5;
+  s.bed.time = 0.0;  // the plate is static, so only the time origin moves
+  for (int k = 1; k <= 20; ++k) s.outputs.push_back(k * kTc);
+  double mass = 0;
+  for (Eigen::Index i = 0; i < s.bed.n_grains(); ++i) mass += s.bed.mass[i];
+  const double vf = s.physics.flow_speed();
+  s.ke_slack = 10 * 0.5 * mass * vf * vf;  // the flow may bring every grain up to v_f0
+  s.err1_name = "pos_rms_max";
+  s.err2_name = "final_ug_rel";
+  return s;
+}
+
 inline std::vector<std::string> scene_names() {
-  return {"r1", "walton", "r5", "oblique", "pile2d_mu0", "pile2d_mu1", "pile3d_mu0", "pile3d_mu1"};
+  return {"r1", "walton", "r5", "oblique", "pile2d_mu0", "pile2d_mu1", "pile3d_mu0", "pile3d_mu1", "flow2d", "flow3d"};
 }
 
 inline Scene make_scene(const std::string& name) {
@@ -227,6 +262,8 @@ inline Scene make_scene(const std::string& name) {
   if (name == "pile2d_mu1") return pile_scene(2, 1.0);
   if (name == "pile3d_mu0") return pile_scene(3, 0.0);
   if (name == "pile3d_mu1") return pile_scene(3, 1.0);
+  if (name == "flow2d") return flow_scene(2);
+  if (name == "flow3d") return flow_scene(3);
   throw std::invalid_argument("unknown scene '" + name + "'");
 }
 
@@ -313,7 +350,7 @@ inline PointResult run_point(const Scene& sc, const IntegratorSettings& settings
         r.status = "through", r.failure = "overlap " + std::to_string(r.max_overlap) + " > 0.5 (grains through each other)";
         break;
       }
-      if (kinetic_energy(b) > 10 * ke0 + 1e-6) {
+      if (kinetic_energy(b) > 10 * ke0 + sc.ke_slack) {
         r.status = "blow-up", r.failure = "kinetic energy above 10x its initial value";
         break;
       }
@@ -349,6 +386,16 @@ inline double secondary_error(const Scene& sc, const Trajectory& a, const Trajec
     u << a.v.row(last).transpose(), 0.5 * a.w.row(last).transpose();  // a ≈ 0.5 (small grain's radius)
     uref << ref.v.row(last).transpose(), 0.5 * ref.w.row(last).transpose();
     return (u - uref).norm() / uref.norm();
+  }
+  if (sc.name.rfind("flow", 0) == 0) {  // ⟨u_g⟩ along x (the flow direction, α = 0)
+    const int d = sc.bed.dim;
+    auto mean_ux = [&](const Trajectory& t) {
+      double u = 0;
+      for (Eigen::Index i = 0; i < sc.bed.n_grains(); ++i) u += t.v(last, d * i);
+      return u / static_cast<double>(sc.bed.n_grains());
+    };
+    const double ur = mean_ux(ref);
+    return std::abs(mean_ux(a) - ur) / std::abs(ur);
   }
   auto ke = [&](const Trajectory& t) {
     Bed b = sc.bed;

@@ -6,7 +6,7 @@
 //   2. values: each key present is type-checked (integers are accepted for floats, never the reverse;
 //      nan/inf are rejected everywhere), range-checked and stored; absent keys keep the struct defaults;
 //   3. cross-key rules (n_grains even for a lattice, box large enough for the minimum image, flow needs
-//      viscosity, φ_t < φ_m) and derived defaults (P1 vibration end, physics.dim).
+//      viscosity, φ_t < φ_m) and derived defaults (P1 vibration end).
 // Every failure throws dem::ConfigError:
 //   config error in '<origin>': key '<dotted.key>' = <value as TOML>: <reason>
 // Units are those of SPEC §1 (σ_s = m_s = K = 1).
@@ -14,21 +14,14 @@
 
 #include <toml++/toml.h>
 
-#include "config_schema.hpp"
-
 #include <algorithm>
 #include <cctype>
 #include <cmath>
-#include <cstdio>
-#include <cstdlib>
-#include <cstring>
 #include <fstream>
-#include <limits>
-#include <set>
 #include <sstream>
 #include <string_view>
-#include <type_traits>
 
+#include "config_schema.hpp"
 #include "errors.hpp"
 
 namespace dem {
