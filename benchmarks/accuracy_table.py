@@ -41,7 +41,8 @@ def label(r):
 
 def main():
     d = sys.argv[1]
-    order = ["r1", "walton", "r5", "oblique", "pile2d_mu0", "pile2d_mu1", "pile3d_mu0", "pile3d_mu1"]
+    order = ["r1", "walton", "r5", "oblique", "pile2d_mu0", "pile2d_mu1", "pile3d_mu0", "pile3d_mu1",
+             "flow2d", "flow3d"]
     files = {os.path.basename(p)[3:-4]: p for p in glob.glob(os.path.join(d, "wp_*.csv"))}
     print("| scene (err1) | target | cheapest method | RHS evals | wall s | cheapest Verlet E13a | RHS evals | wall s |"
           " RHS ratio Verlet/method | wall ratio Verlet/method |")

@@ -37,13 +37,16 @@ ERR_LABEL = {"delta_traj_rel": "max |δ − E44| / δ_max", "restitution_rel": "
              "dvt_adw_rel": "max(Δv_t, aΔω) error / μ(1+e)v0", "rebound_rel": "|v_z − e v0| / (e v0)",
              "sliding_rel": "E52 sliding error / v0", "rolling_speed_rel": "|v̄ − 5/7 v0| / v∞",
              "pos_rms_max": "max_t RMS position error [σ_s]", "final_vel_rel": "final (v, aω) error, relative",
-             "final_ke_rel": "final kinetic energy error, relative"}
+             "final_ke_rel": "final kinetic energy error, relative",
+             "final_ug_rel": "final ⟨u_g⟩ error, relative"}
 
 
 TITLE = {"r1": "R1 head-on s–s collision (2D, e = 0.05)", "walton": "R4 Walton sliding impact (2D, μ = 0.5)",
          "r5": "R5 slide-to-roll (3D sphere, μ = 0.5)", "oblique": "oblique s–l collision, stick → slip (2D, μ = 0.5)",
          "pile2d_mu0": "2D 50-grain pile, μ = 0, t ≤ 14 t_c", "pile2d_mu1": "2D 50-grain pile, μ = 1, t ≤ 14 t_c",
-         "pile3d_mu0": "3D 50-grain pile, μ = 0, t ≤ 14 t_c", "pile3d_mu1": "3D 50-grain pile, μ = 1, t ≤ 14 t_c"}
+         "pile3d_mu0": "3D 50-grain pile, μ = 0, t ≤ 14 t_c", "pile3d_mu1": "3D 50-grain pile, μ = 1, t ≤ 14 t_c",
+         "flow2d": "2D settled N = 800 bed under flow, Θ = 0.5, t ≤ 20 t_c",
+         "flow3d": "3D settled N = 800 bed under flow, Θ = 0.5, t ≤ 20 t_c"}
 
 
 def fnum(s):
