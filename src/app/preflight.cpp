@@ -128,10 +128,7 @@ void check_run_scales(const SceneConfig& config, double t0, const std::string& b
   if ((verlet || in.fixed_step) && !dt_derived) {
     const std::string key = error_message("key 'integrator.dt' = ", in.dt);
     require_resolvable(in.dt, key);
-    // (ARKODE's fixed-step mode is also cut by its tstop at each check; tests rely on that to force failures)
-    if (verlet && in.dt > run.check_interval)
-      throw ConfigError(error_message(key, ": larger than run.check_interval = ", run.check_interval,
-                                      "; the step would silently be cut to the check interval"));
+    // a step longer than run.check_interval is fine: checks never cut a step (§8.0), one step may pass several
   }
 }
 

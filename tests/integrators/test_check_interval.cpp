@@ -77,14 +77,15 @@ BOOST_AUTO_TEST_CASE(adaptive_steps_do_not_depend_on_checks) {
 }
 
 // The run loop of `demark run`: run.check_interval changes when S is tested, not the trajectory. 40 grains
-// falling from the lattice (with the default velocity noise) to t = 150, Verlet and IMEX.
+// falling from the lattice (with the default velocity noise) to t = 150, Verlet and IMEX; 0.01 is shorter than
+// Verlet's step t_c/50 = 0.044 (one step then passes several check times).
 BOOST_AUTO_TEST_CASE(run_loop_output_does_not_depend_on_check_interval) {
   const fs::path dir = fs::temp_directory_path() / ("demark_test_check_interval_" + std::to_string(::getpid()));
   fs::create_directories(dir);
   for (const char* method : {"verlet", "imex"}) {
     std::vector<Bed> beds;
     std::vector<double> steps;
-    for (const char* interval : {"10", "2.5", "37"}) {
+    for (const char* interval : {"10", "2.5", "37", "0.01"}) {
       const std::string out = (dir / (std::string(method) + "_" + interval + ".h5")).string();
       const std::string args = std::string("run --set bed.n_grains=40 --set bed.sites_x=10") +
                                " --set integrator.method=" + method + " --set run.t_end=150" +

@@ -210,8 +210,7 @@ BOOST_AUTO_TEST_CASE(runs_that_cannot_advance_refused) {
                {"'run.check_interval'"}, "check_interval 1e-300");
   expect_error(demark("run --quiet --set run.t_end=20000 --set contact.stiffness=1e14 " + output_to(out)), 1,
                {"'contact.stiffness'", "t_c/50"}, "derived dt");
-  expect_error(demark("run --quiet --set run.t_end=20 --set integrator.dt=100 " + output_to(out)), 1,
-               {"'integrator.dt'", "run.check_interval"}, "dt above the check interval");
+  // (a Verlet dt above run.check_interval is allowed since checks no longer cut steps: test_check_interval)
   expect_error(demark("run --quiet --set run.t_end=20 --set integrator.dt=1e-12 " + output_to(out)), 1,
                {"'integrator.dt'", "cannot advance t"}, "dt 1e-12");
   expect_unchanged(before, dir.path(), "time scales");
