@@ -1,8 +1,11 @@
 // bench_verlet.cpp — Verlet throughput on a saved bed, in ns per grain-step (one thread).
 //
-//   bench_verlet STATE.h5 [--steps N] [--repeats R] [--method verlet|verlet_continuous]
+//   bench_verlet STATE.h5 [--steps N] [--repeats R] [--method verlet|verlet_continuous] [--set key=value]...
+//                [--zero-history]
 // Each repeat restarts from the saved state and advances N steps of dt = t_c,ss/50 (SPEC §11) with the
-// scene's own physics (from the file's /config). Prints every repeat and the median, min and max.
+// scene's own physics (from the file's /config, after the --set overrides, e.g. fluid.viscosity=0 or
+// contact.convention=lammps). --zero-history starts every contact from ζ = 0 (as LAMMPS does from a data file,
+// benchmarks/lammps_side_by_side.sh). Prints every repeat and the median, min and max.
 #include <CLI/CLI.hpp>
 #include <algorithm>
 #include <chrono>
@@ -21,15 +24,24 @@ int main(int argc, char** argv) {
   std::string path, method = "verlet";
   long steps = 20000;
   int repeats = 5;
+  std::vector<std::string> overrides;
+  bool zero_history = false;
   app.add_option("state", path, "HDF5 state file (a settled bed)")->required()->check(CLI::ExistingFile);
   app.add_option("--steps", steps, "steps per repeat");
   app.add_option("--repeats", repeats, "repeats (median reported)");
   app.add_option("--method", method, "verlet or verlet_continuous");
+  app.add_option("--set", overrides, "config override key=value (TOML value), applied to the file's /config");
+  app.add_flag("--zero-history", zero_history, "start every contact from zeta = 0");
   CLI11_PARSE(app, argc, argv);
   try {
     dem::StateFileMeta meta;
-    const dem::Bed bed = dem::read_state_file(path, &meta);
-    dem::SceneConfig config = dem::parse_config(meta.config_text, path + ":/config");
+    dem::Bed bed = dem::read_state_file(path, &meta);
+    if (zero_history) {
+      bed.contacts.keys.clear();
+      bed.contacts.xi.resize(bed.dim, 0);
+    }
+    dem::SceneConfig config =
+        dem::parse_config(dem::apply_overrides(meta.config_text, overrides, path + ":/config"), path + ":/config");
     config.physics.box_length = dem::resolve_box_length(config, &meta);
     config.integrator.method = method;
     config.integrator.dt = dem::default_time_step(config.physics);

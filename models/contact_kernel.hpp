@@ -75,6 +75,8 @@ struct ContactContext {
   double k_n = 1.0;                                  ///< K
   double z_b = 0.0, vz_b = 0.0;                      ///< plate height and velocity at t (E17)
   bool weighted = true;                              ///< W_ij = (a_iω_i + a_jω_j)/σ (else ½(ω_i + ω_j))
+  bool lammps = false;                               ///< contact.convention = "lammps" (MODEL.md §3a): Coulomb
+                                                     ///< bound μ|F_n|, lever arms a_i, a_j (the dashpot is in c)
   bool spring = true, dashpot = true;                ///< E8, E9 (and the plate's Kδ, dashpot)
   bool tangential = true;                            ///< E11–E16 (only with ω, ζ in the state)
   bool sweep = true;                                 ///< E13b in u (off: u is the raw slip, for diagnostics)
@@ -89,6 +91,7 @@ struct SlotRates {
   bool slip = false;       ///< E11 slip branch taken
   bool swept = false;      ///< E13b sweep active
   double delta = 0.0;      ///< δ (value; for the overlap check)
+  double f_max = 0.0;      ///< Coulomb bound μKδ or μ|F_n| (value; tangential term on, μ > 0)
   VecOf<D, T> force;       ///< on i
   SpinOf<D, T> torque_i, torque_j;
   VecOf<D, T> zeta_rate;   ///< u (RHS only; set when the tangential term is on)
@@ -166,30 +169,57 @@ DEM_ALWAYS_INLINE void slot_forces(const ContactSlot<D>& s, const ContactContext
   // tangential spring (E11–E16)
   const TangentialCundallStrack<D>& law = s.plate ? *c.plate_law : *c.grain_law;
   Vec zeta_t = zeta - zeta.dot(n) * n;
+  // Coulomb bound F_max and its rate (E11, E13b). SPEC: μKδ, rate −μK v_n. LAMMPS convention (MODEL.md §3a, (ii)):
+  // μ|F_n| with the whole normal force F_n = Kδ − c v_n, whatever terms the mask holds (the bound belongs to
+  // the tangential term); its rate keeps the spring part ∓μK v_n only (dv_n/dt needs accelerations).
+  T f_max = T(0.0), f_max_rate = T(0.0);  // SPEC: law.force(), law.sweep() form them from δ and v_n
+  if (c.lammps) {
+    const T f_normal = NormalHookeDashpot::spring(c.k_n, delta) + NormalHookeDashpot::dashpot(s.dashpot, v_n);
+    const bool pushing = value_of(f_normal) >= 0.0;
+    f_max = law.mu * (pushing ? f_normal : T(-f_normal));
+    f_max_rate = (pushing ? -(law.mu * c.k_n) : law.mu * c.k_n) * v_n;
+    out.f_max = value_of(f_max);
+  } else {
+    out.f_max = law.mu * law.k_n * g.delta_value;
+  }
   // E12: tangential slip of the contact point; the plate has infinite radius and no spin (E18)
   Vec u;
   if (s.plate) {
     const Spin aw = s.a_i * w_i;
     u = v_ij - v_n * n - cross(aw, n);
   } else {
-    const Spin w_ij = c.weighted ? Spin((s.a_i * w_i + s.a_j * w_j) / s.sigma) : Spin(0.5 * (w_i + w_j));
+    // LAMMPS convention (iii): W = (a_iω_i + a_jω_j)/|r|, so W × r = (a_iω_i + a_jω_j) × n (lever arms a_i, a_j)
+    const Spin w_ij = c.lammps     ? Spin((s.a_i * w_i + s.a_j * w_j) / g.r_len)
+                      : c.weighted ? Spin((s.a_i * w_i + s.a_j * w_j) / s.sigma)
+                                   : Spin(0.5 * (w_i + w_j));
     const T turn = zeta_t.dot(v_ij) / g.r_len;  // ζ turns with n
     u = v_ij - v_n * n - cross(w_ij, r) - turn * n;
   }
-  if (c.sweep && (!kVerlet || !discrete)) out.swept = law.sweep(zeta_t, delta, v_n, u);  // E13b
+  if (c.sweep && (!kVerlet || !discrete)) {  // E13b
+    out.swept = c.lammps ? law.sweep_bounded(zeta_t, T(f_max / law.k_t), T(f_max_rate / law.k_t), u)
+                         : law.sweep(zeta_t, delta, v_n, u);
+  }
   if constexpr (kVerlet) {
     zeta += dt * u;
     zeta -= zeta.dot(n) * n;
-    if (discrete) law.truncate(g.delta_value, zeta);  // E13a
+    if (discrete) {  // E13a
+      if (c.lammps) law.truncate_to(value_of(f_max) / law.k_t, zeta);
+      else law.truncate(g.delta_value, zeta);
+    }
     zeta_t = zeta;
   } else {
     out.zeta_rate = u;
   }
-  const Vec f_t = law.force(zeta_t, delta, &out.slip);
+  const Vec f_t = c.lammps ? law.force_bounded(zeta_t, f_max, &out.slip) : law.force(zeta_t, delta, &out.slip);
   out.force += f_t;
-  // E15–E16: T = (a/σ_ij) F^t × r_ij on both grains (for the plate, a_i F^t × ẑ)
+  // E15–E16: T = (a/σ_ij) F^t × r_ij on both grains (for the plate, a_i F^t × ẑ); LAMMPS convention (iii):
+  // T = (a/|r|) F^t × r_ij = a F^t × n
   if (s.plate) {
     out.torque_i = s.a_i * cross(f_t, n);
+  } else if (c.lammps) {
+    const Spin lever = cross(f_t, r) / g.r_len;
+    out.torque_i = s.a_i * lever;
+    out.torque_j = s.a_j * lever;
   } else {
     const Spin lever = cross(f_t, r);
     out.torque_i = (s.a_i / s.sigma) * lever;

@@ -49,9 +49,16 @@ struct TangentialCundallStrack {
   template <class V>
   V force(const V& zeta_t, const typename V::Scalar& delta, bool* slip = nullptr) const {
     using T = typename V::Scalar;
+    return force_bounded(zeta_t, T(mu * k_n * delta), slip);
+  }
+
+  /// E11 with the Coulomb bound given: F^t = −K_t ζ_t if K_t|ζ_t| ≤ f_max, else −f_max ζ̂_t. f_max = μKδ
+  /// (force()) or, with contact.convention = "lammps", μ|F_n| (contact_kernel.hpp).
+  template <class V>
+  V force_bounded(const V& zeta_t, const typename V::Scalar& f_max, bool* slip = nullptr) const {
+    using T = typename V::Scalar;
     using std::sqrt;
     const T z2 = zeta_t.squaredNorm();
-    const T f_max = mu * k_n * delta;
     const double z2v = value_of(z2), f_maxv = value_of(f_max);
     const bool stick = k_t * k_t * z2v <= f_maxv * f_maxv;
     if (slip) *slip = !stick;
@@ -65,13 +72,21 @@ struct TangentialCundallStrack {
   template <class V>
   bool sweep(const V& zeta_t, const typename V::Scalar& delta, const typename V::Scalar& v_n, V& u) const {
     using T = typename V::Scalar;
+    const T rho = cap(delta);
+    const T rho_dot = -(mu * k_n / k_t) * v_n;
+    return sweep_bounded(zeta_t, rho, rho_dot, u);
+  }
+
+  /// E13b with the cap ρ and its rate ρ̇ given (sweep() passes ρ = μKδ/K_t, ρ̇ = −(μK/K_t) v_n).
+  template <class V>
+  bool sweep_bounded(const V& zeta_t, const typename V::Scalar& rho, const typename V::Scalar& rho_dot,
+                     V& u) const {
+    using T = typename V::Scalar;
     using std::sqrt;
     const T z2 = zeta_t.squaredNorm();
-    const T rho = cap(delta);
     const double z2v = value_of(z2), rhov = value_of(rho);
     if (z2v == 0.0 || z2v < rhov * rhov) return false;
     const V zhat = zeta_t / sqrt(z2);
-    const T rho_dot = -(mu * k_n / k_t) * v_n;
     const T outward = zhat.dot(u);
     if (!(value_of(outward) > value_of(rho_dot))) return false;
     u -= (outward - rho_dot) * zhat;
@@ -79,8 +94,9 @@ struct TangentialCundallStrack {
   }
 
   /// E13a: clip the stored elongation to the cap after a step.
-  void truncate(double delta, Vec& zeta) const {
-    const double rho = cap(delta);
+  void truncate(double delta, Vec& zeta) const { truncate_to(cap(delta), zeta); }
+  /// E13a with the cap ρ given.
+  static void truncate_to(double rho, Vec& zeta) {
     const double z2 = zeta.squaredNorm();
     if (z2 > rho * rho) zeta *= rho / std::sqrt(z2);
   }

@@ -62,7 +62,7 @@ BedDiagnostics DemSystem<D>::diagnostics(double t, const double* y, double rest_
       if (sl.mu > 0.0) {
         slot_rates(static_cast<std::size_t>(s), ctx, y, out);
         d.max_slip_speed = std::max(d.max_slip_speed, out.zeta_rate.norm());
-        if (k_t * z_t.norm() >= sl.mu * k_n * g.delta_value * (1.0 - 1e-12)) ++d.n_at_cap;  // E11 cap
+        if (k_t * z_t.norm() >= out.f_max * (1.0 - 1e-12)) ++d.n_at_cap;  // E11 cap (μKδ or μ|F_n|)
       }
     }
   }

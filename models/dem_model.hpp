@@ -32,7 +32,8 @@ struct BedDiagnostics {
   double packing_fraction = 0.0;      ///< grain area (volume) / (L·H) (2D) or (L²·H) (3D)
   double max_force = 0.0, max_torque = 0.0, max_speed = 0.0, max_spin = 0.0;  ///< for S(tol) (§8.0)
   // why a bed is not at rest (SPEC §5 "Coulomb creep", E20b)
-  Eigen::Index n_at_cap = 0;          ///< contacts with K_t|ζ_t| ≥ μKδ(1 − 1e-12): sliding or about to (E11, E13)
+  Eigen::Index n_at_cap = 0;          ///< contacts with K_t|ζ_t| ≥ F_max(1 − 1e-12), F_max = μKδ (μ|F_n| with
+                                      ///< contact.convention = "lammps"): sliding or about to (E11, E13)
   double max_slip_speed = 0.0;        ///< largest |u| of E12 before the E13b sweep: tangential contact-point speed
   Eigen::Index n_single_contact_spinners = 0;  ///< grains with one contact and |ω·n| ≥ tol (3D; nothing damps it
                                                ///< without E20b)

@@ -15,6 +15,7 @@ models::ContactContext<D> DemSystem<D>::contact_context(double t, TermMask mask)
   c.k_n = physics_.contact.stiffness;
   c.z_b = physics_.plate.height(t), c.vz_b = physics_.plate.velocity(t);
   c.weighted = physics_.contact.rolling_term == RollingTerm::Weighted;
+  c.lammps = physics_.contact.convention == ContactConvention::Lammps;
   c.spring = mask & kTermNormalSpring, c.dashpot = mask & kTermNormalDashpot;
   c.tangential = friction_ && (mask & kTermTangential);
   c.grain_law = &grain_law_, c.plate_law = &plate_law_;

@@ -65,6 +65,7 @@ constexpr KeySpec kSchema[] = {
     {"contact.wall_friction", Kind::Float},
     {"contact.rolling_term", Kind::String},
     {"contact.fixed_real_mass", Kind::Bool},
+    {"contact.convention", Kind::String},
     {"fluid.viscosity", Kind::Float},
     {"fluid.shields", Kind::Float},
     {"fluid.flow_angle_deg", Kind::Float},
@@ -515,6 +516,10 @@ SceneConfig parse_config(const std::string& text, const std::string& origin) {
                                                                                       : RollingTerm::Mean;
   }
   r.read("contact.fixed_real_mass", ct.fixed_real_mass);
+  if (r.read("contact.convention", s)) {
+    ct.convention = c.one_of("contact.convention", s, {"spec", "lammps"}) == 0 ? ContactConvention::Spec
+                                                                                : ContactConvention::Lammps;
+  }
 
   // [fluid] (E20–E28)
   FluidParams& fl = p.fluid;
@@ -753,6 +758,7 @@ friction = 1.0                     # mu >= 0, grain-grain Coulomb coefficient (E
 wall_friction = -1.0               # mu_wall at the plate (E18); < 0 = same as friction
 rolling_term = "weighted"          # E12 rotation term: "weighted" (a_i w_i + a_j w_j)/sigma_ij or "mean" (w_i + w_j)/2
 fixed_real_mass = false            # fixed grains act with their true mass instead of infinite mass (§4)
+convention = "spec"                # "spec" (E10-E15) or "lammps": gran/hooke/history's dashpot gamma_n m_ij, bound mu|F_n|, lever arm a_i (MODEL.md §3a)
 
 [fluid]
 viscosity = 0.1                    # nu [sigma_s^2/time]; drag B1 = 3 pi rho_f nu sigma (E3, E20); 0 = no drag

@@ -13,6 +13,9 @@ enum class Restitution { Paper, Exact };        ///< E10 γ as printed (e ≈ 4.
 enum class RollingTerm { Weighted, Mean };      ///< E12 W_ij = (a_iω_i + a_jω_j)/σ_ij, or ½(ω_i + ω_j)
 enum class CoulombForm { Discrete, Continuous };  ///< E13a (clip after a step) or E13b (sweeping process)
 enum class RotationalDrag { Auto, On, Off };    ///< E20b: auto = on in 3D, off in 2D
+/// The three contact forms SPEC and LAMMPS's gran/hooke/history differ in (MODEL.md §3a): dashpot c_ij ∝ √m_ij
+/// (E10) or γ_n m_ij; Coulomb bound μKδ or μ|F_n|; lever arm a_i r/σ_ij or a_i (E12, E15).
+enum class ContactConvention { Spec, Lammps };
 
 /// Contact, gravity and grain parameters (SPEC §1, §3, §4).
 struct ContactParams {
@@ -24,15 +27,25 @@ struct ContactParams {
   double wall_friction = -1.0;            ///< μ_wall; < 0 means "same as μ" (E18)
   RollingTerm rolling_term = RollingTerm::Weighted;
   bool fixed_real_mass = false;           ///< fixed grains act with their true mass instead of ∞ (§4)
+  ContactConvention convention = ContactConvention::Spec;
 
   double mu_wall() const { return wall_friction < 0 ? friction : wall_friction; }
-  /// E10: γ_ij m_ij = c_ij, the dashpot coefficient of a pair with reduced mass m_ij.
-  double dashpot(double reduced_mass) const {
+  /// E10: γ_ij = −2 ln e_n/t_c,ij with t_c,ij = π√(m_ij/K) (times the `exact` factor of §7).
+  double gamma(double reduced_mass) const {
     const double ln_e = std::log(restitution_coefficient);
     const double t_c = M_PI * std::sqrt(reduced_mass / stiffness);
     double gamma = -2.0 * ln_e / t_c;
     if (restitution == Restitution::Exact) gamma *= M_PI / std::sqrt(M_PI * M_PI + ln_e * ln_e);
-    return gamma * reduced_mass;
+    return gamma;
+  }
+  /// LAMMPS convention (MODEL.md §3a, (i)): one γ_n for every pair, E10's γ of the small–small pair
+  /// (m_ij = m_s/2 = 0.5), so that s–s contacts have the same dashpot in both conventions.
+  double gamma_n_lammps() const { return gamma(0.5); }
+  /// The dashpot coefficient c of a pair with reduced mass m_ij: γ_ij m_ij (E10, c ∝ √m_ij) or, in the LAMMPS
+  /// convention, γ_n m_ij.
+  double dashpot(double reduced_mass) const {
+    if (convention == ContactConvention::Lammps) return gamma_n_lammps() * reduced_mass;
+    return gamma(reduced_mass) * reduced_mass;
   }
 };
 

@@ -102,6 +102,7 @@ std::vector<std::pair<std::string, double>> flatten_parameters(const SceneConfig
           {"contact.wall_friction", p.contact.mu_wall()},
           {"contact.rolling_term_mean", p.contact.rolling_term == RollingTerm::Mean ? 1.0 : 0.0},
           {"contact.fixed_real_mass", p.contact.fixed_real_mass ? 1.0 : 0.0},
+          {"contact.convention_lammps", p.contact.convention == ContactConvention::Lammps ? 1.0 : 0.0},
           {"fluid.viscosity", p.fluid.viscosity},
           {"fluid.shields", p.fluid.shields},
           {"fluid.flow_speed", p.flow_speed()},

@@ -45,9 +45,11 @@ struct Pile {
 };
 
 /// 50 grains: 10 × 5 in 2D, 5 × 5 × 2 in 3D (see the header comment).
-Pile make_pile(int dim, std::mt19937& rng, double shields = 0.0, RotationalDrag rotational = RotationalDrag::Auto) {
+Pile make_pile(int dim, std::mt19937& rng, double shields = 0.0, RotationalDrag rotational = RotationalDrag::Auto,
+               ContactConvention convention = ContactConvention::Spec) {
   Pile p;
   p.physics = isolated_physics(dim);
+  p.physics.contact.convention = convention;
   p.physics.fluid.rotational_drag = rotational;  // E20b: auto = on in 3D
   p.physics.grains.gravity = PhysicsParams().grains.gravity;
   p.physics.fluid.viscosity = 0.1;
@@ -97,7 +99,15 @@ void randomise_history(const DemSystem<D>& m, const Pile& p, std::vector<double>
     t -= t.dot(n) * n;
     t.normalize();
     const double delta = m.slot_overlap(k, 0.0, y.data());
-    const double rho = 3.0 * p.physics.contact.friction * std::max(delta, 1e-3);  // ρ = μKδ/K_t
+    double rho = 3.0 * p.physics.contact.friction * std::max(delta, 1e-3);  // ρ = μKδ/K_t
+    if (p.physics.contact.convention == ContactConvention::Lammps && delta > 0.0) {
+      // ρ = μ|Kδ − c v_n|/K_t (MODEL.md §3a); unit grains: m_ij = 0.5, or 1 against the plate or the fixed grain
+      const bool wall = key.is_plate() || p.bed.fixed[key.first] || p.bed.fixed[key.second];
+      Vec v_ij = p.bed.v.col(key.first);
+      if (!key.is_plate()) v_ij -= p.bed.v.col(key.second);
+      const double f_n = delta - p.physics.contact.dashpot(wall ? 1.0 : 0.5) * v_ij.dot(n);
+      rho = 3.0 * p.physics.contact.friction * std::abs(f_n);
+    }
     const bool stick = u01(rng) < 0.5;
     const double size = (stick ? 0.2 + 0.6 * u01(rng) : 1.2 + 0.8 * u01(rng)) * rho;
     const Vec z = size * t + normal_part(rng) * n;
@@ -153,8 +163,9 @@ struct Fixture {
   DemSystem<D> model;
   std::vector<double> y;
   explicit Fixture(unsigned seed = D == 2 ? 20240611u : 777u, double shields = 0.0,
-                   RotationalDrag rotational = RotationalDrag::Auto)
-      : rng(seed), pile(make_pile(D, rng, shields, rotational)), model(pile.physics, pile.bed, ModelOptions{}),
+                   RotationalDrag rotational = RotationalDrag::Auto,
+                   ContactConvention convention = ContactConvention::Spec)
+      : rng(seed), pile(make_pile(D, rng, shields, rotational, convention)), model(pile.physics, pile.bed, ModelOptions{}),
         y(model.initial_state()) {
     randomise_history(model, pile, y, rng);
   }
@@ -308,6 +319,20 @@ BOOST_AUTO_TEST_CASE(rotational_drag_term) {
   check_mask(on2, kTermDragRotational);
   check_mask(on2, kDefaultImplicitTerms);
   check_mask(on3, kTermDragRotational);
+}
+
+// contact.convention = "lammps" (MODEL.md §3a): dashpot γ_n m_ij, Coulomb bound μ|F_n| (which depends on v_n and
+// takes ∓ at the sign of F_n), lever arms a_i; the same FD check over every branch, all terms and each term alone
+BOOST_AUTO_TEST_CASE(lammps_convention) {
+  Fixture<2> f2(20240611u, 0.0, RotationalDrag::Auto, ContactConvention::Lammps);
+  Fixture<3> f3(777u, 0.0, RotationalDrag::Auto, ContactConvention::Lammps);
+  check_branches(f2);
+  check_branches(f3);
+  for (TermMask mask : {unsigned(kDefaultImplicitTerms), unsigned(kTermAll), unsigned(kTermTangential),
+                        unsigned(kTermNormalDashpot), unsigned(kTermNormalSpring | kTermTangential)}) {
+    check_mask(f2, mask);
+    check_mask(f3, mask);
+  }
 }
 
 // under flow the fluid forcing has no Jacobian; quadratic drag ignores ∂φ/∂x, so only its v columns are checked
