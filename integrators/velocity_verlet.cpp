@@ -71,17 +71,28 @@ class VelocityVerlet final : public Integrator {
     double* y = y_.data();
     const double* a = a_.data();
     const Eigen::Index v0 = l.v.offset, w_end = l.w.end(), nx = l.x.size;
-    // finiteness rides on loops that run anyway: a sum is NaN/inf iff some term is (or it overflows ~1e308)
-    double sum = 0.0;
+    // finiteness rides on loops that run anyway: a sum is NaN/inf iff some term is (or it overflows ~1e308).
+    // Four partial sums (k mod 4) instead of one: a single running sum is a chain of dependent additions, one
+    // add latency per state component; the sums only feed the isfinite() test, never the state.
+    double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+    auto sum4 = [&](Eigen::Index n, auto&& term) {  // s0..s3 += term(k) for k = 0..n−1, k mod 4
+      Eigen::Index k = 0;
+      for (; k + 4 <= n; k += 4) s0 += term(k), s1 += term(k + 1), s2 += term(k + 2), s3 += term(k + 3);
+      for (; k < n; ++k) s0 += term(k);
+    };
     for (Eigen::Index k = v0; k < w_end; ++k) y[k] += 0.5 * h * a[k];          // 1. kick
-    for (Eigen::Index k = 0; k < nx; ++k) sum += (y[l.x.offset + k] += h * y[v0 + k]);  // 2. drift
+    double* x = y + l.x.offset;
+    const double* v = y + v0;
+    sum4(nx, [&](Eigen::Index k) { return x[k] += h * v[k]; });                // 2. drift
     t_ = t_new;
     forces(h);                                                                 // 3–4.
     a = a_.data();
-    for (Eigen::Index k = v0; k < w_end; ++k) sum += a[k] + (y[k] += 0.5 * h * a[k]);  // 5. kick
+    double* vw = y + v0;
+    const double* avw = a + v0;
+    sum4(w_end - v0, [&](Eigen::Index k) { return avw[k] + (vw[k] += 0.5 * h * avw[k]); });  // 5. kick
     stats_.add("steps", 1);
     ++n_steps_;
-    if (!std::isfinite(sum)) fail_non_finite(l);
+    if (!std::isfinite((s0 + s1) + (s2 + s3))) fail_non_finite(l);
     // ζ is not in the sum: it only enters through the forces, which are (a non-finite ζ of a slot out of
     // contact is zeroed by the step itself); the xi block is checked with the snapshot below
     if (n_steps_ % 1000 == 0) snapshot(l);

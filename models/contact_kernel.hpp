@@ -137,7 +137,8 @@ DEM_ALWAYS_INLINE void slot_geometry(const ContactSlot<D>& s, const ContactConte
 
 /// Second half, for a slot in contact: forces, torques and u (or the Verlet ζ update), see the file header.
 /// v_j, w_j are unused for the plate. zeta is ζ on input; with kVerlet it is updated in place.
-template <int D, class T, bool kVerlet = false>
+/// kConvention: −1 = from c.lammps; 0 = SPEC, 1 = LAMMPS fixed at compile time (the hot loops, dem_rhs.cpp).
+template <int D, class T, bool kVerlet = false, int kConvention = -1>
 DEM_ALWAYS_INLINE void slot_forces(const ContactSlot<D>& s, const ContactContext<D>& c, const SlotGeometry<D, T>& g,
                         const VecOf<D, T>& v_i, const VecOf<D, T>& v_j, const SpinOf<D, T>& w_i,
                         const SpinOf<D, T>& w_j, VecOf<D, T>& zeta, SlotRates<D, T>& out, double dt = 0.0,
@@ -146,6 +147,7 @@ DEM_ALWAYS_INLINE void slot_forces(const ContactSlot<D>& s, const ContactContext
   using Spin = SpinOf<D, T>;
   constexpr int kUp = Dim<D>::kUp;
   static_assert(!kVerlet || std::is_same_v<T, double>, "the Verlet update is double only");
+  const bool lammps = kConvention < 0 ? c.lammps : kConvention == 1;
   const Vec& n = g.n;
   const Vec& r = g.r;
   const T& delta = g.delta;
@@ -173,14 +175,14 @@ DEM_ALWAYS_INLINE void slot_forces(const ContactSlot<D>& s, const ContactContext
   // μ|F_n| with the whole normal force F_n = Kδ − c v_n, whatever terms the mask holds (the bound belongs to
   // the tangential term); its rate keeps the spring part ∓μK v_n only (dv_n/dt needs accelerations).
   T f_max = T(0.0), f_max_rate = T(0.0);  // SPEC: law.force(), law.sweep() form them from δ and v_n
-  if (c.lammps) {
+  if (lammps) {
     const T f_normal = NormalHookeDashpot::spring(c.k_n, delta) + NormalHookeDashpot::dashpot(s.dashpot, v_n);
     const bool pushing = value_of(f_normal) >= 0.0;
     f_max = law.mu * (pushing ? f_normal : T(-f_normal));
     f_max_rate = (pushing ? -(law.mu * c.k_n) : law.mu * c.k_n) * v_n;
     out.f_max = value_of(f_max);
-  } else {
-    out.f_max = law.mu * law.k_n * g.delta_value;
+  } else if (!kVerlet) {
+    out.f_max = law.mu * law.k_n * g.delta_value;  // for the diagnostics (BedDiagnostics::n_at_cap)
   }
   // E12: tangential slip of the contact point; the plate has infinite radius and no spin (E18)
   Vec u;
@@ -189,34 +191,34 @@ DEM_ALWAYS_INLINE void slot_forces(const ContactSlot<D>& s, const ContactContext
     u = v_ij - v_n * n - cross(aw, n);
   } else {
     // LAMMPS convention (iii): W = (a_iω_i + a_jω_j)/|r|, so W × r = (a_iω_i + a_jω_j) × n (lever arms a_i, a_j)
-    const Spin w_ij = c.lammps     ? Spin((s.a_i * w_i + s.a_j * w_j) / g.r_len)
+    const Spin w_ij = lammps       ? Spin((s.a_i * w_i + s.a_j * w_j) / g.r_len)
                       : c.weighted ? Spin((s.a_i * w_i + s.a_j * w_j) / s.sigma)
                                    : Spin(0.5 * (w_i + w_j));
     const T turn = zeta_t.dot(v_ij) / g.r_len;  // ζ turns with n
     u = v_ij - v_n * n - cross(w_ij, r) - turn * n;
   }
   if (c.sweep && (!kVerlet || !discrete)) {  // E13b
-    out.swept = c.lammps ? law.sweep_bounded(zeta_t, T(f_max / law.k_t), T(f_max_rate / law.k_t), u)
+    out.swept = lammps ? law.sweep_bounded(zeta_t, T(f_max / law.k_t), T(f_max_rate / law.k_t), u)
                          : law.sweep(zeta_t, delta, v_n, u);
   }
   if constexpr (kVerlet) {
     zeta += dt * u;
     zeta -= zeta.dot(n) * n;
     if (discrete) {  // E13a
-      if (c.lammps) law.truncate_to(value_of(f_max) / law.k_t, zeta);
+      if (lammps) law.truncate_to(value_of(f_max) / law.k_t, zeta);
       else law.truncate(g.delta_value, zeta);
     }
     zeta_t = zeta;
   } else {
     out.zeta_rate = u;
   }
-  const Vec f_t = c.lammps ? law.force_bounded(zeta_t, f_max, &out.slip) : law.force(zeta_t, delta, &out.slip);
+  const Vec f_t = lammps ? law.force_bounded(zeta_t, f_max, &out.slip) : law.force(zeta_t, delta, &out.slip);
   out.force += f_t;
   // E15–E16: T = (a/σ_ij) F^t × r_ij on both grains (for the plate, a_i F^t × ẑ); LAMMPS convention (iii):
   // T = (a/|r|) F^t × r_ij = a F^t × n
   if (s.plate) {
     out.torque_i = s.a_i * cross(f_t, n);
-  } else if (c.lammps) {
+  } else if (lammps) {
     const Spin lever = cross(f_t, r) / g.r_len;
     out.torque_i = s.a_i * lever;
     out.torque_j = s.a_j * lever;

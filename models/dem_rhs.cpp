@@ -30,6 +30,15 @@ template <bool kVerlet>
 int DemSystem<D>::contact_pass(double t, const double* y, double* ydot, TermMask mask, double dt, bool discrete,
                                double* xi_out, bool check_overlap) {
   const models::ContactContext<D> ctx = contact_context(t, mask);
+  // the convention is a compile-time constant of the loop, so that neither pays for the other's branches
+  if (ctx.lammps) return contact_loop<kVerlet, 1>(ctx, y, ydot, dt, discrete, xi_out, check_overlap);
+  return contact_loop<kVerlet, 0>(ctx, y, ydot, dt, discrete, xi_out, check_overlap);
+}
+
+template <int D>
+template <bool kVerlet, int kConvention>
+int DemSystem<D>::contact_loop(const models::ContactContext<D>& ctx, const double* y, double* ydot, double dt,
+                               bool discrete, double* xi_out, bool check_overlap) {
   const double overlap_limit = options_.overlap_limit;
   const Eigen::Index ov = layout_.v.offset, ow = layout_.w.offset, oxi = layout_.xi.offset;
 
@@ -50,8 +59,8 @@ int DemSystem<D>::contact_pass(double t, const double* y, double* ydot, TermMask
     }
     if (check_overlap && geo.delta_value > overlap_limit) return kRhsRecoverable;
     Vec zeta = ctx.tangential ? Vec(Eigen::Map<const Vec>(y + oxi + D * k)) : Vec(Vec::Zero());
-    models::slot_forces<D, double, kVerlet>(s, ctx, geo, vel(s.i), vel(s.j), spin(s.i), spin(s.j), zeta, out, dt,
-                                            discrete);
+    models::slot_forces<D, double, kVerlet, kConvention>(s, ctx, geo, vel(s.i), vel(s.j), spin(s.i), spin(s.j),
+                                                         zeta, out, dt, discrete);
     if (ctx.tangential && s.mu > 0.0) {
       if (kVerlet) Eigen::Map<Vec>(xi_out + D * k) = zeta;
       else Eigen::Map<Vec>(ydot + oxi + D * k) = out.zeta_rate;

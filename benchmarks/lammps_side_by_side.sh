@@ -1,0 +1,80 @@
+#!/usr/bin/env bash
+# Issue 10 §3: demark's velocity Verlet against LAMMPS (Debian 12 `lammps`, 2022-01-06) on the same settled
+# N = 800 beds, side by side, in ns per grain-step (one thread, dt = t_c,ss/50, 20000 steps, ν = 0 in both).
+#
+# Both codes run the same equations: demark with contact.convention = "lammps" (models/MODEL.md §3a), LAMMPS with
+# pair gran/hooke/history + fix wall/gran hooke/history (Kn = 1, Kt = 1/3, γ_n = E10's s–s γ, γ_t = 0, dampflag 0,
+# μ = 1), fix nve/sphere (2D: disc, enforce2d), fix gravity. The beds are converted by benchmarks/lammps_bed.py
+# (positions, radii, masses, velocities, spins, box, plate); a LAMMPS data file cannot carry the contact history,
+# so both codes start from ζ = 0 (bench_verlet --zero-history). LAMMPS's neighbour skin (and newton on/off) is
+# tuned first (one short run per setting, the fastest kept); demark keeps its default skin 0.3. Then the two
+# codes run alternately, `repeats` times each, and the script prints both medians and their ratio; demark with
+# its SPEC forms (contact.convention = "spec", also ν = 0) runs in the same alternation for reference.
+#
+# Usage: benchmarks/lammps_side_by_side.sh [build] [outdir] [steps] [repeats]
+#   defaults: build, runs/lammps, 20000, 5. Beds: $BED_2D, $BED_3D (default /work/main/runs/rest/unvibrated_{2,3}d.h5,
+#   copied into outdir; never modified). Python with h5py: $PYTHON (default /usr/bin/python3).
+# Do not time on a machine that is building: the medians of alternated runs are only as good as the machine.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+build=${1:-build}
+out=${2:-runs/lammps}
+steps=${3:-20000}
+repeats=${4:-5}
+py=${PYTHON:-/usr/bin/python3}
+bed2=${BED_2D:-/work/main/runs/rest/unvibrated_2d.h5}
+bed3=${BED_3D:-/work/main/runs/rest/unvibrated_3d.h5}
+export OMP_NUM_THREADS=1
+
+if ! command -v lmp > /dev/null; then
+  sudo=""; [ "$(id -u)" = 0 ] || sudo=sudo
+  $sudo apt-get install -y lammps > /dev/null
+fi
+[ -x "$build/benchmarks/bench_verlet" ] || { echo "build $build/benchmarks/bench_verlet first" >&2; exit 1; }
+mkdir -p "$out"
+bench=$(cd "$build/benchmarks" && pwd)/bench_verlet
+
+# ns per grain-step of one LAMMPS run in directory $1 (its log), for $2 mobile grains
+lammps_ns() {
+  (cd "$1" && lmp -in in.bed -log log.lammps -screen none)
+  awk -v n="$2" '/^Loop time of/ { printf "%.2f\n", 1e9 * $4 / ($9 * n) }' "$1/log.lammps"
+}
+demark_ns() {  # bed, convention
+  "$bench" "$1" --repeats 1 --steps "$steps" --set fluid.viscosity=0 --set "contact.convention=$2" --zero-history |
+    awk '/^repeat 1:/ { print $3 }'
+}
+median() { tr ' ' '\n' | grep . | sort -g | awk '{ a[NR] = $1 } END { print a[int((NR + 1) / 2)] }'; }
+
+echo "lammps_side_by_side: $(date -u +%FT%TZ), $(nproc) cores, load $(cut -d' ' -f1-3 /proc/loadavg), steps $steps, repeats $repeats"
+echo "LAMMPS $(lmp -h | awk '/^Large-scale/ { print; exit }') ; demark $(git describe --always --dirty)"
+for dim in 2 3; do
+  src=$([ $dim = 2 ] && echo "$bed2" || echo "$bed3")
+  bed="$out/bed_${dim}d.h5"
+  cp "$src" "$bed"
+  n_mobile=$($py -c "import h5py,sys; f=h5py.File(sys.argv[1]); print(int((f['grains/fixed'][:] == 0).sum()))" "$bed")
+  # tune LAMMPS: skin × newton, one run of steps/5 each
+  best=""; best_ns=1e9
+  for newton in off on; do
+    for skin in 0.1 0.2 0.3 0.4 0.6; do
+      d="$out/tune_${dim}d_${newton}_$skin"
+      $py benchmarks/lammps_bed.py "$bed" "$d" --steps $((steps / 5)) --skin $skin --newton $newton > /dev/null
+      ns=$(lammps_ns "$d" "$n_mobile")
+      echo "  tune ${dim}D LAMMPS newton $newton skin $skin: $ns ns/grain-step"
+      if awk -v a="$ns" -v b="$best_ns" 'BEGIN { exit !(a < b) }'; then best_ns=$ns; best="$skin $newton"; fi
+    done
+  done
+  read -r skin newton <<< "$best"
+  run="$out/lammps_${dim}d"
+  $py benchmarks/lammps_bed.py "$bed" "$run" --steps "$steps" --skin "$skin" --newton "$newton"
+  d_ns=(); l_ns=(); s_ns=()
+  for r in $(seq 1 "$repeats"); do
+    d_ns+=("$(demark_ns "$bed" lammps)")
+    l_ns+=("$(lammps_ns "$run" "$n_mobile")")
+    s_ns+=("$(demark_ns "$bed" spec)")
+    echo "  ${dim}D repeat $r: demark(lammps forms) ${d_ns[-1]}  LAMMPS ${l_ns[-1]}  demark(spec forms) ${s_ns[-1]} ns/grain-step"
+  done
+  dm=$(echo "${d_ns[*]}" | median); lm=$(echo "${l_ns[*]}" | median); sm=$(echo "${s_ns[*]}" | median)
+  echo "${dim}D: LAMMPS skin $skin newton $newton; medians (ns per grain-step, $n_mobile mobile grains):" \
+       "demark $dm, LAMMPS $lm, ratio demark/LAMMPS $(awk -v a="$dm" -v b="$lm" 'BEGIN { printf "%.3f", a / b }');" \
+       "demark with SPEC forms $sm (ratio $(awk -v a="$sm" -v b="$lm" 'BEGIN { printf "%.3f", a / b }'))"
+done
