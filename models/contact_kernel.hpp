@@ -64,6 +64,8 @@ struct ContactSlot {
   Vec shift = Vec::Zero();        ///< periodic image shift: r_ij = x_i − x_j + shift
   double a_i = 0, a_j = 0;        ///< radii (a_j unused for the plate)
   double sigma = 0;               ///< σ_ij = a_i + a_j (sum of radii; a_i for the plate)
+  double sigma2 = 0;              ///< σ_ij² (the separation test before any square root)
+  double arm_i = 0, arm_j = 0;    ///< a_i/σ_ij, a_j/σ_ij: the E15 torque factors (computed once per rebuild)
   double dashpot = 0;             ///< c = γ m_ij (E10; m_ij → m_mobile against fixed grains and the plate)
   double mu = 0;                  ///< μ or μ_wall
   bool plate = false;
@@ -122,9 +124,9 @@ DEM_ALWAYS_INLINE void slot_geometry(const ContactSlot<D>& s, const ContactConte
   } else {
     g.r = x_i - x_j + s.shift.template cast<T>();
     const T r2 = g.r.squaredNorm();
-    if (s.sigma * s.sigma - value_of(r2) <= 0.0) {  // separated: nothing else is needed (a NaN goes on and
-      g.contact = false;                             // makes the rhs fatal)
-      g.delta_value = s.sigma * s.sigma - value_of(r2);
+    if (s.sigma2 - value_of(r2) <= 0.0) {  // separated: nothing else is needed (a NaN goes on and
+      g.contact = false;                    // makes the rhs fatal)
+      g.delta_value = s.sigma2 - value_of(r2);
       return;
     }
     g.r_len = sqrt(r2);
@@ -224,8 +226,8 @@ DEM_ALWAYS_INLINE void slot_forces(const ContactSlot<D>& s, const ContactContext
     out.torque_j = s.a_j * lever;
   } else {
     const Spin lever = cross(f_t, r);
-    out.torque_i = (s.a_i / s.sigma) * lever;
-    out.torque_j = (s.a_j / s.sigma) * lever;
+    out.torque_i = s.arm_i * lever;  // = (a_i/σ_ij) F^t × r_ij
+    out.torque_j = s.arm_j * lever;
   }
 }
 

@@ -114,6 +114,8 @@ void DemSystem<D>::build_slots(const Eigen::MatrixXd& x_all) {
     s.gi = static_cast<std::int32_t>(gi), s.gj = static_cast<std::int32_t>(gj);
     s.shift = shift;
     s.a_i = bed_.radius[gi], s.a_j = bed_.radius[gj], s.sigma = sigma;
+    s.sigma2 = sigma * sigma;
+    s.arm_i = s.a_i / sigma, s.arm_j = s.a_j / sigma;
     s.dashpot = c.dashpot(reduced_mass(gi, gj));
     s.mu = c.friction;
     slots_.push_back(s);
@@ -127,6 +129,7 @@ void DemSystem<D>::build_slots(const Eigen::MatrixXd& x_all) {
     s.i = static_cast<std::int32_t>(k), s.gi = static_cast<std::int32_t>(g);
     s.a_i = bed_.radius[g];
     s.sigma = s.a_i;
+    s.sigma2 = s.a_i * s.a_i;
     s.dashpot = c.dashpot(bed_.mass[g]);
     s.mu = c.mu_wall();
     s.plate = true;
