@@ -193,7 +193,8 @@ DEM_ALWAYS_INLINE void slot_forces(const ContactSlot<D>& s, const ContactContext
     u = v_ij - v_n * n - cross(aw, n);
   } else {
     // LAMMPS convention (iii): W = (a_iω_i + a_jω_j)/|r|, so W × r = (a_iω_i + a_jω_j) × n (lever arms a_i, a_j)
-    const Spin w_ij = lammps       ? Spin((s.a_i * w_i + s.a_j * w_j) / g.r_len)
+    // (times 1/|r|, as LAMMPS computes it: one division per contact instead of one per component)
+    const Spin w_ij = lammps       ? Spin((s.a_i * w_i + s.a_j * w_j) * T(1.0 / g.r_len))
                       : c.weighted ? Spin((s.a_i * w_i + s.a_j * w_j) / s.sigma)
                                    : Spin(0.5 * (w_i + w_j));
     const T turn = zeta_t.dot(v_ij) / g.r_len;  // ζ turns with n
@@ -221,7 +222,7 @@ DEM_ALWAYS_INLINE void slot_forces(const ContactSlot<D>& s, const ContactContext
   if (s.plate) {
     out.torque_i = s.a_i * cross(f_t, n);
   } else if (lammps) {
-    const Spin lever = cross(f_t, r) / g.r_len;
+    const Spin lever = cross(f_t, r) * T(1.0 / g.r_len);
     out.torque_i = s.a_i * lever;
     out.torque_j = s.a_j * lever;
   } else {
