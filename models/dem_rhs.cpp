@@ -37,41 +37,60 @@ int DemSystem<D>::contact_pass(double t, const double* y, double* ydot, TermMask
 
 template <int D>
 template <bool kVerlet, int kConvention>
-int DemSystem<D>::contact_loop(const models::ContactContext<D>& ctx, const double* y, double* ydot, double dt,
+int DemSystem<D>::contact_loop(const models::ContactContext<D>& context, const double* y, double* ydot, double dt,
                                bool discrete, double* xi_out, bool check_overlap) {
+  // Everything the loop reads from *this is copied to locals first: the stores through ydot would otherwise make
+  // the compiler reload the slot vector's bounds, the layout offsets and the flags for every slot.
+  // (the context and the laws too: a double stored through ydot may alias any double the loop reads by reference)
+  const models::TangentialCundallStrack<D> grain_law = *context.grain_law, plate_law = *context.plate_law;
+  models::ContactContext<D> ctx = context;
+  ctx.grain_law = &grain_law, ctx.plate_law = &plate_law;
   const double overlap_limit = options_.overlap_limit;
-  const Eigen::Index ov = layout_.v.offset, ow = layout_.w.offset, oxi = layout_.xi.offset;
+  const bool friction = friction_;
+  const double* const xs = y + layout_.x.offset;
+  const double* const vs = y + layout_.v.offset;
+  const double* const ws = y + layout_.w.offset;
+  const double* const zs = y + layout_.xi.offset;
+  double* const fs = ydot + layout_.v.offset;
+  double* const ts = ydot + layout_.w.offset;
+  double* const zdot = ydot + layout_.xi.offset;
+  const double* const fixed_x = fixed_x_.data();
+  const Slot* const slots = slots_.data();
+  const std::size_t n_slots = slots_.size();
 
-  auto vel = [&](std::int32_t i) { return i >= 0 ? Vec(Eigen::Map<const Vec>(y + ov + D * i)) : Vec(Vec::Zero()); };
+  auto pos = [&](std::int32_t i, std::int32_t g) {
+    return i >= 0 ? Vec(Eigen::Map<const Vec>(xs + D * i)) : Vec(Eigen::Map<const Vec>(fixed_x + D * g));
+  };
+  auto vel = [&](std::int32_t i) { return i >= 0 ? Vec(Eigen::Map<const Vec>(vs + D * i)) : Vec(Vec::Zero()); };
   auto spin = [&](std::int32_t i) {
-    return (friction_ && i >= 0) ? Spin(Eigen::Map<const Spin>(y + ow + kS * i)) : Spin(Spin::Zero());
+    return (friction && i >= 0) ? Spin(Eigen::Map<const Spin>(ws + kS * i)) : Spin(Spin::Zero());
   };
 
-  models::SlotGeometry<D, double> geo;
-  models::SlotRates<D, double> out;
-  for (std::size_t k = 0; k < slots_.size(); ++k) {
-    const Slot& s = slots_[k];
-    const Vec x_i = position(s.i, s.gi, y);
-    models::slot_geometry<D, double>(s, ctx, x_i, s.plate ? x_i : position(s.j, s.gj, y), geo);
+  for (std::size_t k = 0; k < n_slots; ++k) {
+    const Slot& s = slots[k];
+    models::SlotGeometry<D, double> geo;
+    const Vec x_i = pos(s.i, s.gi);
+    models::slot_geometry<D, double>(s, ctx, x_i, s.plate ? x_i : pos(s.j, s.gj), geo);
     if (!geo.contact) {  // not in contact: no force, dζ/dt = 0; Verlet deletes the contact (E14)
-      if (kVerlet && friction_) Eigen::Map<Vec>(xi_out + D * k).setZero();
+      if (kVerlet && friction) Eigen::Map<Vec>(xi_out + D * k).setZero();
       continue;
     }
     if (check_overlap && geo.delta_value > overlap_limit) return kRhsRecoverable;
-    Vec zeta = ctx.tangential ? Vec(Eigen::Map<const Vec>(y + oxi + D * k)) : Vec(Vec::Zero());
+    Vec zeta = ctx.tangential ? Vec(Eigen::Map<const Vec>(zs + D * k)) : Vec(Vec::Zero());
+    models::SlotRates<D, double> out;
     models::slot_forces<D, double, kVerlet, kConvention>(s, ctx, geo, vel(s.i), vel(s.j), spin(s.i), spin(s.j),
                                                          zeta, out, dt, discrete);
     if (ctx.tangential && s.mu > 0.0) {
       if (kVerlet) Eigen::Map<Vec>(xi_out + D * k) = zeta;
-      else Eigen::Map<Vec>(ydot + oxi + D * k) = out.zeta_rate;
+      else Eigen::Map<Vec>(zdot + D * k) = out.zeta_rate;
     }
     if (s.i >= 0) {
-      Eigen::Map<Vec>(ydot + ov + D * s.i) += out.force;
-      if (friction_) Eigen::Map<Spin>(ydot + ow + kS * s.i) += out.torque_i;
+      Eigen::Map<Vec>(fs + D * s.i) += out.force;
+      if (friction) Eigen::Map<Spin>(ts + kS * s.i) += out.torque_i;
     }
     if (s.j >= 0) {
-      Eigen::Map<Vec>(ydot + ov + D * s.j) -= out.force;
-      if (friction_) Eigen::Map<Spin>(ydot + ow + kS * s.j) += out.torque_j;
+      Eigen::Map<Vec>(fs + D * s.j) -= out.force;
+      if (friction) Eigen::Map<Spin>(ts + kS * s.j) += out.torque_j;
     }
   }
   return kRhsOk;
