@@ -181,11 +181,13 @@ Error difference(const Bed& a, const Bed& b) {
   return e;
 }
 
-/// The numbers of the LAMMPS input are demark's, bit for bit.
+/// The numbers of the LAMMPS input are demark's (bit for bit, γ_n to an ulp).
 void check_parameters(const Scene& sc, const PhysicsParams& p) {
   BOOST_TEST(sc.kn == p.contact.stiffness);
   BOOST_TEST(sc.kt == p.contact.tangential_stiffness);
-  BOOST_TEST(sc.gamma_n == p.contact.gamma_n_lammps());
+  // γ_n goes through log(): equal bit for bit with glibc (the references were written with Python's math.log on
+  // the same libm); another libm may differ by an ulp, which the trajectories do not resolve
+  BOOST_TEST(sc.gamma_n == p.contact.gamma_n_lammps(), tt::tolerance(1e-15));
   BOOST_TEST(sc.dt == M_PI * std::sqrt(0.5 / p.contact.stiffness) / 50.0);  // scene.cpp default_time_step
 }
 
