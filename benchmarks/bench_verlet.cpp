@@ -1,11 +1,12 @@
 // bench_verlet.cpp — Verlet throughput on a saved bed, in ns per grain-step (one thread).
 //
 //   bench_verlet STATE.h5 [--steps N] [--repeats R] [--method verlet|verlet_continuous] [--set key=value]...
-//                [--zero-history]
+//                [--zero-history] [--output FINAL.h5]
 // Each repeat restarts from the saved state and advances N steps of dt = t_c,ss/50 (SPEC §11) with the
 // scene's own physics (from the file's /config, after the --set overrides, e.g. fluid.viscosity=0 or
 // contact.convention=lammps). --zero-history starts every contact from ζ = 0 (as LAMMPS does from a data file,
-// benchmarks/lammps_side_by_side.sh). Prints every repeat and the median, min and max.
+// benchmarks/lammps_side_by_side.sh). --output writes the state after the last repeat (outside the timing).
+// Prints every repeat and the median, min and max.
 #include <CLI/CLI.hpp>
 #include <algorithm>
 #include <chrono>
@@ -26,12 +27,14 @@ int main(int argc, char** argv) {
   int repeats = 5;
   std::vector<std::string> overrides;
   bool zero_history = false;
+  std::string output;
   app.add_option("state", path, "HDF5 state file (a settled bed)")->required()->check(CLI::ExistingFile);
   app.add_option("--steps", steps, "steps per repeat");
   app.add_option("--repeats", repeats, "repeats (median reported)");
   app.add_option("--method", method, "verlet or verlet_continuous");
   app.add_option("--set", overrides, "config override key=value (TOML value), applied to the file's /config");
   app.add_flag("--zero-history", zero_history, "start every contact from zeta = 0");
+  app.add_option("--output", output, "write the state after the last repeat to this HDF5 file");
   CLI11_PARSE(app, argc, argv);
   try {
     dem::StateFileMeta meta;
@@ -57,6 +60,11 @@ int main(int argc, char** argv) {
       const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       rebuilds = static_cast<long long>(integrator->stats().get("rebuilds"));
       ns_per_grain_step.push_back(1e9 * s / (static_cast<double>(steps) * static_cast<double>(bed.n_mobile())));
+      if (!output.empty() && r + 1 == repeats) {
+        dem::StateFileMeta out_meta = meta;
+        out_meta.config_text = config.text;
+        dem::write_state_file(output, model->bed_at(integrator->time(), integrator->state().data()), out_meta);
+      }
       std::printf("repeat %d: %.2f ns/grain-step\n", r + 1, ns_per_grain_step.back());
     }
     std::vector<double> sorted = ns_per_grain_step;

@@ -153,7 +153,7 @@ def main():
         lines.append("fix plane all enforce2d")
     lines += ["thermo_style custom step ke", f"thermo {a.steps}"]
     if a.dump:
-        lines += [f"dump state all custom {a.dump} dump.txt id x y z vx vy vz omegax omegay omegaz",
+        lines += [f"dump state all custom {a.dump} dump.txt id xu yu zu vx vy vz omegax omegay omegaz",
                   "dump_modify state sort id format float %.17g"]
     lines.append(f"run {a.steps}")
     with open(os.path.join(a.outdir, "in.bed"), "w") as fi:

@@ -11,7 +11,9 @@
 # kept; demark's trajectory does not depend on its skin, bitwise). Then the codes run alternately, `repeats`
 # times each, and the script prints both medians and their ratio; demark with its SPEC forms
 # (contact.convention = "spec", also ν = 0, same skin) runs in the same alternation for reference.
-# Everything printed is also written to outdir/side_by_side.txt.
+# Before timing, both codes run 2000 steps from the bed and their final states are compared
+# (benchmarks/lammps_compare.py): the same equations must give the same trajectory to rounding, amplified by
+# the bed's many contacts. Everything printed is also written to outdir/side_by_side.txt.
 #
 # Usage: benchmarks/lammps_side_by_side.sh [build] [outdir] [steps] [repeats]
 #   defaults: build, runs/lammps, 20000, 5. Beds: $BED_2D, $BED_3D (default /work/main/runs/rest/unvibrated_{2,3}d.h5,
@@ -57,6 +59,13 @@ for dim in 2 3; do
   bed="$out/bed_${dim}d.h5"
   cp "$src" "$bed"
   n_mobile=$($py -c "import h5py,sys; f=h5py.File(sys.argv[1]); print(int((f['grains/fixed'][:] == 0).sum()))" "$bed")
+  # same equations: both codes 2000 steps from the bed, final states compared
+  v="$out/check_${dim}d"
+  $py benchmarks/lammps_bed.py "$bed" "$v" --steps 2000 --dump 2000 > /dev/null
+  (cd "$v" && lmp -in in.bed -log none -screen none)
+  "$bench" "$bed" --repeats 1 --steps 2000 --set fluid.viscosity=0 --set contact.convention=lammps --zero-history \
+    --output "$v/demark.h5" > /dev/null
+  echo "  ${dim}D check, demark against LAMMPS after $($py benchmarks/lammps_compare.py "$v/demark.h5" "$v/dump.txt")"
   # tune LAMMPS (skin × newton) and demark (skin): the better of two runs of steps/5 per setting
   best=""; best_ns=1e9
   for newton in off on; do
