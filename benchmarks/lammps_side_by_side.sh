@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Issue 10 §3: demark's velocity Verlet against LAMMPS (Debian 12 `lammps`, 2022-01-06) on the same settled
+# Issue 10 §3: demark's velocity Verlet against LAMMPS (Debian 12 `lammps` 20220106, "29 Sep 2021 - Update 2") on the same settled
 # N = 800 beds, side by side, in ns per grain-step (one thread, dt = t_c,ss/50, 20000 steps, ν = 0 in both).
 #
 # Both codes run the same equations: demark with contact.convention = "lammps" (models/MODEL.md §3a), LAMMPS with

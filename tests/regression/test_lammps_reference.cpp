@@ -1,9 +1,9 @@
 #define BOOST_TEST_MODULE test_lammps_reference
 #include <boost/test/unit_test.hpp>
 
-// demark with contact.convention = "lammps" (MODEL.md §3a) against trajectories computed by LAMMPS 2022-01-06
-// (Debian 12 `lammps`, pair gran/hooke/history + fix wall/gran hooke/history + fix nve/sphere), stored in
-// data/lammps/ with their inputs (data/README.md; regenerate with data/lammps/make_references.py). LAMMPS is
+// demark with contact.convention = "lammps" (MODEL.md §3a) against trajectories computed by LAMMPS (Debian 12
+// package `lammps` 20220106, `lmp -h`: "29 Sep 2021 - Update 2"; pair gran/hooke/history, fix wall/gran
+// hooke/history, fix nve/sphere), stored in data/lammps/ with their inputs (data/README.md; regenerate with data/lammps/make_references.py). LAMMPS is
 // not needed to run this test: it reads the committed data file (the initial state) and dump (the frames).
 //
 // The test first checks that the LAMMPS input uses demark's numbers bit for bit (Kn, Kt, γ_n, μ, g', dt), then
