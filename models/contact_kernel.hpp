@@ -64,6 +64,8 @@ struct ContactSlot {
   Vec shift = Vec::Zero();        ///< periodic image shift: r_ij = x_i − x_j + shift
   double a_i = 0, a_j = 0;        ///< radii (a_j unused for the plate)
   double sigma = 0;               ///< σ_ij = a_i + a_j (sum of radii; a_i for the plate)
+  double sigma2 = 0;              ///< σ_ij² (the separation test before any square root)
+  double arm_i = 0, arm_j = 0;    ///< a_i/σ_ij, a_j/σ_ij: the E15 torque factors (computed once per rebuild)
   double dashpot = 0;             ///< c = γ m_ij (E10; m_ij → m_mobile against fixed grains and the plate)
   double mu = 0;                  ///< μ or μ_wall
   bool plate = false;
@@ -75,6 +77,8 @@ struct ContactContext {
   double k_n = 1.0;                                  ///< K
   double z_b = 0.0, vz_b = 0.0;                      ///< plate height and velocity at t (E17)
   bool weighted = true;                              ///< W_ij = (a_iω_i + a_jω_j)/σ (else ½(ω_i + ω_j))
+  bool lammps = false;                               ///< contact.convention = "lammps" (MODEL.md §3a): Coulomb
+                                                     ///< bound μ|F_n|, lever arms a_i, a_j (the dashpot is in c)
   bool spring = true, dashpot = true;                ///< E8, E9 (and the plate's Kδ, dashpot)
   bool tangential = true;                            ///< E11–E16 (only with ω, ζ in the state)
   bool sweep = true;                                 ///< E13b in u (off: u is the raw slip, for diagnostics)
@@ -89,6 +93,7 @@ struct SlotRates {
   bool slip = false;       ///< E11 slip branch taken
   bool swept = false;      ///< E13b sweep active
   double delta = 0.0;      ///< δ (value; for the overlap check)
+  double f_max = 0.0;      ///< Coulomb bound μKδ or μ|F_n| (value; tangential term on, μ > 0)
   VecOf<D, T> force;       ///< on i
   SpinOf<D, T> torque_i, torque_j;
   VecOf<D, T> zeta_rate;   ///< u (RHS only; set when the tangential term is on)
@@ -119,9 +124,9 @@ DEM_ALWAYS_INLINE void slot_geometry(const ContactSlot<D>& s, const ContactConte
   } else {
     g.r = x_i - x_j + s.shift.template cast<T>();
     const T r2 = g.r.squaredNorm();
-    if (s.sigma * s.sigma - value_of(r2) <= 0.0) {  // separated: nothing else is needed (a NaN goes on and
-      g.contact = false;                             // makes the rhs fatal)
-      g.delta_value = s.sigma * s.sigma - value_of(r2);
+    if (s.sigma2 - value_of(r2) <= 0.0) {  // separated: nothing else is needed (a NaN goes on and
+      g.contact = false;                    // makes the rhs fatal)
+      g.delta_value = s.sigma2 - value_of(r2);
       return;
     }
     g.r_len = sqrt(r2);
@@ -134,7 +139,8 @@ DEM_ALWAYS_INLINE void slot_geometry(const ContactSlot<D>& s, const ContactConte
 
 /// Second half, for a slot in contact: forces, torques and u (or the Verlet ζ update), see the file header.
 /// v_j, w_j are unused for the plate. zeta is ζ on input; with kVerlet it is updated in place.
-template <int D, class T, bool kVerlet = false>
+/// kConvention: −1 = from c.lammps; 0 = SPEC, 1 = LAMMPS fixed at compile time (the hot loops, dem_rhs.cpp).
+template <int D, class T, bool kVerlet = false, int kConvention = -1>
 DEM_ALWAYS_INLINE void slot_forces(const ContactSlot<D>& s, const ContactContext<D>& c, const SlotGeometry<D, T>& g,
                         const VecOf<D, T>& v_i, const VecOf<D, T>& v_j, const SpinOf<D, T>& w_i,
                         const SpinOf<D, T>& w_j, VecOf<D, T>& zeta, SlotRates<D, T>& out, double dt = 0.0,
@@ -143,6 +149,7 @@ DEM_ALWAYS_INLINE void slot_forces(const ContactSlot<D>& s, const ContactContext
   using Spin = SpinOf<D, T>;
   constexpr int kUp = Dim<D>::kUp;
   static_assert(!kVerlet || std::is_same_v<T, double>, "the Verlet update is double only");
+  const bool lammps = kConvention < 0 ? c.lammps : kConvention == 1;
   const Vec& n = g.n;
   const Vec& r = g.r;
   const T& delta = g.delta;
@@ -166,34 +173,62 @@ DEM_ALWAYS_INLINE void slot_forces(const ContactSlot<D>& s, const ContactContext
   // tangential spring (E11–E16)
   const TangentialCundallStrack<D>& law = s.plate ? *c.plate_law : *c.grain_law;
   Vec zeta_t = zeta - zeta.dot(n) * n;
+  // Coulomb bound F_max and its rate (E11, E13b). SPEC: μKδ, rate −μK v_n. LAMMPS convention (MODEL.md §3a, (ii)):
+  // μ|F_n| with the whole normal force F_n = Kδ − c v_n, whatever terms the mask holds (the bound belongs to
+  // the tangential term); its rate keeps the spring part ∓μK v_n only (dv_n/dt needs accelerations).
+  T f_max = T(0.0), f_max_rate = T(0.0);  // SPEC: law.force(), law.sweep() form them from δ and v_n
+  if (lammps) {
+    const T f_normal = NormalHookeDashpot::spring(c.k_n, delta) + NormalHookeDashpot::dashpot(s.dashpot, v_n);
+    const bool pushing = value_of(f_normal) >= 0.0;
+    f_max = law.mu * (pushing ? f_normal : T(-f_normal));
+    f_max_rate = (pushing ? -(law.mu * c.k_n) : law.mu * c.k_n) * v_n;
+    out.f_max = value_of(f_max);
+  } else if (!kVerlet) {
+    out.f_max = law.mu * law.k_n * g.delta_value;  // for the diagnostics (BedDiagnostics::n_at_cap)
+  }
   // E12: tangential slip of the contact point; the plate has infinite radius and no spin (E18)
   Vec u;
   if (s.plate) {
     const Spin aw = s.a_i * w_i;
     u = v_ij - v_n * n - cross(aw, n);
   } else {
-    const Spin w_ij = c.weighted ? Spin((s.a_i * w_i + s.a_j * w_j) / s.sigma) : Spin(0.5 * (w_i + w_j));
+    // LAMMPS convention (iii): W = (a_iω_i + a_jω_j)/|r|, so W × r = (a_iω_i + a_jω_j) × n (lever arms a_i, a_j)
+    // (times 1/|r|, as LAMMPS computes it: one division per contact instead of one per component)
+    const Spin w_ij = lammps       ? Spin((s.a_i * w_i + s.a_j * w_j) * T(1.0 / g.r_len))
+                      : c.weighted ? Spin((s.a_i * w_i + s.a_j * w_j) / s.sigma)
+                                   : Spin(0.5 * (w_i + w_j));
     const T turn = zeta_t.dot(v_ij) / g.r_len;  // ζ turns with n
     u = v_ij - v_n * n - cross(w_ij, r) - turn * n;
   }
-  if (c.sweep && (!kVerlet || !discrete)) out.swept = law.sweep(zeta_t, delta, v_n, u);  // E13b
+  if (c.sweep && (!kVerlet || !discrete)) {  // E13b
+    out.swept = lammps ? law.sweep_bounded(zeta_t, T(f_max / law.k_t), T(f_max_rate / law.k_t), u)
+                         : law.sweep(zeta_t, delta, v_n, u);
+  }
   if constexpr (kVerlet) {
     zeta += dt * u;
     zeta -= zeta.dot(n) * n;
-    if (discrete) law.truncate(g.delta_value, zeta);  // E13a
+    if (discrete) {  // E13a
+      if (lammps) law.truncate_to(value_of(f_max) / law.k_t, zeta);
+      else law.truncate(g.delta_value, zeta);
+    }
     zeta_t = zeta;
   } else {
     out.zeta_rate = u;
   }
-  const Vec f_t = law.force(zeta_t, delta, &out.slip);
+  const Vec f_t = lammps ? law.force_bounded(zeta_t, f_max, &out.slip) : law.force(zeta_t, delta, &out.slip);
   out.force += f_t;
-  // E15–E16: T = (a/σ_ij) F^t × r_ij on both grains (for the plate, a_i F^t × ẑ)
+  // E15–E16: T = (a/σ_ij) F^t × r_ij on both grains (for the plate, a_i F^t × ẑ); LAMMPS convention (iii):
+  // T = (a/|r|) F^t × r_ij = a F^t × n
   if (s.plate) {
     out.torque_i = s.a_i * cross(f_t, n);
+  } else if (lammps) {
+    const Spin lever = cross(f_t, r) * T(1.0 / g.r_len);
+    out.torque_i = s.a_i * lever;
+    out.torque_j = s.a_j * lever;
   } else {
     const Spin lever = cross(f_t, r);
-    out.torque_i = (s.a_i / s.sigma) * lever;
-    out.torque_j = (s.a_j / s.sigma) * lever;
+    out.torque_i = s.arm_i * lever;  // = (a_i/σ_ij) F^t × r_ij
+    out.torque_j = s.arm_j * lever;
   }
 }
 

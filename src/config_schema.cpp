@@ -159,6 +159,11 @@ std::vector<ConfigKey> make_schema() {
              {"weighted", "mean"}, DEM_FIELD(physics.contact.rolling_term)),
       key("contact.fixed_real_mass", "–", kAny, "", "fixed grains act with their true mass instead of ∞ (§4)",
           DEM_FIELD(physics.contact.fixed_real_mass)),
+      choice("contact.convention",
+             "contact forms of SPEC (E10–E15) or of LAMMPS's `gran/hooke/history`: dashpot γ_n m_ij with γ_n = γ of "
+             "the s–s pair, Coulomb bound μ|F_n| including the dashpot, lever arm a_i in the slip and torque "
+             "(MODEL.md §3a); `rolling_term` is then unused",
+             {"spec", "lammps"}, DEM_FIELD(physics.contact.convention)),
       // [fluid] (E20–E28)
       key("fluid.viscosity", "σ_s²/time", kNonNegative, "", "ν; linear drag B1 = 3πρ_fνσ (E3, E20); 0 = no drag",
           DEM_FIELD(physics.fluid.viscosity)),
