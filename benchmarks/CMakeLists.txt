@@ -7,3 +7,7 @@ add_executable(bench_accuracy bench_accuracy.cpp)
 target_include_directories(bench_accuracy PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${HDF5_C_INCLUDE_DIRS})
 target_link_libraries(bench_accuracy PRIVATE dem_core dem_models dem_integrators CLI11::CLI11 dem_warnings
   ${HDF5_C_LIBRARIES})
+
+# KLU fill of I − γJ per ordering on a saved bed (issue 10 §2)
+add_executable(klu_fill klu_fill.cpp)
+target_link_libraries(klu_fill PRIVATE dem_core dem_models dem_integrators SUNDIALS::sunlinsolklu_shared dem_warnings)

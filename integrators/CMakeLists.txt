@@ -6,6 +6,7 @@ add_library(dem_integrators
   arkode_linear_solver.cpp  # KLU / SPGMR and the preconditioner
   arkode_roots.cpp          # root-located contact events
   arkode_counters.cpp       # statistics over Resize/Reset
+  reduced_klu.cpp           # Schur-complement KLU on the grain unknowns (linear_solver = "klu_reduced")
   integrator_factory.cpp
 )
 target_include_directories(dem_integrators PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

@@ -38,6 +38,21 @@ RunStats ArkodeIntegrator::stats() const {
   for (const Counter& c : counters_)
     s.set(c.name, c.pending ? c.banked : c.banked + static_cast<double>(c.read(mem()) - c.base));
   if (choice_.method != Method::kErk) s.add("jac_evals", prec_jac_evals_);  // spgmr: J for the preconditioner
+  if (choice_.linear_solver == LinearSolverKind::kKluReduced && reduced_) {
+    const ReducedKluStats& r = reduced_->stats();
+    s.set("klu_analyses", static_cast<double>(reduced_banked_.analyses + r.analyses));
+    s.set("klu_factors", static_cast<double>(reduced_banked_.factors + r.factors));
+    s.set("klu_refactors", static_cast<double>(reduced_banked_.refactors + r.refactors));
+    s.set("klu_solves", static_cast<double>(reduced_banked_.solves + r.solves));
+    s.set("reduced_size", static_cast<double>(r.n_reduced));
+    s.set("reduced_nnz", static_cast<double>(r.nnz_reduced));
+    s.set("reduced_nnz_analysed", static_cast<double>(r.nnz_analysed));
+    s.set("lu_nnz", static_cast<double>(r.nnz_lu));
+    s.set("lu_nnz_max", static_cast<double>(std::max(reduced_banked_.nnz_lu_max, r.nnz_lu_max)));
+  } else if (choice_.linear_solver == LinearSolverKind::kKlu && choice_.method != Method::kErk) {
+    note_klu_fill();
+    s.set("lu_nnz_max", static_cast<double>(klu_lu_nnz_max_));
+  }
   s.set("resizes", resizes_);
   s.set("history_resets", history_resets_);
   s.set("root_events", root_events_);

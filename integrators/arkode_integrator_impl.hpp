@@ -7,10 +7,12 @@
 
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "arkode_tables.hpp"
+#include "reduced_klu.hpp"
 #include "errors.hpp"
 #include "integrator.hpp"
 #include "sundials_handles.hpp"
@@ -109,6 +111,8 @@ class ArkodeIntegrator final : public Integrator {
   void set_tolerances();
   void setup_linear_solver();
   void setup_preconditioner_blocks();
+  void setup_reduced_klu();
+  void note_klu_fill() const;
   void setup_roots();
   void enable_roots();
   void step_exactly_to_root(double t_root);
@@ -161,6 +165,7 @@ class ArkodeIntegrator final : public Integrator {
   sun::NVector yout_;        ///< ARKODE writes each returned state here; copied to y_ on success only
   sun::Matrix jac_matrix_;   ///< klu: CSC matrix with the current pattern
   sun::LinearSolver linear_solver_;
+  std::unique_ptr<ReducedKlu> reduced_;  ///< klu_reduced: the solver behind linear_solver_ (made per rebuild)
   sun::ErkStepMem erk_mem_;
   sun::ArkStepMem ark_mem_;
 
@@ -182,6 +187,8 @@ class ArkodeIntegrator final : public Integrator {
 
   // statistics
   std::vector<Counter> counters_;
+  ReducedKluStats reduced_banked_;  ///< klu_reduced: sums over the solvers of earlier rebuilds
+  mutable long klu_lu_nnz_max_ = 0;         ///< klu: largest nnz(L + U) seen (SUNLinSol_KLUGetNumeric)
   double history_resets_ = 0;  ///< restarts after deleting the ζ of separated pairs (E14)
   double resizes_ = 0, root_events_ = 0, rhs_retries_ = 0, prec_jac_evals_ = 0, wall_time_s_ = 0;
 

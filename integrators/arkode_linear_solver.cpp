@@ -16,7 +16,7 @@ void ArkodeIntegrator::setup_linear_solver() {
   // Newton settings (arkode_integrator.cpp header, "Newton"); set again after every Resize, which re-creates ARKStep's
   // nonlinear solver
   sun::check(ARKStepSetMaxNonlinIters(mem(), kMaxNonlinIters), "ARKStepSetMaxNonlinIters");
-  if (has_preconditioner_ || choice_.linear_solver == LinearSolverKind::kKlu) {
+  if (has_preconditioner_ || choice_.linear_solver != LinearSolverKind::kSpgmr) {
     pattern_ = system_.jacobian_pattern(implicit_mask_);
     const CscPattern& p = pattern_;
     if (p.n != n || static_cast<sunindextype>(p.col_ptr.size()) != n + 1 || p.col_ptr.front() != 0 ||
@@ -32,7 +32,10 @@ void ArkodeIntegrator::setup_linear_solver() {
     }
   }
 
-  if (choice_.linear_solver == LinearSolverKind::kKlu) {
+  if (choice_.linear_solver == LinearSolverKind::kKluReduced) {
+    setup_reduced_klu();
+  } else if (choice_.linear_solver == LinearSolverKind::kKlu) {
+    note_klu_fill();
     const sunindextype nnz = std::max<sunindextype>(pattern_.nnz(), 1);
     sun::Matrix a(sun::check_ptr(SUNSparseMatrix(n, n, nnz, CSC_MAT, ctx_.get()), "SUNSparseMatrix"));
     std::copy(pattern_.col_ptr.begin(), pattern_.col_ptr.end(), SM_INDEXPTRS_S(a.get()));
@@ -65,6 +68,71 @@ void ArkodeIntegrator::setup_linear_solver() {
       sun::check(ARKStepSetPreconditioner(mem(), psetup_fn, psolve_fn), "ARKStepSetPreconditioner");
     }
   }
+}
+
+// ---- klu_reduced: a SUNLinearSolver of type DIRECT around ReducedKlu (content = the ReducedKlu) ----
+
+namespace {
+ReducedKlu& reduced(SUNLinearSolver s) { return *static_cast<ReducedKlu*>(s->content); }
+SUNLinearSolver_Type reduced_type(SUNLinearSolver) { return SUNLINEARSOLVER_DIRECT; }
+SUNLinearSolver_ID reduced_id(SUNLinearSolver) { return SUNLINEARSOLVER_CUSTOM; }
+int reduced_initialize(SUNLinearSolver) { return 0; }
+int reduced_setup(SUNLinearSolver s, SUNMatrix a) {
+  // ARKODE passes A = I − γJ with the pattern of jac_fn (SUNMatCopy + SUNMatScaleAddI keep it: diagonal stored)
+  return reduced(s).setup(SM_INDEXPTRS_S(a), SM_INDEXVALS_S(a), SM_DATA_S(a));
+}
+int reduced_solve(SUNLinearSolver s, SUNMatrix, N_Vector x, N_Vector b, realtype) {
+  return reduced(s).solve(N_VGetArrayPointer(b), N_VGetArrayPointer(x));
+}
+sunindextype reduced_last_flag(SUNLinearSolver) { return 0; }
+int reduced_free(SUNLinearSolver s) {
+  s->content = nullptr;  // the ReducedKlu is owned by the integrator
+  SUNLinSolFreeEmpty(s);
+  return 0;
+}
+}  // namespace
+
+void ArkodeIntegrator::setup_reduced_klu() {
+  const auto n = static_cast<sunindextype>(y_.size());
+  const sunindextype nnz = std::max<sunindextype>(pattern_.nnz(), 1);
+  sun::Matrix a(sun::check_ptr(SUNSparseMatrix(n, n, nnz, CSC_MAT, ctx_.get()), "SUNSparseMatrix"));
+  std::copy(pattern_.col_ptr.begin(), pattern_.col_ptr.end(), SM_INDEXPTRS_S(a.get()));
+  std::copy(pattern_.row_idx.begin(), pattern_.row_idx.end(), SM_INDEXVALS_S(a.get()));
+  std::fill(SM_DATA_S(a.get()), SM_DATA_S(a.get()) + nnz, 0.0);
+  auto solver = std::make_unique<ReducedKlu>(system_.layout());
+  SUNLinearSolver s = sun::check_ptr(SUNLinSolNewEmpty(ctx_.get()), "SUNLinSolNewEmpty");
+  s->content = solver.get();
+  s->ops->gettype = reduced_type;
+  s->ops->getid = reduced_id;
+  s->ops->initialize = reduced_initialize;
+  s->ops->setup = reduced_setup;
+  s->ops->solve = reduced_solve;
+  s->ops->lastflag = reduced_last_flag;
+  s->ops->free = reduced_free;
+  sun::LinearSolver ls(s);
+  sun::check(ARKStepSetLinearSolver(mem(), ls.get(), a.get()), "ARKStepSetLinearSolver");
+  // the old solver, matrix and ReducedKlu are released only after ARKODE let go of them
+  linear_solver_ = std::move(ls);
+  jac_matrix_ = std::move(a);
+  if (reduced_) {
+    const ReducedKluStats& o = reduced_->stats();
+    reduced_banked_.setups += o.setups;
+    reduced_banked_.analyses += o.analyses;
+    reduced_banked_.factors += o.factors;
+    reduced_banked_.refactors += o.refactors;
+    reduced_banked_.solves += o.solves;
+    reduced_banked_.nnz_lu_max = std::max(reduced_banked_.nnz_lu_max, o.nnz_lu_max);
+  }
+  reduced_ = std::move(solver);
+  sun::check(ARKStepSetJacFn(mem(), jac_fn), "ARKStepSetJacFn");
+  // workaround b (arkode_integrator.cpp header), as for klu
+  sun::check(ARKStepSetLSetupFrequency(mem(), 1), "ARKStepSetLSetupFrequency");
+}
+
+void ArkodeIntegrator::note_klu_fill() const {
+  if (choice_.linear_solver != LinearSolverKind::kKlu || !linear_solver_) return;
+  const sun_klu_numeric* nu = SUNLinSol_KLUGetNumeric(linear_solver_.get());
+  if (nu != nullptr) klu_lu_nnz_max_ = std::max<long>(klu_lu_nnz_max_, static_cast<long>(nu->lnz + nu->unz + nu->nzoff));
 }
 
 void ArkodeIntegrator::setup_preconditioner_blocks() {

@@ -158,11 +158,13 @@ MethodChoice choose_method(const IntegratorSettings& s) {
   if (c.method != Method::kErk) {
     if (s.linear_solver == "klu")
       c.linear_solver = LinearSolverKind::kKlu;
+    else if (s.linear_solver == "klu_reduced")
+      c.linear_solver = LinearSolverKind::kKluReduced;
     else if (s.linear_solver == "spgmr")
       c.linear_solver = LinearSolverKind::kSpgmr;
     else
       throw ConfigError(error_message("key 'integrator.linear_solver' = \"", s.linear_solver,
-                                      "\": unknown linear solver (klu | spgmr)"));
+                                      "\": unknown linear solver (klu | klu_reduced | spgmr)"));
     c.label += "/" + s.linear_solver;
   }
   if (s.fixed_step && !(s.dt > 0.0))

@@ -10,7 +10,7 @@
 namespace dem::arkode {
 
 enum class Method { kErk, kImex, kDirk };
-enum class LinearSolverKind { kKlu, kSpgmr };
+enum class LinearSolverKind { kKlu, kKluReduced, kSpgmr };
 
 /// Everything the settings decide before any SUNDIALS object exists.
 struct MethodChoice {

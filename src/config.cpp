@@ -574,7 +574,7 @@ SceneConfig parse_config(const std::string& text, const std::string& origin) {
   r.read("integrator.fixed_step", in.fixed_step);
   r.read("integrator.root_events", in.root_events);
   r.read("integrator.linear_solver", in.linear_solver);
-  c.one_of("integrator.linear_solver", in.linear_solver, {"klu", "spgmr"});
+  c.one_of("integrator.linear_solver", in.linear_solver, {"klu", "klu_reduced", "spgmr"});
   std::vector<std::string> terms;
   if (r.read("integrator.implicit_terms", terms)) in.implicit_terms = parse_terms(r, "integrator.implicit_terms", terms);
   r.read("integrator.post_step_truncation", in.post_step_truncation);
@@ -786,7 +786,7 @@ h_max = 0.0                        # largest ARKODE step [time]; 0 = no limit
 max_steps = 100000000              # steps per advance call
 fixed_step = false                 # ARKODE fixed-step mode with step dt
 root_events = false                # locate contact onset/release (delta = 0) by root finding
-linear_solver = "klu"              # implicit solves: "klu" (sparse direct) or "spgmr" (matrix-free Krylov)
+linear_solver = "klu"              # implicit solves: "klu" (sparse direct), "klu_reduced" (KLU on v | w only) or "spgmr" (Krylov)
 implicit_terms = ["kinematics", "normal_spring", "normal_dashpot", "tangential", "drag_linear", "drag_rotational"]  # IMEX f_I (§11)
 post_step_truncation = false       # ARKODE: apply E13a after each step (voids error control; default E13b)
 

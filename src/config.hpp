@@ -42,7 +42,7 @@ struct IntegratorSettings {
   long max_steps = 100000000;      ///< per advance call
   bool fixed_step = false;         ///< ARKODE fixed-step mode with step dt
   bool root_events = false;        ///< locate contact onset/release (δ = 0) with root finding
-  std::string linear_solver = "klu";  ///< klu | spgmr
+  std::string linear_solver = "klu";  ///< klu | klu_reduced | spgmr
   TermMask implicit_terms = kDefaultImplicitTerms;
   bool post_step_truncation = false;  ///< ARKODE: apply E13a in the post-step hook (voids error control)
 };
