@@ -1,0 +1,143 @@
+// test_reduced_klu.cpp — integrator.linear_solver = "klu_reduced" (integrators/reduced_klu.hpp, issue 10 §2).
+//  1. The Schur-complement solve equals a dense LU solve of the full I − γJ (x, v, ω, ζ) to round-off, on a
+//     compressed 50-grain lattice pile with friction and sliding contacts, in 2D and 3D, for γ from 0.1 to 1e3
+//     (the steps of a settling bed), at a state with open and closed slots.
+//  2. IMEX with klu_reduced and IMEX with the full KLU solve integrate the same ODE: the Newton iterates agree to
+//     round-off, but the adaptive step sequences part after a few hundred steps (a round-off difference decides a
+//     Newton convergence test at a contact switch), so the two trajectories agree to the tolerance, not to
+//     round-off. Measured over 20 time units, max |Δx| = 14, 58, 59 rtol (2D) and 7, 18, 26 rtol (3D) at
+//     rtol = 1e-6, 1e-8, 1e-10; the test allows 200 rtol for Δx and Δv.
+//  3. Counters: one KLU solve per Newton iteration, one analysis or refactorisation per Newton matrix; the
+//     factor of the reduced system is smaller than the full one.
+#define BOOST_TEST_MODULE test_reduced_klu
+#include <boost/test/unit_test.hpp>
+
+#include <Eigen/LU>
+#include <cmath>
+#include <random>
+#include <vector>
+
+#include "reduced_klu.hpp"
+#include "test_support.hpp"
+
+using namespace dem;
+using namespace dem::test;
+
+namespace {
+
+/// 50 grains on a lattice of spacing σ − 1e-3 (every lattice neighbour in contact), bottom layer on the plate,
+/// every other top grain lifted by 0.05 (open slots), random v and ω: 10 × 5 in 2D, 5 × 5 × 2 in 3D.
+struct Scene {
+  PhysicsParams physics;
+  Bed bed;
+};
+Scene compressed_pile(int dim, unsigned seed) {
+  Scene p;
+  p.physics = pile_physics(dim);
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> jitter(-2e-4, 2e-4), vel(-1e-2, 1e-2);
+  const double s = 1.0 - 1e-3;
+  const int nx = dim == 2 ? 10 : 5, ny = dim == 2 ? 1 : 5, nz = dim == 2 ? 5 : 2;
+  p.physics.box_length = nx * s;
+  p.bed = empty_bed(dim);
+  for (int kz = 0; kz < nz; ++kz)
+    for (int ky = 0; ky < ny; ++ky)
+      for (int kx = 0; kx < nx; ++kx) {
+        Eigen::VectorXd x(dim), v(dim);
+        x[0] = (kx + 0.5) * s + jitter(rng);
+        if (dim == 3) x[1] = (ky + 0.5) * s + jitter(rng);
+        x[dim - 1] = 0.5 - 1e-3 + kz * s + jitter(rng);
+        if (kz == nz - 1 && (kx + ky) % 2 == 1) x[dim - 1] += 0.05;
+        for (int a = 0; a < dim; ++a) v[a] = vel(rng);
+        const Eigen::Index g = add_grain(p.bed, 1.0, x, v, false);
+        for (int a = 0; a < p.bed.spin_dim(); ++a) p.bed.w(a, g) = 10.0 * vel(rng);
+      }
+  return p;
+}
+
+IntegratorSettings imex(const std::string& solver, double rtol) {
+  IntegratorSettings s;
+  s.method = "imex";
+  s.rtol = rtol;
+  s.atol_x = rtol;
+  s.atol_v = s.atol_w = s.atol_xi = 1e-2 * rtol;
+  s.linear_solver = solver;
+  return s;
+}
+
+void check_solve(int dim) {
+  const Scene sc = compressed_pile(dim, 3);
+  Run r = make_run(sc.physics, sc.bed, imex("klu", 1e-6));
+  r.integrator->advance_to(5.0);  // ζ built up, a state ARKODE accepted
+  DemModel& m = *r.model;
+  const std::vector<double> y = r.integrator->state();
+  const CscPattern& p = m.jacobian_pattern(kDefaultImplicitTerms);
+  std::vector<double> j(static_cast<std::size_t>(p.nnz()));
+  BOOST_REQUIRE_EQUAL(m.jacobian_values(r.integrator->time(), y.data(), kDefaultImplicitTerms, j.data()), 0);
+  BOOST_TEST_REQUIRE(m.layout().xi.size > 0);
+  const Eigen::Index n = p.n;
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  Eigen::VectorXd b(n);
+  for (Eigen::Index k = 0; k < n; ++k) b[k] = u(rng);
+  for (double gamma : {0.1, 10.0, 1e3}) {
+    std::vector<double> a(j.size());
+    Eigen::MatrixXd dense = Eigen::MatrixXd::Zero(n, n);
+    for (Eigen::Index c = 0; c < n; ++c)
+      for (std::int64_t q = p.col_ptr[c]; q < p.col_ptr[c + 1]; ++q) {
+        a[q] = (p.row_idx[q] == c ? 1.0 : 0.0) - gamma * j[q];
+        dense(p.row_idx[q], c) = a[q];
+      }
+    const Eigen::VectorXd ref = dense.partialPivLu().solve(b);
+    arkode::ReducedKlu red(m.layout());
+    BOOST_REQUIRE_EQUAL(red.setup(p.col_ptr.data(), p.row_idx.data(), a.data()), 0);
+    Eigen::VectorXd x(n);
+    BOOST_REQUIRE_EQUAL(red.solve(b.data(), x.data()), 0);
+    // a second setup with the same values refactorises with the analysed pattern
+    BOOST_REQUIRE_EQUAL(red.setup(p.col_ptr.data(), p.row_idx.data(), a.data()), 0);
+    Eigen::VectorXd x2(n);
+    BOOST_REQUIRE_EQUAL(red.solve(b.data(), x2.data()), 0);
+    const double err = (x - ref).cwiseAbs().maxCoeff() / ref.cwiseAbs().maxCoeff();
+    const double err2 = (x2 - ref).cwiseAbs().maxCoeff() / ref.cwiseAbs().maxCoeff();
+    const double cond = dense.lpNorm<Eigen::Infinity>() * dense.inverse().lpNorm<Eigen::Infinity>();
+    BOOST_TEST_MESSAGE(dim << "D gamma " << gamma << ": n " << n << " -> " << red.stats().n_reduced << ", nnz(S) "
+                           << red.stats().nnz_reduced << ", relative error " << err << " / " << err2 << ", cond "
+                           << cond);
+    BOOST_TEST(err <= 1e-14 * cond);
+    BOOST_TEST(err2 <= 1e-14 * cond);
+    BOOST_TEST(red.stats().analyses == 1);
+    BOOST_TEST(red.stats().refactors + red.stats().factors >= 2);
+    BOOST_TEST(red.stats().n_reduced == m.layout().v.size + m.layout().w.size);
+  }
+}
+
+void check_trajectory(int dim, double rtol, double horizon, double bound) {
+  const Scene sc = compressed_pile(dim, 5);
+  Run full = make_run(sc.physics, sc.bed, imex("klu", rtol));
+  Run red = make_run(sc.physics, sc.bed, imex("klu_reduced", rtol));
+  full.integrator->advance_to(horizon);
+  red.integrator->advance_to(horizon);
+  const Bed bf = full.bed(), br = red.bed();
+  const double dx = (bf.x - br.x).cwiseAbs().maxCoeff(), dv = (bf.v - br.v).cwiseAbs().maxCoeff();
+  const RunStats sf = full.integrator->stats(), sr = red.integrator->stats();
+  BOOST_TEST_MESSAGE(dim << "D: max |dx| " << dx << ", max |dv| " << dv << "; steps " << sf.get("steps") << " / "
+                         << sr.get("steps") << ", nnz(L+U) " << sf.get("lu_nnz_max") << " / "
+                         << sr.get("lu_nnz_max"));
+  BOOST_TEST(dx <= bound);
+  BOOST_TEST(dv <= bound);
+  BOOST_TEST(sr.get("klu_solves") == sr.get("newton_iters"));
+  BOOST_TEST(sr.get("klu_analyses") + sr.get("klu_refactors") == sr.get("lin_setups"));
+  BOOST_TEST(sr.get("klu_analyses") >= 1);
+  BOOST_TEST(sr.get("lu_nnz_max") < sf.get("lu_nnz_max"));
+}
+
+}  // namespace
+
+BOOST_AUTO_TEST_CASE(solve_matches_full_lu_2d) { check_solve(2); }
+BOOST_AUTO_TEST_CASE(solve_matches_full_lu_3d) { check_solve(3); }
+BOOST_AUTO_TEST_CASE(trajectory_matches_full_klu_2d) {
+  for (double rtol : {1e-6, 1e-8, 1e-10}) check_trajectory(2, rtol, 20.0, 200 * rtol);
+}
+BOOST_AUTO_TEST_CASE(trajectory_matches_full_klu_3d) {
+  for (double rtol : {1e-6, 1e-8, 1e-10}) check_trajectory(3, rtol, 20.0, 200 * rtol);
+}
