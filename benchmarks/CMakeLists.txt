@@ -11,3 +11,7 @@ target_link_libraries(bench_accuracy PRIVATE dem_core dem_models dem_integrators
 # KLU fill of I − γJ per ordering on a saved bed (issue 10 §2)
 add_executable(klu_fill klu_fill.cpp)
 target_link_libraries(klu_fill PRIVATE dem_core dem_models dem_integrators SUNDIALS::sunlinsolklu_shared dem_warnings)
+
+# periodic tiling of a settled bed (issue 10 §2, §4)
+add_executable(tile_bed tile_bed.cpp)
+target_link_libraries(tile_bed PRIVATE dem_core dem_warnings)

@@ -1,4 +1,7 @@
-// probe: nnz(J), KLU fill per ordering for I - gamma*J at the bed state
+// klu_fill.cpp — nnz(J) and the KLU fill of I − γJ (IMEX default implicit terms) at a saved bed's state, per
+// ordering (0 AMD, 1 COLAMD = SUNLinSol_KLU's default, 2 natural) with and without BTF, and of the reduced
+// system of integrators/reduced_klu.hpp; times of one analysis, factorisation and refactorisation (issue 10 §2).
+//   klu_fill STATE.h5 [GAMMA=10] [ORDERING: all | 0 | 1 | 2 (BTF on only) | 9 (reduced only)]
 #include <klu.h>
 #include <chrono>
 #include <cstdio>
@@ -35,7 +38,7 @@ int main(int argc, char** argv) {
   for (long c = 0; c < p.n; ++c) for (long q = Ap[c]; q < Ap[c+1]; ++q) Ax[q] = (Ai[q]==c ? 1.0 : 0.0) - gamma*val[q];
   const int ord_only = argc > 3 ? atoi(argv[3]) : -1;
   for (int ord = 0; ord <= 2; ++ord) for (int btf = 0; btf <= 1; ++btf) {
-    if (ord_only >= 0 && ord != ord_only) continue;
+    if (ord_only >= 0 && (ord != ord_only || btf == 0)) continue;
     std::printf("  ordering %d btf %d ...\n", ord, btf);
     klu_l_common c; klu_l_defaults(&c); c.ordering = ord; c.btf = btf;
     auto t0 = std::chrono::steady_clock::now();

@@ -1,0 +1,67 @@
+#!/usr/bin/env bash
+# Issue 10 §1: the long-settle benchmark. Verlet against ARKODE (ERK, IMEX, DIRK) on three scenes, one run at a
+# time (the machine is shared), each under `timeout`:
+#   a  2D N = 800 from P0 (velocity noise 1e-3, seed s) settling in fluid at rest to S(1e-10) or the cap
+#   b  the same in 3D (rotational drag on: fluid.rotational_drag = "auto")
+#   c  the creep tail: a settled 2D bed (BED2D, default the t = 1e6 bed of benchmarks/time_to_rest.sh) continued
+#      for SPAN_C time units or to S(1e-10)
+# Every run writes <out>/<scene>_<method>[_s<seed>].txt (demark's summary); benchmarks/long_settle_table.py turns
+# them into <out>/long_settle.csv (t reached, at rest, wall, counters, contacts, H, φ, largest overlap, |v|max).
+# Verlet runs scenes a and b with seeds 1, 2, 3 (the seed-to-seed spread of the observables); the ARKODE
+# methods run seed 1.
+# Usage: benchmarks/long_settle.sh [build] [outdir] [quick|full] [BED2D]
+#   quick: caps a, b = 1e4, span c = 2e4 (≈ 15–25 min on a loaded 2-core machine)
+#   full:  caps a, b = 2e5, span c = 1e6 (issue 10 §1; hours: Verlet alone ≈ 3.8 ms per time unit in 2D)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+build=${1:-build}
+demark=$build/src/app/demark
+out=${2:-runs/long_settle}
+mode=${3:-quick}
+bed2d=${4:-runs/rest/unvibrated_2d.h5}
+case $mode in
+  quick) cap=1e4; span_c=2e4; limit=3600 ;;
+  full) cap=2e5; span_c=1e6; limit=36000 ;;
+  *) echo "long_settle.sh: mode must be quick or full, not '$mode'" >&2; exit 1 ;;
+esac
+mkdir -p "$out"
+
+# the ARKODE settings compared (name: --set ...); rtol 1e-4 with the default atols, S tested every 100 time units
+declare -A methods=(
+  [verlet]="--set integrator.method=verlet"
+  [erk]="--set integrator.method=erk --set integrator.rtol=1e-4"
+  [imex]="--set integrator.method=imex --set integrator.rtol=1e-4 --set integrator.linear_solver=klu_reduced"
+  [dirk]="--set integrator.method=dirk --set integrator.rtol=1e-4 --set integrator.linear_solver=klu_reduced"
+)
+read -r -a order <<< "${METHODS:-verlet imex dirk erk}"  # e.g. METHODS="verlet imex"
+
+run() {  # name, then demark --set arguments
+  local name=$1; shift
+  [ -f "$out/$name.txt" ] && { echo "$name: done before"; return; }
+  echo "== $name"
+  local status=0
+  timeout "$limit" "$demark" run --set run.check_interval=100 --set run.checkpoint_interval=0 \
+    --set run.progress_interval=600 --set "run.output=\"$out/$name.h5\"" "$@" > "$out/$name.tmp" 2> "$out/$name.log" ||
+    status=$?
+  if [ $status -eq 0 ]; then mv "$out/$name.tmp" "$out/$name.txt"; head -n 1 "$out/$name.txt"
+  else echo "$name: exit $status (timeout $limit s or failure; see $out/$name.log)"; mv "$out/$name.tmp" "$out/$name.failed.txt"; fi
+}
+
+for scene in a b; do
+  dim=2; [ $scene = b ] && dim=3
+  for m in "${order[@]}"; do
+    seeds=1; [ $m = verlet ] && seeds="1 2 3"
+    for s in $seeds; do
+      # shellcheck disable=SC2086
+      run "${scene}_${m}_s$s" --set scene.dim=$dim --set bed.seed=$s --set run.t_end=$cap ${methods[$m]}
+    done
+  done
+done
+t0=$("$demark" inspect "$bed2d" | awk '$1 == "time" { print $2 }')
+t_end_c=$(python3 -c "print($t0 + $span_c)")
+for m in "${order[@]}"; do
+  # shellcheck disable=SC2086
+  run "c_${m}" --set "bed.source=\"$bed2d\"" --set run.t_end=$t_end_c ${methods[$m]}
+done
+/usr/bin/python3 benchmarks/long_settle_table.py "$out" > "$out/long_settle.csv"
+cat "$out/long_settle.csv"

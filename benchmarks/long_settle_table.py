@@ -1,0 +1,36 @@
+#!/usr/bin/env python3
+"""long_settle_table.py OUTDIR — one CSV row per finished run of benchmarks/long_settle.sh (<name>.txt)."""
+import csv
+import glob
+import os
+import re
+import sys
+
+COUNTERS = ["steps", "attempted_steps", "error_test_failures", "rhs_evals_explicit", "rhs_evals_implicit", "force_evals",
+            "jac_evals", "newton_iters", "newton_conv_failures", "step_solve_failures", "lin_setups", "klu_analyses",
+            "klu_refactors", "lu_nnz_max", "history_resets", "resizes", "rebuilds"]
+
+
+def parse(path):
+    text = open(path).read()
+    row = {"run": os.path.basename(path)[:-4]}
+    m = re.search(r"^t = (\S+) \((.*?)\), wall (\S+) s", text, re.M)
+    row["t_reached"], row["at_rest"], row["wall_s"] = m.group(1), "at rest" in m.group(2) and "not" not in m.group(2), m.group(3)
+    m = re.search(r"contacts (\d+) \+ (\d+) on the plate, bed height (\S+), packing (\S+)", text)
+    row["contacts"], row["plate_contacts"], row["H"], row["phi"] = m.group(1), m.group(2), m.group(3).rstrip(","), m.group(4)
+    row["max_overlap"] = re.search(r"max overlap (\S+)", text).group(1)
+    row["v_max"], row["w_max"] = re.search(r"max \|v\|, \|w\|\s+(\S+), (\S+)", text).groups()
+    row["integrator"] = re.search(r"^integrator (\S+)", text, re.M).group(1)
+    for c in COUNTERS:
+        m = re.search(r"^\s+%s\s+(\S+)" % c, text, re.M)
+        row[c] = m.group(1) if m else ""
+    return row
+
+
+rows = [parse(p) for p in sorted(glob.glob(os.path.join(sys.argv[1], "*.txt")))]
+fields = ["run", "integrator", "t_reached", "at_rest", "wall_s", "contacts", "plate_contacts", "H", "phi", "max_overlap",
+          "v_max", "w_max"] + COUNTERS
+w = csv.DictWriter(sys.stdout, fieldnames=fields, lineterminator="\n")
+w.writeheader()
+for r in rows:
+    w.writerow(r)
