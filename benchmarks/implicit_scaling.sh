@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # Issue 10 §2: cost of an implicit step against N, full KLU ("klu") vs the reduced solve ("klu_reduced").
-# IMEX ARK436L2SA, rtol 1e-4, from settled beds, for SPAN time units (or SPAN_BIG for the tiled beds and the full
-# KLU in 3D at N = 800). Prints one line per run: dim, N, solver, steps, Newton iterations, Newton matrices
-# (lin_setups), nnz(L+U) max, CPU seconds (user + sys, /usr/bin/time; less sensitive to a loaded machine than the
-# wall time, which is printed too) and CPU ms per step.
+# IMEX ARK436L2SA, rtol 1e-4, from settled beds, for SPAN time units (environment; default 200).
+# Prints one line per run: dim, N, solver, steps, Newton iterations, Newton matrices
+# (lin_setups), KLU analyses (klu_reduced), nnz(L+U) max, CPU and wall seconds of the whole process (/usr/bin/time:
+# reading the bed and building the model included) and step_ms = the integrator's own wall_time_s per step (the
+# step loop only; wall time on a shared machine, so compare it with the CPU column).
 # Usage: benchmarks/implicit_scaling.sh [build] BED...   (beds: e.g. tile_bed output, settled piles)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -12,7 +13,7 @@ demark=$build/src/app/demark
 SPAN=${SPAN:-200}
 SOLVERS=${SOLVERS:-"klu klu_reduced"}
 tmp=$(mktemp -d)
-printf "%-40s %3s %6s %-12s %6s %7s %7s %10s %9s %9s %9s\n" bed dim N solver steps newton setups lu_nnz_max cpu_s wall_s cpu_ms/step
+printf "%-22s %3s %6s %-12s %6s %7s %7s %9s %10s %9s %9s %11s\n" bed dim N solver steps newton setups analyses lu_nnz_max cpu_s wall_s step_ms
 for bed in "$@"; do
   info=$("$demark" inspect "$bed")
   t0=$(awk '$1 == "time" { print $2 }' <<< "$info")
@@ -29,9 +30,9 @@ for bed in "$@"; do
     get() { awk -v k="$1" '$1 == k { print $2 }' "$tmp/out.txt"; }
     read -r u s e < "$tmp/time"
     steps=$(get steps)
-    printf "%-40s %3s %6s %-12s %6s %7s %7s %10s %9.2f %9.2f %9.1f\n" "$(basename "$bed")" "$dim" "$n" "$solver" "$steps" \
-      "$(get newton_iters)" "$(get lin_setups)" "$(get lu_nnz_max)" "$(python3 -c "print($u+$s)")" "$e" \
-      "$(python3 -c "print(1e3*($u+$s)/max(1,$steps))")"
+    printf "%-22s %3s %6s %-12s %6s %7s %7s %9s %10s %9.2f %9.2f %11.2f\n" "$(basename "$bed")" "$dim" "$n" "$solver" \
+      "$steps" "$(get newton_iters)" "$(get lin_setups)" "$(get klu_analyses)" "$(get lu_nnz_max)" \
+      "$(python3 -c "print($u+$s)")" "$e" "$(python3 -c "print(1e3*$(get wall_time_s)/max(1,$steps))")"
   done
 done
 rm -rf "$tmp"

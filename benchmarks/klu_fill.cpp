@@ -1,7 +1,7 @@
 // klu_fill.cpp — nnz(J) and the KLU fill of I − γJ (IMEX default implicit terms) at a saved bed's state, per
 // ordering (0 AMD, 1 COLAMD = SUNLinSol_KLU's default, 2 natural) with and without BTF, and of the reduced
 // system of integrators/reduced_klu.hpp; times of one analysis, factorisation and refactorisation (issue 10 §2).
-//   klu_fill STATE.h5 [GAMMA=10] [ORDERING: all | 0 | 1 | 2 (BTF on only) | 9 (reduced only)]
+//   klu_fill STATE.h5 [GAMMA=10] [ORDERING: all | 0 | 1 | 2 (BTF on only) | 9 (reduced only)] [REDUCED ORDERING: 0 AMD | 1 COLAMD]
 #include <klu.h>
 #include <chrono>
 #include <cstdio>
@@ -58,7 +58,7 @@ int main(int argc, char** argv) {
     // reduced solve vs full KLU (AMD) on a random b
     std::vector<double> b(p.n), xr(p.n), xf(p.n);
     for (long i = 0; i < p.n; ++i) b[i] = std::sin(1.0 + 7.3 * i);
-    dem::arkode::ReducedKlu red(l, 0);
+    dem::arkode::ReducedKlu red(l, argc > 4 ? atoi(argv[4]) : 0);  // 0 AMD, 1 COLAMD
     auto t0 = std::chrono::steady_clock::now();
     int st = red.setup(Ap.data(), Ai.data(), Ax.data());
     auto t1 = std::chrono::steady_clock::now();
