@@ -156,7 +156,11 @@ MethodChoice choose_method(const IntegratorSettings& s) {
     throw ConfigError(error_message("key 'integrator.method' = \"", method_name(s.method), "\": not an ARKODE method"));
   }
   if (c.method != Method::kErk) {
-    c.linear_solver = s.linear_solver == LinearSolver::Klu ? LinearSolverKind::kKlu : LinearSolverKind::kSpgmr;
+    switch (s.linear_solver) {
+      case LinearSolver::Klu: c.linear_solver = LinearSolverKind::kKlu; break;
+      case LinearSolver::KluReduced: c.linear_solver = LinearSolverKind::kKluReduced; break;
+      case LinearSolver::Spgmr: c.linear_solver = LinearSolverKind::kSpgmr; break;
+    }
     c.label += std::string("/") + linear_solver_name(s.linear_solver);
   }
   if (s.fixed_step && !(s.dt > 0.0))

@@ -30,10 +30,11 @@ struct BedSpec {
 
 /// Time steppers (SPEC §11); config names in method_name().
 enum class IntegratorMethod { Verlet, VerletContinuous, Erk, Imex, Dirk };
-/// Linear solvers of the implicit stages: sparse direct (KLU) or matrix-free Krylov (SPGMR).
-enum class LinearSolver { Klu, Spgmr };
+/// Linear solvers of the implicit stages: sparse direct (KLU) on the whole Newton matrix, KLU on its Schur
+/// complement on (v | ω) (x and ζ eliminated), or matrix-free Krylov (SPGMR).
+enum class LinearSolver { Klu, KluReduced, Spgmr };
 
-/// Config names: "verlet", "verlet_continuous", "erk", "imex", "dirk"; "klu", "spgmr".
+/// Config names: "verlet", "verlet_continuous", "erk", "imex", "dirk"; "klu", "klu_reduced", "spgmr".
 const char* method_name(IntegratorMethod method);
 const char* linear_solver_name(LinearSolver solver);
 /// The method of a config name; ConfigError naming key 'integrator.method' if there is none.

@@ -214,8 +214,10 @@ std::vector<ConfigKey> make_schema() {
       key("integrator.root_events", "–", kAny, "", "locate contact onset/release (δ = 0) by root finding",
           DEM_FIELD(integrator.root_events)),
       choice("integrator.linear_solver",
-             "linear solver of implicit stages: sparse direct (`klu`) or matrix-free Krylov (`spgmr`)",
-             {"klu", "spgmr"}, DEM_FIELD(integrator.linear_solver)),
+             "linear solver of implicit stages: sparse direct (KLU) on the whole state (`klu`), KLU on the Schur "
+             "complement on the velocities and spins (`klu_reduced`: x and ζ eliminated exactly, contacts not in "
+             "force dropped; integrators/reduced_klu.hpp), or matrix-free Krylov (`spgmr`)",
+             {"klu", "klu_reduced", "spgmr"}, DEM_FIELD(integrator.linear_solver)),
       implicit_terms_key(),
       key("integrator.post_step_truncation", "–", kAny, "",
           "ARKODE: apply E13a after each step (voids error control; the default is E13b)",
