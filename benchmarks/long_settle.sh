@@ -24,14 +24,20 @@ case $mode in
   full) cap=2e5; span_c=1e6; limit=36000 ;;
   *) echo "long_settle.sh: mode must be quick or full, not '$mode'" >&2; exit 1 ;;
 esac
+# environment overrides: SCENES (default "a b c"), METHODS (below), CAP_A, CAP_B, SPAN_C, LIMIT (s per run)
+cap_a=${CAP_A:-$cap}; cap_b=${CAP_B:-$cap}; span_c=${SPAN_C:-$span_c}; limit=${LIMIT:-$limit}
+read -r -a scenes <<< "${SCENES:-a b c}"
 mkdir -p "$out"
 
-# the ARKODE settings compared (name: --set ...); rtol 1e-4 with the default atols, S tested every 100 time units
+# the settings compared (name: --set ...), default atols, S tested every 100 time units. The ARKODE settings are the
+# best found on scene c (benchmarks/results/long_settle.md): the 8-stage ARK548L2SAb pair, klu_reduced; imex436 is
+# the landed default pair for reference.
 declare -A methods=(
   [verlet]="--set integrator.method=verlet"
   [erk]="--set integrator.method=erk --set integrator.rtol=1e-4"
-  [imex]="--set integrator.method=imex --set integrator.rtol=1e-4 --set integrator.linear_solver=klu_reduced"
-  [dirk]="--set integrator.method=dirk --set integrator.rtol=1e-4 --set integrator.linear_solver=klu_reduced"
+  [imex]="--set integrator.method=imex --set integrator.table=ARK548L2SAb --set integrator.rtol=1e-5 --set integrator.linear_solver=klu_reduced"
+  [imex436]="--set integrator.method=imex --set integrator.rtol=1e-4 --set integrator.linear_solver=klu_reduced"
+  [dirk]="--set integrator.method=dirk --set integrator.table=ARK548L2SAb --set integrator.rtol=1e-4 --set integrator.linear_solver=klu_reduced"
 )
 read -r -a order <<< "${METHODS:-verlet imex dirk erk}"  # e.g. METHODS="verlet imex"
 
@@ -47,8 +53,9 @@ run() {  # name, then demark --set arguments
   else echo "$name: exit $status (timeout $limit s or failure; see $out/$name.log)"; mv "$out/$name.tmp" "$out/$name.failed.txt"; fi
 }
 
-for scene in a b; do
-  dim=2; [ $scene = b ] && dim=3
+for scene in "${scenes[@]}"; do
+  [ "$scene" = c ] && continue
+  dim=2 cap=$cap_a; [ "$scene" = b ] && dim=3 cap=$cap_b
   for m in "${order[@]}"; do
     seeds=1; [ $m = verlet ] && seeds="1 2 3"
     for s in $seeds; do
@@ -59,7 +66,7 @@ for scene in a b; do
 done
 t0=$("$demark" inspect "$bed2d" | awk '$1 == "time" { print $2 }')
 t_end_c=$(python3 -c "print($t0 + $span_c)")
-for m in "${order[@]}"; do
+[[ " ${scenes[*]} " == *" c "* ]] && for m in "${order[@]}"; do
   # shellcheck disable=SC2086
   run "c_${m}" --set "bed.source=\"$bed2d\"" --set run.t_end=$t_end_c ${methods[$m]}
 done

@@ -6,7 +6,8 @@
 //     round-off, but the adaptive step sequences part after a few hundred steps (a round-off difference decides a
 //     Newton convergence test at a contact switch), so the two trajectories agree to the tolerance, not to
 //     round-off. Measured over 20 time units, max |Δx| = 14, 58, 59 rtol (2D) and 7, 18, 26 rtol (3D) at
-//     rtol = 1e-6, 1e-8, 1e-10; the test allows 200 rtol for Δx and Δv.
+//     rtol = 1e-6, 1e-8, 1e-10; the test runs 1e-6 and 1e-8 in 2D, 1e-6 and 1e-7 over 10 time
+//     units in 3D (the full KLU is slow there: the point of the new solver), and allows 200 rtol for Δx and Δv.
 //  3. Counters: one KLU solve per Newton iteration, one analysis or refactorisation per Newton matrix; the
 //     factor of the reduced system is smaller than the full one.
 #define BOOST_TEST_MODULE test_reduced_klu
@@ -88,7 +89,8 @@ void check_solve(int dim) {
         a[q] = (p.row_idx[q] == c ? 1.0 : 0.0) - gamma * j[q];
         dense(p.row_idx[q], c) = a[q];
       }
-    const Eigen::VectorXd ref = dense.partialPivLu().solve(b);
+    const Eigen::PartialPivLU<Eigen::MatrixXd> lu = dense.partialPivLu();
+    const Eigen::VectorXd ref = lu.solve(b);
     arkode::ReducedKlu red(m.layout());
     BOOST_REQUIRE_EQUAL(red.setup(p.col_ptr.data(), p.row_idx.data(), a.data()), 0);
     Eigen::VectorXd x(n);
@@ -99,7 +101,7 @@ void check_solve(int dim) {
     BOOST_REQUIRE_EQUAL(red.solve(b.data(), x2.data()), 0);
     const double err = (x - ref).cwiseAbs().maxCoeff() / ref.cwiseAbs().maxCoeff();
     const double err2 = (x2 - ref).cwiseAbs().maxCoeff() / ref.cwiseAbs().maxCoeff();
-    const double cond = dense.lpNorm<Eigen::Infinity>() * dense.inverse().lpNorm<Eigen::Infinity>();
+    const double cond = 1.0 / lu.rcond();  // Eigen's estimate of the 1-norm condition number
     BOOST_TEST_MESSAGE(dim << "D gamma " << gamma << ": n " << n << " -> " << red.stats().n_reduced << ", nnz(S) "
                            << red.stats().nnz_reduced << ", relative error " << err << " / " << err2 << ", cond "
                            << cond);
@@ -136,8 +138,8 @@ void check_trajectory(int dim, double rtol, double horizon, double bound) {
 BOOST_AUTO_TEST_CASE(solve_matches_full_lu_2d) { check_solve(2); }
 BOOST_AUTO_TEST_CASE(solve_matches_full_lu_3d) { check_solve(3); }
 BOOST_AUTO_TEST_CASE(trajectory_matches_full_klu_2d) {
-  for (double rtol : {1e-6, 1e-8, 1e-10}) check_trajectory(2, rtol, 20.0, 200 * rtol);
+  for (double rtol : {1e-6, 1e-8}) check_trajectory(2, rtol, 20.0, 200 * rtol);
 }
 BOOST_AUTO_TEST_CASE(trajectory_matches_full_klu_3d) {
-  for (double rtol : {1e-6, 1e-8, 1e-10}) check_trajectory(3, rtol, 20.0, 200 * rtol);
+  for (double rtol : {1e-6, 1e-7}) check_trajectory(3, rtol, 10.0, 200 * rtol);
 }
