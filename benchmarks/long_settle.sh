@@ -64,11 +64,13 @@ for scene in "${scenes[@]}"; do
     done
   done
 done
-t0=$("$demark" inspect "$bed2d" | awk '$1 == "time" { print $2 }')
-t_end_c=$(python3 -c "print($t0 + $span_c)")
-[[ " ${scenes[*]} " == *" c "* ]] && for m in "${order[@]}"; do
-  # shellcheck disable=SC2086
-  run "c_${m}" --set "bed.source=\"$bed2d\"" --set run.t_end=$t_end_c ${methods[$m]}
-done
+if [[ " ${scenes[*]} " == *" c "* ]]; then
+  t0=$("$demark" inspect "$bed2d" | awk '$1 == "time" { print $2 }')
+  t_end_c=$(python3 -c "print($t0 + $span_c)")
+  for m in "${order[@]}"; do
+    # shellcheck disable=SC2086
+    run "c_${m}" --set "bed.source=\"$bed2d\"" --set run.t_end=$t_end_c ${methods[$m]}
+  done
+fi
 /usr/bin/python3 benchmarks/long_settle_table.py "$out" > "$out/long_settle.csv"
 cat "$out/long_settle.csv"
