@@ -14,6 +14,10 @@
 //         order 2, the implicit half of the imex default, so imex-vs-dirk runs differ only in the split).
 //   Implicit stages: Newton with J = ∂f_I/∂y from OdeSystem::jacobian_* (ARKODE forms I − γJ itself).
 //     klu    SUNSparseMatrix CSC with the model's pattern (fixed between rebuilds), SUNLinSol_KLU.
+//     klu_reduced  the same matrix, solved by ReducedKlu (reduced_klu.hpp) behind a custom SUNLinearSolver:
+//            x and ζ eliminated exactly, KLU (AMD) on the Schur complement on (v | ω) with the slots not in
+//            contact dropped. Same Newton iterates as klu up to round-off; 36× fewer instructions per step on
+//            the 3D N = 200 bed, 30× less wall time per step at N = 800 (issue 10 §2).
 //     spgmr  matrix-free GMRES with Jv = jacobian_times, left preconditioner P = blockdiag(I − γJ):
 //            a 2×2 block per (x_k, v_k) pair and 1×1 blocks for the w and xi components (from
 //            jacobian_values; no preconditioner when the model has no Jacobian pattern).
@@ -56,7 +60,8 @@
 //   b. Stale Newton matrices with KLU. With the default ARKStepSetLSetupFrequency (20), I − γJ is kept over
 //      steps whose γ differs by up to 20 %, while ARKStep tests the first Newton update of a stage with the
 //      convergence rate carried over from earlier solves (fast ones, with a fresh matrix), so a first,
-//      inaccurate update passes; on a damped linear oscillator (exact J) the error was 700× rtol, with
+//      inaccurate update passes (arkStep_NlsConvTest: dcon = min(crate, 1)·|δ|/nlscoef with crate updated only
+//      for m > 0 and reset to 1 only by an lsetup, so at m = 0 a correction up to nlscoef/crate is "converged"); on a damped linear oscillator (exact J) the error was 700× rtol, with
 //      dense or KLU alike. The klu path therefore refreshes I − γJ every step
 //      (ARKStepSetLSetupFrequency = 1; J itself is still re-evaluated only when ARKODE decides); spgmr
 //      applies the exact I − γJ matrix-free and keeps the default.
