@@ -165,6 +165,7 @@ class ArkodeIntegrator final : public Integrator {
   sun::NVector yout_;        ///< ARKODE writes each returned state here; copied to y_ on success only
   sun::Matrix jac_matrix_;   ///< klu: CSC matrix with the current pattern
   sun::LinearSolver linear_solver_;
+  sun::NonlinearSolver nonlinear_solver_;  ///< klu_reduced with reused matrices: Newton with a restarted test
   std::unique_ptr<ReducedKlu> reduced_;  ///< klu_reduced: the solver behind linear_solver_ (made per rebuild)
   sun::ErkStepMem erk_mem_;
   sun::ArkStepMem ark_mem_;

@@ -3,11 +3,13 @@
 #include "arkode_integrator_impl.hpp"
 
 #include <sunlinsol/sunlinsol_klu.h>
+#include <sunnonlinsol/sunnonlinsol_newton.h>
 #include <sunlinsol/sunlinsol_spgmr.h>
 #include <sunmatrix/sunmatrix_sparse.h>
 
 #include <algorithm>
 #include <cmath>
+#include <map>
 
 namespace dem::arkode {
 
@@ -85,6 +87,33 @@ int reduced_solve(SUNLinearSolver s, SUNMatrix, N_Vector x, N_Vector b, realtype
   return reduced(s).solve(N_VGetArrayPointer(b), N_VGetArrayPointer(x));
 }
 sunindextype reduced_last_flag(SUNLinearSolver) { return 0; }
+
+// Newton convergence test for reused matrices (workaround b, arkode_integrator.cpp header): ARKODE's own test
+// (arkStep_NlsConvTest) with the rate estimate restarted at the first iteration of every stage solve, so that a
+// first correction made with a stale I − γJ is judged as |δ| ≤ nlscoef and not as crate_old·|δ| ≤ nlscoef.
+// crdown = 0.3 and rdiv = 2.3 are ARKODE's defaults. State per nonlinear solver (ctest_data = the solver).
+struct ConvState {
+  double crate = 1.0, delp = 0.0;
+};
+std::map<SUNNonlinearSolver, ConvState>& conv_states() {
+  static std::map<SUNNonlinearSolver, ConvState> s;
+  return s;
+}
+int restarted_conv_test(SUNNonlinearSolver nls, N_Vector, N_Vector del, realtype tol, N_Vector ewt, void* data) {
+  ConvState& st = conv_states()[static_cast<SUNNonlinearSolver>(data)];
+  int m = 0;
+  SUNNonlinSolGetCurIter(nls, &m);
+  const double delnrm = N_VWrmsNorm(del, ewt);
+  st.crate = m == 0 ? 1.0 : std::max(0.3 * st.crate, delnrm / st.delp);
+  if (std::min(st.crate, 1.0) * delnrm / tol <= 1.0) return SUN_NLS_SUCCESS;
+  if (m >= 1 && delnrm > 2.3 * st.delp) return SUN_NLS_CONV_RECVR;
+  st.delp = delnrm;
+  return SUN_NLS_CONTINUE;
+}
+// ARKStep installs arkStep_NlsConvTest at every (re)initialisation; this setter installs the test above instead
+int set_restarted_conv_test(SUNNonlinearSolver nls, SUNNonlinSolConvTestFn, void*) {
+  return SUNNonlinSolSetConvTestFn_Newton(nls, restarted_conv_test, nls);
+}
 int reduced_free(SUNLinearSolver s) {
   s->content = nullptr;  // the ReducedKlu is owned by the integrator
   SUNLinSolFreeEmpty(s);
@@ -125,8 +154,19 @@ void ArkodeIntegrator::setup_reduced_klu() {
   }
   reduced_ = std::move(solver);
   sun::check(ARKStepSetJacFn(mem(), jac_fn), "ARKStepSetJacFn");
-  // workaround b (arkode_integrator.cpp header), as for klu
-  sun::check(ARKStepSetLSetupFrequency(mem(), 1), "ARKStepSetLSetupFrequency");
+  // integrator.lsetup_frequency: 1 = workaround b as for klu; > 1 reuses I − γJ, with the restarted test
+  const auto lsetup_frequency = static_cast<int>(settings_.lsetup_frequency);
+  if (lsetup_frequency != 1) {
+    // matrices kept over steps: Newton with the restarted convergence test (a new solver after every Resize)
+    SUNNonlinearSolver nls = sun::check_ptr(SUNNonlinSol_Newton(y_nv(), ctx_.get()), "SUNNonlinSol_Newton");
+    nls->ops->setctestfn = set_restarted_conv_test;
+    sun::NonlinearSolver owner(nls);
+    sun::check(ARKStepSetNonlinearSolver(mem(), nls), "ARKStepSetNonlinearSolver");
+    sun::check(ARKStepSetMaxNonlinIters(mem(), kMaxNonlinIters), "ARKStepSetMaxNonlinIters");
+    if (nonlinear_solver_) conv_states().erase(nonlinear_solver_.get());
+    nonlinear_solver_ = std::move(owner);
+  }
+  sun::check(ARKStepSetLSetupFrequency(mem(), lsetup_frequency), "ARKStepSetLSetupFrequency");
 }
 
 void ArkodeIntegrator::note_klu_fill() const {

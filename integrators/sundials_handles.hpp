@@ -15,6 +15,7 @@
 #include <sundials/sundials_context.h>
 #include <sundials/sundials_linearsolver.h>
 #include <sundials/sundials_matrix.h>
+#include <sundials/sundials_nonlinearsolver.h>
 
 #include <cstdlib>
 #include <string>
@@ -66,6 +67,9 @@ struct MatrixDeleter {
 struct LinearSolverDeleter {
   void operator()(SUNLinearSolver ls) const { SUNLinSolFree(ls); }
 };
+struct NonlinearSolverDeleter {
+  void operator()(SUNNonlinearSolver s) const { SUNNonlinSolFree(s); }
+};
 struct ErkStepDeleter {
   void operator()(void* mem) const { ERKStepFree(&mem); }
 };
@@ -78,6 +82,7 @@ struct ButcherTableDeleter {
 
 using Context = UniqueHandle<SUNContext, ContextDeleter>;
 using NVector = UniqueHandle<N_Vector, NVectorDeleter>;
+using NonlinearSolver = UniqueHandle<SUNNonlinearSolver, NonlinearSolverDeleter>;
 using Matrix = UniqueHandle<SUNMatrix, MatrixDeleter>;
 using LinearSolver = UniqueHandle<SUNLinearSolver, LinearSolverDeleter>;
 using ErkStepMem = UniqueHandle<void*, ErkStepDeleter>;

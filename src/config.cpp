@@ -93,6 +93,7 @@ constexpr KeySpec kSchema[] = {
     {"integrator.fixed_step", Kind::Bool},
     {"integrator.root_events", Kind::Bool},
     {"integrator.linear_solver", Kind::String},
+    {"integrator.lsetup_frequency", Kind::Int},
     {"integrator.implicit_terms", Kind::StringArray},
     {"integrator.post_step_truncation", Kind::Bool},
     {"neighbor.skin", Kind::Float},
@@ -575,6 +576,8 @@ SceneConfig parse_config(const std::string& text, const std::string& origin) {
   r.read("integrator.root_events", in.root_events);
   r.read("integrator.linear_solver", in.linear_solver);
   c.one_of("integrator.linear_solver", in.linear_solver, {"klu", "klu_reduced", "spgmr"});
+  r.read("integrator.lsetup_frequency", in.lsetup_frequency);
+  c.require(in.lsetup_frequency >= 1, "integrator.lsetup_frequency", std::int64_t{in.lsetup_frequency}, "must be >= 1");
   std::vector<std::string> terms;
   if (r.read("integrator.implicit_terms", terms)) in.implicit_terms = parse_terms(r, "integrator.implicit_terms", terms);
   r.read("integrator.post_step_truncation", in.post_step_truncation);
@@ -787,6 +790,7 @@ max_steps = 100000000              # steps per advance call
 fixed_step = false                 # ARKODE fixed-step mode with step dt
 root_events = false                # locate contact onset/release (delta = 0) by root finding
 linear_solver = "klu"              # implicit solves: "klu" (sparse direct), "klu_reduced" (KLU on v | w only) or "spgmr" (Krylov)
+lsetup_frequency = 1               # klu_reduced: steps between Newton-matrix refreshes (ARKStepSetLSetupFrequency)
 implicit_terms = ["kinematics", "normal_spring", "normal_dashpot", "tangential", "drag_linear", "drag_rotational"]  # IMEX f_I (§11)
 post_step_truncation = false       # ARKODE: apply E13a after each step (voids error control; default E13b)
 

@@ -32,7 +32,7 @@ std::vector<std::pair<std::string, std::string>> integrator_settings(const Scene
           {"h_init", num(s.h_init)},    {"h_max", num(s.h_max)},
           {"fixed_step", s.fixed_step ? "true" : "false"},
           {"root_events", s.root_events ? "true" : "false"},
-          {"linear_solver", s.linear_solver},
+          {"linear_solver", s.linear_solver},   {"lsetup_frequency", num(static_cast<double>(s.lsetup_frequency))},
           {"implicit_terms", num(s.implicit_terms)},
           {"skin", num(c.neighbor.skin)},   {"rebuild_every", num(c.neighbor.rebuild_every)}};
 }

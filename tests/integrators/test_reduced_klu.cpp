@@ -8,7 +8,9 @@
 //     round-off. Measured over 20 time units, max |Δx| = 14, 58, 59 rtol (2D) and 7, 18, 26 rtol (3D) at
 //     rtol = 1e-6, 1e-8, 1e-10; the test runs 1e-6 and 1e-8 in 2D, 1e-6 and 1e-7 over 10 time
 //     units in 3D (the full KLU is slow there: the point of the new solver), and allows 200 rtol for Δx and Δv.
-//  3. Counters: one KLU solve per Newton iteration, one analysis or refactorisation per Newton matrix; the
+//  3. integrator.lsetup_frequency = 20: with the Newton matrix kept over steps (and the restarted convergence test
+//     of arkode_linear_solver.cpp) the error against a tight reference stays ≤ 200 rtol, with fewer matrices.
+//  4. Counters: one KLU solve per Newton iteration, one analysis or refactorisation per Newton matrix; the
 //     factor of the reduced system is smaller than the full one.
 #define BOOST_TEST_MODULE test_reduced_klu
 #include <boost/test/unit_test.hpp>
@@ -56,8 +58,9 @@ Scene compressed_pile(int dim, unsigned seed) {
   return p;
 }
 
-IntegratorSettings imex(const std::string& solver, double rtol) {
+IntegratorSettings imex(const std::string& solver, double rtol, long lsetup_frequency = 1) {
   IntegratorSettings s;
+  s.lsetup_frequency = lsetup_frequency;
   s.method = "imex";
   s.rtol = rtol;
   s.atol_x = rtol;
@@ -133,7 +136,35 @@ void check_trajectory(int dim, double rtol, double horizon, double bound) {
   BOOST_TEST(sr.get("lu_nnz_max") < sf.get("lu_nnz_max"));
 }
 
+/// integrator.lsetup_frequency = 20 (matrices reused over steps, restarted Newton test) against a tight reference
+/// (full KLU, rtol 1e-10): the error stays at the level of the refresh-every-step run (≤ 200·rtol), with fewer
+/// Newton matrices.
+void check_reuse(int dim, double rtol) {
+  const Scene sc = compressed_pile(dim, 5);
+  const double horizon = 10.0;
+  Run ref = make_run(sc.physics, sc.bed, imex("klu_reduced", 1e-10));
+  Run every = make_run(sc.physics, sc.bed, imex("klu_reduced", rtol));
+  Run reuse = make_run(sc.physics, sc.bed, imex("klu_reduced", rtol, 20));
+  for (Run* r : {&ref, &every, &reuse}) r->integrator->advance_to(horizon);
+  const Bed b0 = ref.bed(), b1 = every.bed(), b2 = reuse.bed();
+  const double e1 = (b1.x - b0.x).cwiseAbs().maxCoeff(), e2 = (b2.x - b0.x).cwiseAbs().maxCoeff();
+  const double v1 = (b1.v - b0.v).cwiseAbs().maxCoeff(), v2 = (b2.v - b0.v).cwiseAbs().maxCoeff();
+  const RunStats s1 = every.integrator->stats(), s2 = reuse.integrator->stats();
+  BOOST_TEST_MESSAGE(dim << "D rtol " << rtol << ": |dx| every step " << e1 << ", reused " << e2 << "; |dv| " << v1
+                         << ", " << v2 << "; matrices " << s1.get("lin_setups") << " / " << s2.get("lin_setups")
+                         << ", steps " << s1.get("steps") << " / " << s2.get("steps"));
+  BOOST_TEST(e2 <= 200 * rtol);
+  BOOST_TEST(v2 <= 200 * rtol);
+  BOOST_TEST(s2.get("lin_setups") < s1.get("lin_setups"));
+  BOOST_TEST(s2.get("klu_solves") == s2.get("newton_iters"));
+}
+
 }  // namespace
+
+BOOST_AUTO_TEST_CASE(matrix_reuse_keeps_the_error_2d) {
+  for (double rtol : {1e-6, 1e-8}) check_reuse(2, rtol);
+}
+BOOST_AUTO_TEST_CASE(matrix_reuse_keeps_the_error_3d) { check_reuse(3, 1e-6); }
 
 BOOST_AUTO_TEST_CASE(solve_matches_full_lu_2d) { check_solve(2); }
 BOOST_AUTO_TEST_CASE(solve_matches_full_lu_3d) { check_solve(3); }
