@@ -35,7 +35,7 @@ mkdir -p "$out"
 declare -A methods=(
   [verlet]="--set integrator.method=verlet"
   [erk]="--set integrator.method=erk --set integrator.rtol=1e-4"
-  [imex]="--set integrator.method=imex --set integrator.table=ARK548L2SAb --set integrator.rtol=1e-5 --set integrator.linear_solver=klu_reduced"
+  [imex]="--set integrator.method=imex --set integrator.table=ARK548L2SAb --set integrator.rtol=1e-5 --set integrator.linear_solver=klu_reduced --set integrator.lsetup_frequency=20"
   [imex436]="--set integrator.method=imex --set integrator.rtol=1e-4 --set integrator.linear_solver=klu_reduced"
   [dirk]="--set integrator.method=dirk --set integrator.table=ARK548L2SAb --set integrator.rtol=1e-4 --set integrator.linear_solver=klu_reduced"
 )
