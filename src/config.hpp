@@ -61,6 +61,7 @@ struct IntegratorSettings {
   bool fixed_step = false;         ///< ARKODE fixed-step mode with step dt
   bool root_events = false;        ///< locate contact onset/release (δ = 0) with root finding
   LinearSolver linear_solver = LinearSolver::Klu;
+  long lsetup_frequency = 1;       ///< klu_reduced: ARKStepSetLSetupFrequency; > 1 with the restarted Newton test
   TermMask implicit_terms = kDefaultImplicitTerms;
   bool post_step_truncation = false;  ///< ARKODE: apply E13a in the post-step hook (voids error control)
 };

@@ -218,6 +218,11 @@ std::vector<ConfigKey> make_schema() {
              "complement on the velocities and spins (`klu_reduced`: x and ζ eliminated exactly, contacts not in "
              "force dropped; integrators/reduced_klu.hpp), or matrix-free Krylov (`spgmr`)",
              {"klu", "klu_reduced", "spgmr"}, DEM_FIELD(integrator.linear_solver)),
+      key("integrator.lsetup_frequency", "steps", kAtLeastOne, "",
+          "`klu_reduced` only: steps between refreshes of the Newton matrix I − γJ (ARKStepSetLSetupFrequency); "
+          "above 1 the Newton test restarts its convergence-rate estimate at every stage (arkode_linear_solver.cpp), "
+          "which makes the reuse safe",
+          DEM_FIELD(integrator.lsetup_frequency)),
       implicit_terms_key(),
       key("integrator.post_step_truncation", "–", kAny, "",
           "ARKODE: apply E13a after each step (voids error control; the default is E13b)",

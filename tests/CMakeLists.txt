@@ -35,6 +35,7 @@ foreach(folder src models integrators app regression robustness)
   endforeach()
 endforeach()
 
-# The pile-convergence study takes ~40 s in Release and ~2 min under the sanitizers; `ctest -LE slow` skips it
+# The pile-convergence study takes ~40 s in Release and ~2 min under the sanitizers, the reduced-KLU comparison
+# ~30 s (mostly the full KLU and the tight reference on the 3D compressed pile); `ctest -LE slow` skips them
 # (.ci/sanitize with DEM_SANITIZE_FAST=1).
-set_property(TEST test_arkode_dem APPEND PROPERTY LABELS slow)
+set_property(TEST test_arkode_dem test_reduced_klu APPEND PROPERTY LABELS slow)

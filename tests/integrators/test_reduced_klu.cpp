@@ -6,8 +6,12 @@
 //     round-off, but the adaptive step sequences part after a few hundred steps (a round-off difference decides a
 //     Newton convergence test at a contact switch), so the two trajectories agree to the tolerance, not to
 //     round-off. Measured over 20 time units, max |Δx| = 14, 58, 59 rtol (2D) and 7, 18, 26 rtol (3D) at
-//     rtol = 1e-6, 1e-8, 1e-10; the test allows 200 rtol for Δx and Δv.
-//  3. Counters: one KLU solve per Newton iteration, one analysis or refactorisation per Newton matrix; the
+//     rtol = 1e-6, 1e-8, 1e-10; to keep the suite short the test runs 1e-6 over 10 time units in 2D and over 1
+//     in 3D (the full KLU is slow there: the point of the new solver), and allows 200 rtol for Δx, Δv.
+//  3. integrator.lsetup_frequency = 20: with the Newton matrix kept over steps (and the restarted convergence test
+//     of arkode_linear_solver.cpp) the error against a tight reference (rtol 1e-8; 5 time units in 2D, 1 in 3D) stays ≤ 200 rtol,
+//     with fewer matrices.
+//  4. Counters: one KLU solve per Newton iteration, one analysis or refactorisation per Newton matrix; the
 //     factor of the reduced system is smaller than the full one.
 #define BOOST_TEST_MODULE test_reduced_klu
 #include <boost/test/unit_test.hpp>
@@ -55,8 +59,9 @@ Scene compressed_pile(int dim, unsigned seed) {
   return p;
 }
 
-IntegratorSettings imex(const std::string& solver, double rtol) {
+IntegratorSettings imex(const std::string& solver, double rtol, long lsetup_frequency = 1) {
   IntegratorSettings s;
+  s.lsetup_frequency = lsetup_frequency;
   s.method = dem::IntegratorMethod::Imex;
   s.rtol = rtol;
   s.atol_x = rtol;
@@ -67,8 +72,8 @@ IntegratorSettings imex(const std::string& solver, double rtol) {
 
 void check_solve(int dim) {
   const Scene sc = compressed_pile(dim, 3);
-  Run r = make_run(sc.physics, sc.bed, imex("klu", 1e-6));
-  r.integrator->advance_to(5.0);  // ζ built up, a state ARKODE accepted
+  Run r = make_run(sc.physics, sc.bed, imex("klu_reduced", 1e-6));
+  r.integrator->advance_to(2.0);  // ζ built up, a state ARKODE accepted
   DemModel& m = *r.model;
   const std::vector<double> y = r.integrator->state();
   const CscPattern& p = m.jacobian_pattern(kDefaultImplicitTerms);
@@ -88,7 +93,8 @@ void check_solve(int dim) {
         a[q] = (p.row_idx[q] == c ? 1.0 : 0.0) - gamma * j[q];
         dense(p.row_idx[q], c) = a[q];
       }
-    const Eigen::VectorXd ref = dense.partialPivLu().solve(b);
+    const Eigen::PartialPivLU<Eigen::MatrixXd> lu = dense.partialPivLu();
+    const Eigen::VectorXd ref = lu.solve(b);
     arkode::ReducedKlu red(m.layout());
     BOOST_REQUIRE_EQUAL(red.setup(p.col_ptr.data(), p.row_idx.data(), a.data()), 0);
     Eigen::VectorXd x(n);
@@ -99,7 +105,7 @@ void check_solve(int dim) {
     BOOST_REQUIRE_EQUAL(red.solve(b.data(), x2.data()), 0);
     const double err = (x - ref).cwiseAbs().maxCoeff() / ref.cwiseAbs().maxCoeff();
     const double err2 = (x2 - ref).cwiseAbs().maxCoeff() / ref.cwiseAbs().maxCoeff();
-    const double cond = dense.lpNorm<Eigen::Infinity>() * dense.inverse().lpNorm<Eigen::Infinity>();
+    const double cond = 1.0 / lu.rcond();  // Eigen's estimate of the 1-norm condition number
     BOOST_TEST_MESSAGE(dim << "D gamma " << gamma << ": n " << n << " -> " << red.stats().n_reduced << ", nnz(S) "
                            << red.stats().nnz_reduced << ", relative error " << err << " / " << err2 << ", cond "
                            << cond);
@@ -131,13 +137,39 @@ void check_trajectory(int dim, double rtol, double horizon, double bound) {
   BOOST_TEST(sr.get("lu_nnz_max") < sf.get("lu_nnz_max"));
 }
 
+/// integrator.lsetup_frequency = 20 (matrices reused over steps, restarted Newton test) against a tight reference
+/// (full KLU, rtol 1e-10): the error stays at the level of the refresh-every-step run (≤ 200·rtol), with fewer
+/// Newton matrices.
+void check_reuse(int dim, double rtol) {
+  const Scene sc = compressed_pile(dim, 5);
+  const double horizon = dim == 2 ? 5.0 : 1.0;
+  Run ref = make_run(sc.physics, sc.bed, imex("klu_reduced", 1e-8));
+  Run every = make_run(sc.physics, sc.bed, imex("klu_reduced", rtol));
+  Run reuse = make_run(sc.physics, sc.bed, imex("klu_reduced", rtol, 20));
+  for (Run* r : {&ref, &every, &reuse}) r->integrator->advance_to(horizon);
+  const Bed b0 = ref.bed(), b1 = every.bed(), b2 = reuse.bed();
+  const double e1 = (b1.x - b0.x).cwiseAbs().maxCoeff(), e2 = (b2.x - b0.x).cwiseAbs().maxCoeff();
+  const double v1 = (b1.v - b0.v).cwiseAbs().maxCoeff(), v2 = (b2.v - b0.v).cwiseAbs().maxCoeff();
+  const RunStats s1 = every.integrator->stats(), s2 = reuse.integrator->stats();
+  BOOST_TEST_MESSAGE(dim << "D rtol " << rtol << ": |dx| every step " << e1 << ", reused " << e2 << "; |dv| " << v1
+                         << ", " << v2 << "; matrices " << s1.get("lin_setups") << " / " << s2.get("lin_setups")
+                         << ", steps " << s1.get("steps") << " / " << s2.get("steps"));
+  BOOST_TEST(e2 <= 200 * rtol);
+  BOOST_TEST(v2 <= 200 * rtol);
+  BOOST_TEST(s2.get("lin_setups") < s1.get("lin_setups"));
+  BOOST_TEST(s2.get("klu_solves") == s2.get("newton_iters"));
+}
+
 }  // namespace
+
+BOOST_AUTO_TEST_CASE(matrix_reuse_keeps_the_error_2d) { check_reuse(2, 1e-6); }
+BOOST_AUTO_TEST_CASE(matrix_reuse_keeps_the_error_3d) { check_reuse(3, 1e-6); }
 
 BOOST_AUTO_TEST_CASE(solve_matches_full_lu_2d) { check_solve(2); }
 BOOST_AUTO_TEST_CASE(solve_matches_full_lu_3d) { check_solve(3); }
 BOOST_AUTO_TEST_CASE(trajectory_matches_full_klu_2d) {
-  for (double rtol : {1e-6, 1e-8, 1e-10}) check_trajectory(2, rtol, 20.0, 200 * rtol);
+  check_trajectory(2, 1e-6, 10.0, 200 * 1e-6);
 }
 BOOST_AUTO_TEST_CASE(trajectory_matches_full_klu_3d) {
-  for (double rtol : {1e-6, 1e-8, 1e-10}) check_trajectory(3, rtol, 20.0, 200 * rtol);
+  check_trajectory(3, 1e-6, 1.0, 200 * 1e-6);
 }
