@@ -60,7 +60,7 @@ struct IntegratorSettings {
   long max_steps = 100000000;      ///< per advance call
   bool fixed_step = false;         ///< ARKODE fixed-step mode with step dt
   bool root_events = false;        ///< locate contact onset/release (δ = 0) with root finding
-  LinearSolver linear_solver = LinearSolver::Klu;
+  LinearSolver linear_solver = LinearSolver::KluReduced;
   long lsetup_frequency = 1;       ///< klu_reduced: ARKStepSetLSetupFrequency; > 1 with the restarted Newton test
   TermMask implicit_terms = kDefaultImplicitTerms;
   bool post_step_truncation = false;  ///< ARKODE: apply E13a in the post-step hook (voids error control)
