@@ -1,0 +1,65 @@
+#!/usr/bin/env python3
+"""The long-settle cost chart (issues 8 and 10): wall time per run of benchmarks/long_settle.sh, one panel per
+scene, Verlet (black) and the ARKODE settings (orange: IMEX, green: DIRK), each bar labelled with its final
+observables (contacts + plate contacts, |v|max) so that agreement with Verlet can be read beside the cost.
+
+    plot_long_settle.py CSV PNG        (e.g. benchmarks/results/long_settle_quick.csv)"""
+import csv
+import sys
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+SCENES = {"a": "(a) 2D from P0, t = 0 → 1e4", "b": "(b) 3D from P0, t = 0 → 2e3",
+          "c": "(c) 2D creep tail, t = 1e6 → 1.02e6"}
+
+
+def label(row):
+    run = row["run"][2:]
+    integ = row["integrator"]
+    if integ == "verlet":
+        return "Verlet t_c/50 " + run.replace("verlet", "").strip("_")
+    method, rest = integ.split(":", 1)
+    table = rest.split("/")[0].replace("ARKODE_", "").replace("_DIRK", "")
+    parts = run.split("_")
+    # rtol 1e-4 unless the run name says otherwise; long_settle.sh's "imex" setting (runs imex_s<seed>) is 1e-5
+    default = "1e-5" if run.startswith("imex_s") else "1e-4"
+    rtol = next((p.replace("rtol", "") for p in parts if p.startswith("rtol") or p.startswith("1e")), default)
+    extra = [p.replace("lsetup", "lsetup_frequency ") for p in parts if p.startswith("lsetup") or p.startswith("run")]
+    return f"{method} {table} rtol {rtol} " + " ".join(extra)
+
+
+def main():
+    rows = list(csv.DictReader(open(sys.argv[1])))
+    fig, axes = plt.subplots(3, 1, figsize=(11, 11), gridspec_kw=dict(height_ratios=[5, 4, 13]))
+    for ax, (key, title) in zip(axes, SCENES.items()):
+        rs = [r for r in rows if r["run"].startswith(key + "_")]
+        rs.sort(key=lambda r: (r["integrator"] != "verlet", float(r["wall_s"])))
+        y = list(range(len(rs)))[::-1]
+        colours = ["black" if r["integrator"] == "verlet" else
+                   ("tab:orange" if r["integrator"].startswith("imex") else "tab:green") for r in rs]
+        walls = [float(r["wall_s"]) for r in rs]
+        ax.barh(y, walls, color=colours, height=0.7)
+        ax.set_yticks(y)
+        ax.set_yticklabels([label(r) for r in rs], fontsize=8)
+        ax.set_xscale("log")
+        ax.set_xlim(min(walls) / 2, max(walls) * 40)
+        for yi, r, w in zip(y, rs, walls):
+            ax.text(w * 1.1, yi, f"{w:.3g} s · {r['contacts']}+{r['plate_contacts']} contacts · "
+                                 f"|v|max {float(r['v_max']):.3e} · {r['steps']} steps", va="center", fontsize=7)
+        verlet = [float(r["wall_s"]) for r in rs if r["integrator"] == "verlet"]
+        if verlet:
+            ax.axvline(min(verlet), color="black", lw=0.8, ls=":")
+        ax.set_title(title, fontsize=10, loc="left")
+        ax.grid(True, axis="x", which="major", alpha=0.3)
+    axes[-1].set_xlabel("wall time [s], one run each (loaded 2-core machine); dotted: fastest Verlet run")
+    fig.suptitle("Long settles: cost per method with the final state beside it (benchmarks/long_settle.sh quick)",
+                 fontsize=11)
+    fig.tight_layout()
+    fig.savefig(sys.argv[2], dpi=110)
+
+
+if __name__ == "__main__":
+    main()
