@@ -45,6 +45,8 @@ def flow_points(scene, mode):
         pts += [dict(method="erk", table=t, rtol=r) for r in (1e-4, 1e-6, 1e-8)]
     implicit = (1e-4, 1e-6) if scene == "flow2d" else (1e-4,)  # 3D: one point (seconds per step, issue 10)
     pts += [dict(method="imex", table="ARK436L2SA", rtol=r) for r in implicit]
+    # the same with the reduced solve (integrators/reduced_klu.hpp, issue 10): same Newton iterates, cheaper
+    pts += [dict(method="imex", table="ARK436L2SA", rtol=r, linsol="klu_reduced") for r in (1e-4, 1e-6)]
     # no DIRK: it puts every term in f_I, and the fluid forcing has no Jacobian (it depends on x through φ_i),
     # so the KLU setup refuses flow scenes (ConfigError; test_arkode_closed_forms r6_drag checks it)
     if mode == "quick":

@@ -5,7 +5,7 @@
 
 wp_<scene>.png: error vs RHS evaluations, error vs wall time (and the secondary error vs RHS evaluations),
 log-log; Verlet (E13a) as the black reference line; one colour per method family, one marker per table;
-dashed = root events or SPGMR; failed points as x on the top edge (reason in the CSV); points within 100x
+dashed = root events, SPGMR or the reduced KLU; failed points as x on the top edge (reason in the CSV); points within 100x
 of the reference disagreement are dropped (counted in the title).
 stability_<scene>.png: status of every fixed step (dt/t_c) and loose rtol."""
 import csv
@@ -67,6 +67,8 @@ def series_label(k):
         lab += " +roots"
     if ls == "spgmr":
         lab += " SPGMR"
+    if ls == "klu_reduced":
+        lab += " reduced KLU"
     return lab
 
 
@@ -106,7 +108,7 @@ def wp_chart(path):
             good.sort()
             if not good:
                 continue
-            ls_style = "--" if (roots == "1" or ls == "spgmr") else "-"
+            ls_style = "--" if (roots == "1" or ls in ("spgmr", "klu_reduced")) else "-"
             lw = 2.2 if m == "verlet" else 1.2
             h, = ax.plot([g[1] for g in good], [g[2] for g in good], ls_style, color=FAMILY_COLOUR.get(m, "red"),
                          marker=TABLE_MARKER.get(t, "o"), ms=6, lw=lw, mfc="none" if ls_style == "--" else None,
