@@ -3,7 +3,7 @@
 # time (the machine is shared), each under `timeout`:
 #   a  2D N = 800 from P0 (velocity noise 1e-3, seed s) settling in fluid at rest to S(1e-10) or the cap
 #   b  the same in 3D (rotational drag on: fluid.rotational_drag = "auto")
-#   c  the creep tail: a settled 2D bed (BED2D, default the t = 1e6 bed of benchmarks/time_to_rest.sh) continued
+#   c  the creep tail: a settled 2D bed (BED2D, default data/beds/settled_2d.h5, t = 1e6) continued
 #      for SPAN_C time units or to S(1e-10)
 # Every run writes <out>/<scene>_<method>[_s<seed>].txt (demark's summary); benchmarks/long_settle_table.py turns
 # them into <out>/long_settle.csv (t reached, at rest, wall, counters, contacts, H, φ, largest overlap, |v|max).
@@ -18,7 +18,7 @@ build=${1:-build}
 demark=$build/src/app/demark
 out=${2:-runs/long_settle}
 mode=${3:-quick}
-bed2d=${4:-runs/rest/unvibrated_2d.h5}
+bed2d=${4:-data/beds/settled_2d.h5}
 case $mode in
   quick) cap=1e4; span_c=2e4; limit=3600 ;;
   full) cap=2e5; span_c=1e6; limit=36000 ;;
@@ -30,7 +30,7 @@ read -r -a scenes <<< "${SCENES:-a b c}"
 mkdir -p "$out"
 
 # the settings compared (name: --set ...), default atols, S tested every 100 time units. The ARKODE settings are the
-# best found on scene c (benchmarks/results/long_settle.md): the 8-stage ARK548L2SAb pair, klu_reduced; imex436 is
+# best found on scene c (README "Implicit stepping"): the 8-stage ARK548L2SAb pair, klu_reduced; imex436 is
 # the landed default pair for reference.
 declare -A methods=(
   [verlet]="--set integrator.method=verlet"
