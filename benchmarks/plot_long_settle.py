@@ -12,8 +12,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-SCENES = {"a": "(a) 2D from P0, t = 0 → 1e4", "b": "(b) 3D from P0, t = 0 → 2e3",
-          "c": "(c) 2D creep tail, t = 1e6 → 1.02e6"}
+SCENES = {"a": "(a) 2D from P0", "b": "(b) 3D from P0", "c": "(c) 2D creep tail from t = 1e6"}
 
 
 def label(row):
@@ -33,9 +32,14 @@ def label(row):
 
 def main():
     rows = list(csv.DictReader(open(sys.argv[1])))
-    fig, axes = plt.subplots(3, 1, figsize=(11, 11), gridspec_kw=dict(height_ratios=[5, 4, 13]))
-    for ax, (key, title) in zip(axes, SCENES.items()):
+    present = [k for k in SCENES if any(r["run"].startswith(k + "_") for r in rows)]
+    counts = [sum(r["run"].startswith(k + "_") for r in rows) for k in present]
+    fig, axes = plt.subplots(len(present), 1, figsize=(11, 1.4 + 0.42 * sum(counts) + 0.7 * len(present)),
+                             gridspec_kw=dict(height_ratios=[c + 1 for c in counts]), squeeze=False)
+    for ax, key in zip(axes[:, 0], present):
         rs = [r for r in rows if r["run"].startswith(key + "_")]
+        t_end = max(float(r["t_reached"]) for r in rs)
+        title = f"{SCENES[key]}, to t = {t_end:.6g}"
         rs.sort(key=lambda r: (r["integrator"] != "verlet", float(r["wall_s"])))
         y = list(range(len(rs)))[::-1]
         colours = ["black" if r["integrator"] == "verlet" else
@@ -54,10 +58,10 @@ def main():
             ax.axvline(min(verlet), color="black", lw=0.8, ls=":")
         ax.set_title(title, fontsize=10, loc="left")
         ax.grid(True, axis="x", which="major", alpha=0.3)
-    axes[-1].set_xlabel("wall time [s], one run each (loaded 2-core machine); dotted: fastest Verlet run")
-    fig.suptitle("Long settles: cost per method with the final state beside it (benchmarks/long_settle.sh quick)",
+    axes[-1, 0].set_xlabel("wall time [s], one run each (loaded 2-core machine); dotted: fastest Verlet run")
+    fig.suptitle(f"Long settles: cost per method with the final state beside it ({sys.argv[1].split('/')[-1]})",
                  fontsize=11)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 0.97))
     fig.savefig(sys.argv[2], dpi=110)
 
 
