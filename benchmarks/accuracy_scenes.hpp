@@ -54,7 +54,59 @@ struct Scene {
   bool reference_primary = false;  ///< err1 against a reference trajectory, err2 from closed_form (R5)
   double ke_slack = 1e-6;       ///< "blow-up" = kinetic energy above 10× its start + ke_slack
   std::string err1_name, err2_name;
+  /// err2 against a reference trajectory (scenes without a closed form; R5 uses closed_form's err2 instead)
+  std::function<double(const Trajectory& a, const Trajectory& ref)> reference_err2;
 };
+
+inline double kinetic_energy(const Bed& b) {
+  double e = 0;
+  for (Eigen::Index i = 0; i < b.n_grains(); ++i)
+    e += 0.5 * b.mass[i] * b.v.col(i).squaredNorm() + 0.5 * b.inertia[i] * b.w.col(i).squaredNorm();
+  return e;
+}
+
+// ---- secondary errors against a reference, at the last output ----
+
+/// the final (v, aω) of every grain relative to its norm (a = 0.5, the small grain's radius)
+inline double final_velocity_error(const Trajectory& a, const Trajectory& ref) {
+  const Eigen::Index last = ref.x.rows() - 1;
+  Eigen::VectorXd u(a.v.cols() + a.w.cols()), uref(u.size());
+  u << a.v.row(last).transpose(), 0.5 * a.w.row(last).transpose();
+  uref << ref.v.row(last).transpose(), 0.5 * ref.w.row(last).transpose();
+  return (u - uref).norm() / uref.norm();
+}
+
+/// the final kinetic energy of `bed`'s grains (masses and inertias from it), relative
+inline auto final_kinetic_energy_error(const Bed& bed) {
+  return [bed](const Trajectory& a, const Trajectory& ref) {
+    const Eigen::Index last = ref.x.rows() - 1;
+    auto ke = [&](const Trajectory& t) {
+      Bed b = bed;
+      const int d = b.dim, sd = b.spin_dim();
+      for (Eigen::Index i = 0; i < b.n_grains(); ++i) {
+        for (int c = 0; c < d; ++c) b.v(c, i) = t.v(last, d * i + c);
+        for (int c = 0; c < sd; ++c) b.w(c, i) = t.w(last, sd * i + c);
+      }
+      return kinetic_energy(b);
+    };
+    const double kr = ke(ref);
+    return std::abs(ke(a) - kr) / kr;
+  };
+}
+
+/// ⟨u_g⟩, the final mean grain velocity along x (the flow direction, α = 0), relative
+inline auto final_mean_flow_velocity_error(int dim) {
+  return [dim](const Trajectory& a, const Trajectory& ref) {
+    const Eigen::Index last = ref.x.rows() - 1, n = ref.v.cols() / dim;
+    auto mean_ux = [&](const Trajectory& t) {
+      double u = 0;
+      for (Eigen::Index i = 0; i < n; ++i) u += t.v(last, dim * i);
+      return u / static_cast<double>(n);
+    };
+    const double ur = mean_ux(ref);
+    return std::abs(mean_ux(a) - ur) / std::abs(ur);
+  };
+}
 
 // ---- closed-form helpers (MODEL.md E30, E31, E44–E46: test::HeadOn in tests/test_support.hpp) ----
 
@@ -202,6 +254,7 @@ inline Scene oblique() {
   s.outputs = grid_times(0, 20.0);
   s.err1_name = "pos_rms_max";
   s.err2_name = "final_vel_rel";
+  s.reference_err2 = final_velocity_error;
   return s;
 }
 
@@ -219,6 +272,7 @@ inline Scene pile_scene(int dim, double mu) {
   for (int k = 1; k <= 14; ++k) s.outputs.push_back(k * kTc);
   s.err1_name = "pos_rms_max";
   s.err2_name = "final_ke_rel";
+  s.reference_err2 = final_kinetic_energy_error(s.bed);
   return s;
 }
 
@@ -246,6 +300,7 @@ inline Scene flow_scene(int dim) {
   s.ke_slack = 10 * 0.5 * mass * vf * vf;  // the flow may bring every grain up to v_f0
   s.err1_name = "pos_rms_max";
   s.err2_name = "final_ug_rel";
+  s.reference_err2 = final_mean_flow_velocity_error(dim);
   return s;
 }
 
@@ -293,13 +348,6 @@ inline double max_overlap(const Bed& b, double box) {
     }
   }
   return m;
-}
-
-inline double kinetic_energy(const Bed& b) {
-  double e = 0;
-  for (Eigen::Index i = 0; i < b.n_grains(); ++i)
-    e += 0.5 * b.mass[i] * b.v.col(i).squaredNorm() + 0.5 * b.inertia[i] * b.w.col(i).squaredNorm();
-  return e;
 }
 
 inline std::string classify(const std::string& what) {
@@ -376,38 +424,10 @@ inline double position_error(const Trajectory& a, const Trajectory& ref, int dim
   return e;
 }
 
-/// Secondary error against a reference: oblique → final (v, aω) of every grain relative to its norm; piles →
-/// final kinetic energy relative.
+/// Secondary error against a reference: the scene's reference_err2, or for R5 the difference of closed_form's err2.
 inline double secondary_error(const Scene& sc, const Trajectory& a, const Trajectory& ref) {
   if (sc.reference_primary) return std::abs(sc.closed_form(a).second - sc.closed_form(ref).second);
-  const Eigen::Index last = ref.x.rows() - 1;
-  if (sc.name == "oblique") {
-    Eigen::VectorXd u(a.v.cols() + a.w.cols()), uref(u.size());
-    u << a.v.row(last).transpose(), 0.5 * a.w.row(last).transpose();  // a ≈ 0.5 (small grain's radius)
-    uref << ref.v.row(last).transpose(), 0.5 * ref.w.row(last).transpose();
-    return (u - uref).norm() / uref.norm();
-  }
-  if (sc.name.rfind("flow", 0) == 0) {  // ⟨u_g⟩ along x (the flow direction, α = 0)
-    const int d = sc.bed.dim;
-    auto mean_ux = [&](const Trajectory& t) {
-      double u = 0;
-      for (Eigen::Index i = 0; i < sc.bed.n_grains(); ++i) u += t.v(last, d * i);
-      return u / static_cast<double>(sc.bed.n_grains());
-    };
-    const double ur = mean_ux(ref);
-    return std::abs(mean_ux(a) - ur) / std::abs(ur);
-  }
-  auto ke = [&](const Trajectory& t) {
-    Bed b = sc.bed;
-    const int d = b.dim, sd = b.spin_dim();
-    for (Eigen::Index i = 0; i < b.n_grains(); ++i) {
-      for (int c = 0; c < d; ++c) b.v(c, i) = t.v(last, d * i + c);
-      for (int c = 0; c < sd; ++c) b.w(c, i) = t.w(last, sd * i + c);
-    }
-    return kinetic_energy(b);
-  };
-  const double kr = ke(ref);
-  return std::abs(ke(a) - kr) / kr;
+  return sc.reference_err2(a, ref);
 }
 
 /// (primary, secondary) error of a trajectory: closed form, or against ref.

@@ -388,6 +388,14 @@ std::vector<std::string> config_keys() {
 namespace {
 /// `names[i]` of the enum value i of a Choice key
 const char* choice_name(const char* dotted, std::size_t i) { return find_config_key(dotted)->choices.at(i).c_str(); }
+/// the enum value (index) of a name of a Choice key; ConfigError naming the key if there is none
+std::size_t choice_index(const char* dotted, const std::string& name) {
+  const std::vector<std::string>& names = find_config_key(dotted)->choices;
+  const auto it = std::find(names.begin(), names.end(), name);
+  if (it == names.end())
+    throw ConfigError(error_message("key '", dotted, "' = ", toml_quote(name), ": must be one of: ", join(names)));
+  return static_cast<std::size_t>(it - names.begin());
+}
 
 /// characters (not bytes) of UTF-8 text
 std::size_t utf8_length(const std::string& s) {
@@ -447,20 +455,10 @@ const char* linear_solver_name(LinearSolver solver) {
   return choice_name("integrator.linear_solver", static_cast<std::size_t>(solver));
 }
 IntegratorMethod method_named(const std::string& name) {
-  const std::vector<std::string>& names = find_config_key("integrator.method")->choices;
-  const auto it = std::find(names.begin(), names.end(), name);
-  if (it == names.end())
-    throw ConfigError(error_message("key 'integrator.method' = ", toml_quote(name), ": must be one of: ", join(names)));
-  return static_cast<IntegratorMethod>(it - names.begin());
+  return static_cast<IntegratorMethod>(choice_index("integrator.method", name));
 }
-
 LinearSolver linear_solver_named(const std::string& name) {
-  const std::vector<std::string>& names = find_config_key("integrator.linear_solver")->choices;
-  const auto it = std::find(names.begin(), names.end(), name);
-  if (it == names.end())
-    throw ConfigError(error_message("key 'integrator.linear_solver' = ", toml_quote(name), ": must be one of: ",
-                                    join(names)));
-  return static_cast<LinearSolver>(it - names.begin());
+  return static_cast<LinearSolver>(choice_index("integrator.linear_solver", name));
 }
 
 std::string default_config_text() {

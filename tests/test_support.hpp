@@ -120,6 +120,33 @@ inline Bed pile(int dim, unsigned seed, int n_grains = 50) {
   return b;
 }
 
+/// 50 small grains on a lattice of spacing σ − 1e-3 (every lattice neighbour in contact), the bottom layer on the
+/// plate, every other top grain lifted by 0.05 (separated slots), positions jittered by ±2e-4, random v (±1e-2)
+/// and ω (±0.1): 10 × 5 in 2D, 5 × 5 × 2 in 3D; *box_length = the periodic length, one row of sites. With
+/// one_fixed, the bottom grain at site (2, 1) is fixed (at rest). Draws from rng grain by grain.
+inline Bed compressed_lattice_pile(int dim, std::mt19937& rng, bool one_fixed, double* box_length) {
+  std::uniform_real_distribution<double> jitter(-2e-4, 2e-4), vel(-1e-2, 1e-2);
+  const double s = 1.0 - 1e-3;
+  const int nx = dim == 2 ? 10 : 5, ny = dim == 2 ? 1 : 5, nz = dim == 2 ? 5 : 2;
+  *box_length = nx * s;
+  Bed bed = empty_bed(dim);
+  for (int kz = 0; kz < nz; ++kz)
+    for (int ky = 0; ky < ny; ++ky)
+      for (int kx = 0; kx < nx; ++kx) {
+        Eigen::VectorXd x(dim), v(dim);
+        x[0] = (kx + 0.5) * s + jitter(rng);
+        if (dim == 3) x[1] = (ky + 0.5) * s + jitter(rng);
+        x[dim - 1] = 0.5 - 1e-3 + kz * s + jitter(rng);
+        if (kz == nz - 1 && (kx + ky) % 2 == 1) x[dim - 1] += 0.05;  // separated slots
+        for (int a = 0; a < dim; ++a) v[a] = vel(rng);
+        const bool fixed = one_fixed && kz == 0 && kx == 2 && ky == 1 % ny;
+        const Eigen::Index g = add_grain(bed, 1.0, x, fixed ? Eigen::VectorXd(Eigen::VectorXd::Zero(dim)) : v, fixed);
+        if (!fixed)
+          for (int a = 0; a < bed.spin_dim(); ++a) bed.w(a, g) = 10.0 * vel(rng);
+      }
+  return bed;
+}
+
 /// R1 closed form (MODEL.md E30, E31, E44–E46) for reduced mass m_ij and stiffness K, computed here from E10
 /// directly (not through ContactParams::dashpot, so the tests check it). Shared by the tests and benchmarks.
 struct HeadOn {

@@ -29,8 +29,7 @@ using namespace dem::test;
 
 namespace {
 
-/// 50 grains on a lattice of spacing σ − 1e-3 (every lattice neighbour in contact), bottom layer on the plate,
-/// every other top grain lifted by 0.05 (open slots), random v and ω: 10 × 5 in 2D, 5 × 5 × 2 in 3D.
+/// test::compressed_lattice_pile (no fixed grain) with the physics of the integrator-agreement piles.
 struct Scene {
   PhysicsParams physics;
   Bed bed;
@@ -39,23 +38,7 @@ Scene compressed_pile(int dim, unsigned seed) {
   Scene p;
   p.physics = pile_physics(dim);
   std::mt19937 rng(seed);
-  std::uniform_real_distribution<double> jitter(-2e-4, 2e-4), vel(-1e-2, 1e-2);
-  const double s = 1.0 - 1e-3;
-  const int nx = dim == 2 ? 10 : 5, ny = dim == 2 ? 1 : 5, nz = dim == 2 ? 5 : 2;
-  p.physics.box_length = nx * s;
-  p.bed = empty_bed(dim);
-  for (int kz = 0; kz < nz; ++kz)
-    for (int ky = 0; ky < ny; ++ky)
-      for (int kx = 0; kx < nx; ++kx) {
-        Eigen::VectorXd x(dim), v(dim);
-        x[0] = (kx + 0.5) * s + jitter(rng);
-        if (dim == 3) x[1] = (ky + 0.5) * s + jitter(rng);
-        x[dim - 1] = 0.5 - 1e-3 + kz * s + jitter(rng);
-        if (kz == nz - 1 && (kx + ky) % 2 == 1) x[dim - 1] += 0.05;
-        for (int a = 0; a < dim; ++a) v[a] = vel(rng);
-        const Eigen::Index g = add_grain(p.bed, 1.0, x, v, false);
-        for (int a = 0; a < p.bed.spin_dim(); ++a) p.bed.w(a, g) = 10.0 * vel(rng);
-      }
+  p.bed = compressed_lattice_pile(dim, rng, false, &p.physics.box_length);
   return p;
 }
 

@@ -55,25 +55,7 @@ Pile make_pile(int dim, std::mt19937& rng, double shields = 0.0, RotationalDrag 
   p.physics.fluid.viscosity = 0.1;
   p.physics.fluid.shields = shields;
   p.physics.contact.friction = 1.0;
-  const double s = 1.0 - 1e-3;
-  const int nx = dim == 2 ? 10 : 5, ny = dim == 2 ? 1 : 5, nz = dim == 2 ? 5 : 2;
-  p.physics.box_length = nx * s;
-  p.bed = empty_bed(dim);
-  std::uniform_real_distribution<double> jitter(-2e-4, 2e-4), vel(-1e-2, 1e-2);
-  for (int kz = 0; kz < nz; ++kz)
-    for (int ky = 0; ky < ny; ++ky)
-      for (int kx = 0; kx < nx; ++kx) {
-        Eigen::VectorXd x(dim), v(dim);
-        x[0] = (kx + 0.5) * s + jitter(rng);
-        if (dim == 3) x[1] = (ky + 0.5) * s + jitter(rng);
-        x[dim - 1] = 0.5 - 1e-3 + kz * s + jitter(rng);
-        if (kz == nz - 1 && (kx + ky) % 2 == 1) x[dim - 1] += 0.05;  // separated slots
-        for (int a = 0; a < dim; ++a) v[a] = vel(rng);
-        const bool fixed = kz == 0 && kx == 2 && ky == 1 % ny;
-        const Eigen::Index g = add_grain(p.bed, 1.0, x, fixed ? Eigen::VectorXd(Eigen::VectorXd::Zero(dim)) : v, fixed);
-        if (!fixed)
-          for (int a = 0; a < p.bed.spin_dim(); ++a) p.bed.w(a, g) = 10.0 * vel(rng);
-      }
+  p.bed = compressed_lattice_pile(dim, rng, true, &p.physics.box_length);
   return p;
 }
 
