@@ -24,6 +24,26 @@ import h5py
 import numpy as np
 
 
+def write_data(path, title, dim, box, atoms):
+    """A LAMMPS data file for atom_style sphere (density 1; masses set in the input): box = [L_x, L_y, z_top] in
+    3D or [L_x, y_top] in 2D (LAMMPS's x-y plane, z in [-0.5, 0.5]), periodic from 0, the wall side from -1;
+    atoms = [(type, diameter, x[3], v[3], w[3])] in LAMMPS's frame. Shared with data/lammps/make_references.py."""
+    with open(path, "w") as d:
+        d.write(f"{title}\n\n")
+        d.write(f"{len(atoms)} atoms\n2 atom types\n\n")
+        d.write(f"0 {box[0]!r} xlo xhi\n")
+        if dim == 3:
+            d.write(f"0 {box[1]!r} ylo yhi\n-1.0 {box[2]!r} zlo zhi\n\n")
+        else:
+            d.write(f"-1.0 {box[1]!r} ylo yhi\n-0.5 0.5 zlo zhi\n\n")
+        d.write("Atoms # sphere\n\n")
+        for i, (t, diameter, x, _, _) in enumerate(atoms):  # id type diameter density x y z
+            d.write(f"{i + 1} {t} {diameter!r} 1.0 {x[0]!r} {x[1]!r} {x[2]!r}\n")
+        d.write("\nVelocities\n\n")
+        for i, (_, _, _, v, w) in enumerate(atoms):  # id vx vy vz wx wy wz
+            d.write(f"{i + 1} {v[0]!r} {v[1]!r} {v[2]!r} {w[0]!r} {w[1]!r} {w[2]!r}\n")
+
+
 def params_of(f):
     """Numeric parameters of the state file (/parameters attrs) and the config text."""
     p = {k: float(v) for k, v in f["parameters"].attrs.items() if k != "order"}
@@ -101,20 +121,10 @@ def main():
     masses = {t: sorted(set(mass[types == t].tolist())) for t in (1, 2)}
 
     os.makedirs(a.outdir, exist_ok=True)
-    with open(os.path.join(a.outdir, "bed.data"), "w") as d:
-        d.write(f"LAMMPS data file from {os.path.basename(a.state)} (demark, benchmarks/lammps_bed.py)\n\n")
-        d.write(f"{n} atoms\n2 atom types\n\n")
-        d.write(f"0 {L!r} xlo xhi\n")
-        if dim == 3:
-            d.write(f"0 {L!r} ylo yhi\n-1.0 {top!r} zlo zhi\n\n")
-        else:
-            d.write(f"-1.0 {top!r} ylo yhi\n-0.5 0.5 zlo zhi\n\n")
-        d.write("Atoms # sphere\n\n")
-        for i in range(n):  # id type diameter density x y z
-            d.write(f"{i + 1} {types[i]} {2.0 * radius[i]!r} 1.0 {X[i, 0]!r} {X[i, 1]!r} {X[i, 2]!r}\n")
-        d.write("\nVelocities\n\n")
-        for i in range(n):  # id vx vy vz wx wy wz
-            d.write(f"{i + 1} {V[i, 0]!r} {V[i, 1]!r} {V[i, 2]!r} {W[i, 0]!r} {W[i, 1]!r} {W[i, 2]!r}\n")
+    box = [L, L, top] if dim == 3 else [L, top]
+    write_data(os.path.join(a.outdir, "bed.data"),
+               f"LAMMPS data file from {os.path.basename(a.state)} (demark, benchmarks/lammps_bed.py)", dim, box,
+               [(types[i], 2.0 * radius[i], X[i], V[i], W[i]) for i in range(n)])
 
     lines = [
         f"# demark bed {os.path.basename(a.state)}: {n} grains, {dim}D, contact.convention = lammps, nu = 0",

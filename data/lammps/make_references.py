@@ -18,8 +18,12 @@ import argparse
 import math
 import os
 import subprocess
+import sys
 
 import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "benchmarks"))
+from lammps_bed import write_data  # noqa: E402  (the data-file writer, shared)
 
 KN, KT, E_N, G = 1.0, 1.0 / 3.0, 0.05, 1e-4
 GAMMA_N = -2.0 * math.log(E_N) / (math.pi * math.sqrt(0.5 / KN))
@@ -28,20 +32,8 @@ DT = math.pi * math.sqrt(0.5 / KN) / 50.0
 
 def write_scene(name, dim, box, grains, mu, steps, every):
     """grains: list of (sigma, x[3], v[3], w[3]) in LAMMPS's frame (2D: x–y plane, z = 0)."""
-    with open(f"{name}.data", "w") as d:
-        d.write(f"LAMMPS data file: {name} (data/lammps/make_references.py)\n\n")
-        d.write(f"{len(grains)} atoms\n2 atom types\n\n")
-        d.write(f"0 {box[0]!r} xlo xhi\n")
-        if dim == 3:
-            d.write(f"0 {box[1]!r} ylo yhi\n-1.0 {box[2]!r} zlo zhi\n\n")
-        else:
-            d.write(f"-1.0 {box[1]!r} ylo yhi\n-0.5 0.5 zlo zhi\n\n")
-        d.write("Atoms # sphere\n\n")
-        for i, (s, x, _, _) in enumerate(grains):
-            d.write(f"{i + 1} {1 if s == 1.0 else 2} {s!r} 1.0 {x[0]!r} {x[1]!r} {x[2]!r}\n")
-        d.write("\nVelocities\n\n")
-        for i, (_, _, v, w) in enumerate(grains):
-            d.write(f"{i + 1} {v[0]!r} {v[1]!r} {v[2]!r} {w[0]!r} {w[1]!r} {w[2]!r}\n")
+    write_data(f"{name}.data", f"LAMMPS data file: {name} (data/lammps/make_references.py)", dim, box,
+               [(1 if s == 1.0 else 2, s, x, v, w) for s, x, v, w in grains])
     sizes = sorted({s for s, _, _, _ in grains})
     lines = [f"# {name}: demark reference, contact.convention = lammps (data/lammps/make_references.py)",
              "units lj", f"dimension {dim}", "atom_style sphere",
