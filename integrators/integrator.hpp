@@ -29,6 +29,9 @@ class Integrator {
   virtual RunStats stats() const = 0;
 };
 
+/// Check the settings of an ARKODE method before a run needs them (ConfigError naming the key); Verlet: nothing.
+void check_integrator_settings(const IntegratorSettings& settings);
+
 /// Build the integrator named by settings.method for system, starting from (t0, y0).
 std::unique_ptr<Integrator> make_integrator(OdeSystem& system, const IntegratorSettings& settings,
                                             const NeighborSettings& neighbor, double t0, std::vector<double> y0);

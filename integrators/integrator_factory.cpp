@@ -1,8 +1,13 @@
 #include "arkode_integrator.hpp"
+#include "arkode_tables.hpp"
 #include "errors.hpp"
 #include "velocity_verlet.hpp"
 
 namespace dem {
+
+void check_integrator_settings(const IntegratorSettings& settings) {
+  if (!is_verlet(settings.method)) arkode::choose_method(settings);
+}
 
 std::unique_ptr<Integrator> make_integrator(OdeSystem& system, const IntegratorSettings& settings,
                                             const NeighborSettings& neighbor, double t0, std::vector<double> y0) {

@@ -280,6 +280,10 @@ SceneConfig parse_config(const std::string& text, const std::string& origin) {
               error_message("must be 0 (derived from the lattice) or > 2*(sigma_l + neighbor.skin) = ",
                             format_double(min_length), " for the minimum image"));
   }
+  if (cfg.integrator.handover_method != HandoverMethod::None && !is_verlet(cfg.integrator.method))
+    r.fail_key("integrator.handover_method", r.shown("integrator.handover_method", ""),
+               error_message("hands a Verlet run over to ARKODE: needs integrator.method = \"verlet\" or "
+                             "\"verlet_continuous\", not \"", method_name(cfg.integrator.method), "\""));
   if (fl.shields > 0) {
     require(fl.viscosity > 0, "fluid.shields", fl.shields,
               "flow needs viscosity > 0 (fluid.viscosity = " + format_double(fl.viscosity) + ")");
@@ -459,6 +463,18 @@ IntegratorMethod method_named(const std::string& name) {
 }
 LinearSolver linear_solver_named(const std::string& name) {
   return static_cast<LinearSolver>(choice_index("integrator.linear_solver", name));
+}
+
+IntegratorSettings handover_settings(const IntegratorSettings& s) {
+  IntegratorSettings h = s;
+  switch (s.handover_method) {
+    case HandoverMethod::None: break;
+    case HandoverMethod::Erk: h.method = IntegratorMethod::Erk; break;
+    case HandoverMethod::Imex: h.method = IntegratorMethod::Imex; break;
+    case HandoverMethod::Dirk: h.method = IntegratorMethod::Dirk; break;
+  }
+  h.handover_method = HandoverMethod::None;
+  return h;
 }
 
 std::string default_config_text() {

@@ -227,6 +227,15 @@ std::vector<ConfigKey> make_schema() {
       key("integrator.post_step_truncation", "–", kAny, "",
           "ARKODE: apply E13a after each step (voids error control; the default is E13b)",
           DEM_FIELD(integrator.post_step_truncation)),
+      choice("integrator.handover_method",
+             "Verlet only: hand the run over to this ARKODE method (with the integrator.* settings above) at the "
+             "first check with |v|max < `handover_speed` and the plate at rest, i.e. once the bed has stopped "
+             "colliding; `none` = Verlet to the end",
+             {"none", "erk", "imex", "dirk"}, DEM_FIELD(integrator.handover_method)),
+      key("integrator.handover_speed", "velocity", kPositive, "",
+          "the hand-over threshold on the largest grain speed (falling grains move at ~1e-4, a creeping bed at "
+          "1e-8–1e-6)",
+          DEM_FIELD(integrator.handover_speed)),
       // [neighbor]
       key("neighbor.skin", "σ_s", kPositive, "", "neighbour-list skin; slots cover pairs within cut-off + skin",
           DEM_FIELD(neighbor.skin)),

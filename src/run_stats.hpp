@@ -19,6 +19,11 @@ struct RunStats {
     counters.emplace_back(name, value);
   }
   void add(const std::string& name, double value) { set(name, get(name) + value); }
+  bool has(const std::string& name) const {
+    for (const auto& c : counters)
+      if (c.first == name) return true;
+    return false;
+  }
   double get(const std::string& name) const {
     for (const auto& c : counters)
       if (c.first == name) return c.second;

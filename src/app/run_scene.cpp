@@ -61,6 +61,18 @@ std::string format_duration(double s) {
   return buf;
 }
 
+/// the largest |v| of the mobile grains (the v block of y)
+double max_grain_speed(const OdeSystem& system, const double* y) {
+  const StateLayout& l = system.layout();
+  double max2 = 0.0;
+  for (Eigen::Index k = 0; k < l.v.size; k += l.dim) {
+    double v2 = 0.0;
+    for (int c = 0; c < l.dim; ++c) v2 += y[l.v.offset + k + c] * y[l.v.offset + k + c];
+    max2 = std::max(max2, v2);
+  }
+  return std::sqrt(max2);
+}
+
 }  // namespace
 
 std::string format_rest_report(const BedDiagnostics& d, double tol) {
@@ -126,8 +138,17 @@ int run_scene(SceneConfig config, const RunOptions& options) {
   check_output_path(output, {input, config.bed.source == "lattice" ? std::string() : config.bed.source});
 
   std::unique_ptr<DemModel> model = make_model(config, bed);
+  // Verlet → ARKODE hand-over (integrator.handover_method): its settings are checked now, not hours into the run;
+  // a run resumed from a state written after the hand-over goes on with the ARKODE method at once
+  const bool handover = config.integrator.handover_method != HandoverMethod::None;
+  const IntegratorSettings handed_over = handover_settings(config.integrator);
+  if (handover) check_integrator_settings(handed_over);
+  const bool resumed_after_handover = handover && !options.resume.empty() && file_meta.stats.has("handover_time");
+  bool handover_pending = handover && !resumed_after_handover;
   std::unique_ptr<Integrator> integrator =
-      make_integrator(*model, config.integrator, config.neighbor, bed.time, model->initial_state());
+      make_integrator(*model, resumed_after_handover ? handed_over : config.integrator, config.neighbor, bed.time,
+                      model->initial_state());
+  RunStats carried;  // after a hand-over: the Verlet part's counters ("verlet_steps", …) and "handover_time"
 
   const std::string checkpoint = output + ".checkpoint.h5";
   const std::string previous = previous_checkpoint(checkpoint);
@@ -136,6 +157,7 @@ int run_scene(SceneConfig config, const RunOptions& options) {
   // statistics of the whole run: a resumed run adds the counters stored with the state it resumed from
   auto run_stats = [&] {
     RunStats s = integrator->stats();
+    for (const auto& [name, value] : carried.counters) s.add(name, value);
     if (!options.resume.empty() && file_meta.stats.integrator == s.integrator)
       for (const auto& [name, value] : file_meta.stats.counters) s.add(name, value);
     return s;
@@ -156,10 +178,11 @@ int run_scene(SceneConfig config, const RunOptions& options) {
 
   const double t0 = integrator->time(), t_end = config.run.t_end;
   if (!options.quiet)
-    std::fprintf(stderr, "demark: %dD, %lld grains (%lld mobile), %s, dt = %.4g, from t = %.6g to %.6g%s\n",
+    std::fprintf(stderr, "demark: %dD, %lld grains (%lld mobile), %s%s%s, dt = %.4g, from t = %.6g to %.6g%s\n",
                  config.physics.dim, static_cast<long long>(bed.n_grains()), static_cast<long long>(bed.n_mobile()),
-                 method_name(config.integrator.method), config.integrator.dt, t0, t_end,
-                 config.run.stop_at_rest ? " or rest" : "");
+                 method_name(resumed_after_handover ? handed_over.method : config.integrator.method),
+                 handover_pending ? ", then " : "", handover_pending ? method_name(handed_over.method) : "",
+                 config.integrator.dt, t0, t_end, config.run.stop_at_rest ? " or rest" : "");
   const Clock::time_point start = Clock::now();
   Clock::time_point last_progress = start, last_checkpoint = start;
   bool at_rest = false;
@@ -237,6 +260,16 @@ int run_scene(SceneConfig config, const RunOptions& options) {
         last_checkpoint = Clock::now();
       }
       if (at_rest && config.run.stop_at_rest) break;
+      if (handover_pending && !plate.active(t) && max_grain_speed(*model, y) < config.integrator.handover_speed) {
+        for (const auto& [name, value] : run_stats().counters) carried.set("verlet_" + name, value);
+        carried.set("handover_time", t);
+        if (!options.quiet)
+          std::fprintf(stderr, "demark: t = %.6g: |v|max = %.3g < integrator.handover_speed = %.3g: Verlet hands "
+                               "over to %s\n", t, max_grain_speed(*model, y), config.integrator.handover_speed,
+                       method_name(handed_over.method));
+        integrator = make_integrator(*model, handed_over, config.neighbor, t, integrator->state());
+        handover_pending = false;
+      }
     }
   } catch (const IntegrationError& e) {
     std::fprintf(stderr, "demark: integration failed: %s\n", e.what());

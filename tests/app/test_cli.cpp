@@ -18,6 +18,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -268,4 +269,68 @@ BOOST_AUTO_TEST_CASE(parameters_record_every_key) {
   BOOST_TEST(!used.physics.fluid.clamp_3d);
   BOOST_TEST(used.bed.n_grains == 40);
   BOOST_TEST(used.run.output == out);
+}
+
+// integrator.handover_method: a Verlet run goes on with ARKODE from the first check at which |v|max falls below
+// integrator.handover_speed. On the 40-grain bed (the collapse lasts ~5e4 time units) both the plain Verlet run
+// and the hand-over run reach S(1e-10); their rest states agree (measured: 7e-9 σ_s). The history rows (one per
+// check) show the hand-over at the first slow check; a run resumed after the hand-over stays with ARKODE and
+// keeps the Verlet part's counters.
+BOOST_AUTO_TEST_CASE(verlet_hands_over_to_arkode) {
+  TempDir dir;
+  const std::string settle = "run --quiet --set bed.n_grains=40 --set bed.sites_x=10 --set run.check_interval=100 ";
+  const std::string handover = "--set integrator.handover_method=imex --set integrator.handover_speed=1e-5 ";
+  const std::string verlet = dir.file("verlet.h5"), handed = dir.file("handed.h5");
+  BOOST_REQUIRE(demark(dir, settle + "--set run.t_end=1e5 " + output_to(verlet)).status == 0);
+  BOOST_REQUIRE(demark(dir, settle + handover + "--set run.t_end=1e5 --set run.history_interval=100 " +
+                                output_to(handed)).status == 0);
+  dem::StateFileMeta mv, mh;
+  const dem::Bed bv = dem::read_state_file(verlet, &mv), bh = dem::read_state_file(handed, &mh);
+  BOOST_TEST(mv.stats.integrator == "verlet");
+  BOOST_TEST(mh.stats.integrator.rfind("imex:", 0) == 0u, mh.stats.integrator);
+  BOOST_REQUIRE(mh.stats.has("handover_time"));
+  const double t_h = mh.stats.get("handover_time");
+  BOOST_TEST(bv.time < 1e5);  // both at rest before the cap
+  BOOST_TEST(bh.time < 1e5);
+  BOOST_TEST(bh.time > t_h);
+  BOOST_TEST(mh.stats.get("verlet_steps") == std::round(t_h / 0.0444288293815837), tt::tolerance(1e-3));
+  BOOST_TEST((bv.x - bh.x).cwiseAbs().maxCoeff() < 1e-6);
+
+  // history: every check before t_h had |v|max ≥ 1e-5, the one at t_h below
+  std::istringstream csv(read_text(handed + ".history.csv"));
+  std::string line;
+  std::getline(csv, line);
+  int before = 0, at = 0;
+  while (std::getline(csv, line)) {
+    std::vector<double> cols;
+    std::istringstream ls(line);
+    for (std::string c; std::getline(ls, c, ',');) cols.push_back(std::stod(c));
+    const double t = cols.at(0), speed = cols.at(5);
+    const bool at_handover = std::abs(t - t_h) < 1e-3;  // the CSV has 9 significant digits
+    if (t < t_h && !at_handover) before += speed >= 1e-5 ? 1 : -1000;
+    if (at_handover) at += speed < 1e-5 ? 1 : -1000;
+  }
+  BOOST_TEST(before > 100);
+  BOOST_TEST(at == 1);
+
+  // stop just after the hand-over, resume: ARKODE from the start, the Verlet counters carried over
+  const std::string part = dir.file("part.h5"), rest = dir.file("rest.h5");
+  BOOST_REQUIRE(demark(dir, settle + handover + "--set run.t_end=" + std::to_string(t_h + 50) + " " +
+                                output_to(part)).status == 0);
+  BOOST_REQUIRE(demark(dir, "run --quiet --resume '" + part + "' " + handover + "--set run.t_end=1e5 " +
+                                output_to(rest)).status == 0);
+  dem::StateFileMeta mr;
+  const dem::Bed br = dem::read_state_file(rest, &mr);
+  BOOST_TEST(mr.stats.integrator == mh.stats.integrator);
+  BOOST_TEST(mr.stats.get("handover_time") == t_h);
+  BOOST_TEST(mr.stats.get("verlet_steps") == mh.stats.get("verlet_steps"));
+  BOOST_TEST(br.time < 1e5);
+  BOOST_TEST((br.x - bh.x).cwiseAbs().maxCoeff() < 1e-6);
+
+  // only a Verlet run hands over; the ARKODE settings are checked before the run starts
+  expect_error(demark(dir, bad_run(dir, "integrator.handover_method=imex --set integrator.method=erk")),
+               {"'integrator.handover_method'", "verlet"});
+  expect_error(demark(dir, bad_run(dir, "integrator.handover_method=imex --set 'integrator.table=\"nonsense\"'")),
+               {"'integrator.table'", "nonsense"});
+  BOOST_TEST(!fs::exists(dir.file("never.h5")));
 }
