@@ -1,14 +1,38 @@
 #!/usr/bin/env python3
-"""long_settle_table.py OUTDIR — one CSV row per finished run of benchmarks/long_settle.sh (<name>.txt)."""
+"""long_settle_table.py OUTDIR — one CSV row per finished run of benchmarks/long_settle.sh (<name>.txt), with the
+integrator settings the run used read from its state file's /parameters (<name>.h5; h5py)."""
 import csv
 import glob
 import os
 import re
 import sys
 
+import h5py
+
 COUNTERS = ["steps", "attempted_steps", "error_test_failures", "rhs_evals_explicit", "rhs_evals_implicit", "force_evals",
             "jac_evals", "newton_iters", "newton_conv_failures", "step_solve_failures", "lin_setups", "klu_analyses",
-            "klu_refactors", "lu_nnz_max", "history_resets", "resizes", "rebuilds"]
+            "klu_refactors", "lu_nnz_max", "history_resets", "resizes", "rebuilds", "handover_time", "verlet_steps",
+            "verlet_wall_time_s"]
+SETTINGS = ["integrator.method", "integrator.handover_method", "integrator.handover_speed", "integrator.table",
+            "integrator.rtol", "integrator.linear_solver", "integrator.lsetup_frequency"]
+
+
+def settings(h5_path):
+    """The integrator keys that tell the runs apart, as key=value; '' if the state file is missing."""
+    if not os.path.exists(h5_path):
+        return ""
+    attrs = h5py.File(h5_path, "r")["parameters"].attrs
+    values = {k: attrs[k] for k in SETTINGS if k in attrs}
+    method = values["integrator.method"].strip('"')
+    handover = values.get("integrator.handover_method", '"none"').strip('"')
+    if method.startswith("verlet") and handover == "none":
+        keep = ["integrator.method"]
+    else:
+        keep = [k for k in SETTINGS if k != "integrator.handover_method" or handover != "none"]
+        if handover == "none":
+            keep.remove("integrator.handover_speed")
+    return " ".join(f"{k.split('.', 1)[1]}={values[k] if isinstance(values[k], str) else format(values[k], 'g')}"
+                    for k in keep if k in values).replace('"', "")
 
 
 def parse(path):
@@ -21,6 +45,7 @@ def parse(path):
     row["max_overlap"] = re.search(r"max overlap (\S+)", text).group(1)
     row["v_max"], row["w_max"] = re.search(r"max \|v\|, \|w\|\s+(\S+), (\S+)", text).groups()
     row["integrator"] = re.search(r"^integrator (\S+)", text, re.M).group(1)
+    row["settings"] = settings(path[:-4] + ".h5")
     for c in COUNTERS:
         m = re.search(r"^\s+%s\s+(\S+)" % c, text, re.M)
         row[c] = m.group(1) if m else ""
@@ -28,7 +53,7 @@ def parse(path):
 
 
 rows = [parse(p) for p in sorted(glob.glob(os.path.join(sys.argv[1], "*.txt")))]
-fields = ["run", "integrator", "t_reached", "at_rest", "wall_s", "contacts", "plate_contacts", "H", "phi", "max_overlap",
+fields = ["run", "integrator", "settings", "t_reached", "at_rest", "wall_s", "contacts", "plate_contacts", "H", "phi", "max_overlap",
           "v_max", "w_max"] + COUNTERS
 w = csv.DictWriter(sys.stdout, fieldnames=fields, lineterminator="\n")
 w.writeheader()

@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """The long-settle cost chart (issues 8 and 10): wall time per run of benchmarks/long_settle.sh, one panel per
-scene, Verlet (black) and the ARKODE settings (orange: IMEX, green: DIRK), each bar labelled with its final
-observables (contacts + plate contacts, |v|max) so that agreement with Verlet can be read beside the cost.
+scene, Verlet (black) and the ARKODE settings (orange: IMEX, green: DIRK, purple: Verlet handing over to
+ARKODE), each bar labelled with its final observables (contacts + plate contacts, |v|max) so that agreement with
+Verlet can be read beside the cost.
 
     plot_long_settle.py CSV PNG        (e.g. benchmarks/results/long_settle_quick.csv)"""
 import csv
@@ -20,10 +21,19 @@ def label(row):
     integ = row["integrator"]
     if integ == "verlet":
         return "Verlet t_c/50 " + run.replace("verlet", "").strip("_")
+    if row.get("settings"):  # long_settle_table.py's record of /parameters
+        kv = dict(p.split("=", 1) for p in row["settings"].split())
+        text = f"{kv.get('handover_method', kv['method'])} {kv.get('table', '')} rtol {kv.get('rtol', '')}"
+        if kv.get("lsetup_frequency", "1") != "1":
+            text += f" lsetup_frequency {kv['lsetup_frequency']}"
+        if "handover_method" in kv:
+            text = f"Verlet → {text}, from |v|max < {kv['handover_speed']}"
+        return text
     method, rest = integ.split(":", 1)
     table = rest.split("/")[0].replace("ARKODE_", "").replace("_DIRK", "")
     parts = run.split("_")
-    # rtol 1e-4 unless the run name says otherwise; long_settle.sh's "imex" setting (runs imex_s<seed>) is 1e-5
+    # CSVs written before the settings column: rtol 1e-4 unless the run name says otherwise; long_settle.sh's
+    # "imex" setting (runs imex_s<seed>) is 1e-5
     default = "1e-5" if run.startswith("imex_s") else "1e-4"
     rtol = next((p.replace("rtol", "") for p in parts if p.startswith("rtol") or p.startswith("1e")), default)
     extra = [p.replace("lsetup", "lsetup_frequency ") for p in parts if p.startswith("lsetup") or p.startswith("run")]
@@ -43,6 +53,7 @@ def main():
         rs.sort(key=lambda r: (r["integrator"] != "verlet", float(r["wall_s"])))
         y = list(range(len(rs)))[::-1]
         colours = ["black" if r["integrator"] == "verlet" else
+                   "tab:purple" if "handover" in r.get("settings", "") else
                    ("tab:orange" if r["integrator"].startswith("imex") else "tab:green") for r in rs]
         walls = [float(r["wall_s"]) for r in rs]
         ax.barh(y, walls, color=colours, height=0.7)
