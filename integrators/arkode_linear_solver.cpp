@@ -50,6 +50,9 @@ void ArkodeIntegrator::setup_linear_solver() {
       sun::check(ARKStepSetLinearSolver(mem(), linear_solver_.get(), a.get()), "ARKStepSetLinearSolver");
     } else {
       sun::LinearSolver ls(sun::check_ptr(SUNLinSol_KLU(y_nv(), a.get(), ctx_.get()), "SUNLinSol_KLU"));
+      // AMD, not SUNLinSol_KLU's default COLAMD: I − γJ is structurally symmetric, and COLAMD's fill on the 3D
+      // N = 800 bed is 3× AMD's (12.1e6 against 4.05e6 entries in L + U, benchmarks/klu_fill)
+      sun::check_module(SUNLinSol_KLUSetOrdering(ls.get(), 0), "SUNLinSol_KLUSetOrdering");
       sun::check(ARKStepSetLinearSolver(mem(), ls.get(), a.get()), "ARKStepSetLinearSolver");
       linear_solver_ = std::move(ls);
     }
