@@ -24,7 +24,8 @@ case $mode in
   full) cap=2e5; span_c=1e6; limit=36000 ;;
   *) echo "long_settle.sh: mode must be quick or full, not '$mode'" >&2; exit 1 ;;
 esac
-# environment overrides: SCENES (default "a b c"), METHODS (below), CAP_A, CAP_B, SPAN_C, LIMIT (s per run)
+# environment overrides: SCENES (default "a b c"), METHODS (below), CAP_A, CAP_B, SPAN_C, LIMIT (s per run),
+# RTOLS_C (e.g. "1e-4 3e-5 1e-5 3e-6": scene c again with the imex setting at each rtol, runs c_imex_rtol<r>)
 cap_a=${CAP_A:-$cap}; cap_b=${CAP_B:-$cap}; span_c=${SPAN_C:-$span_c}; limit=${LIMIT:-$limit}
 read -r -a scenes <<< "${SCENES:-a b c}"
 mkdir -p "$out"
@@ -72,6 +73,10 @@ if [[ " ${scenes[*]} " == *" c "* ]]; then
   for m in "${order[@]}"; do
     # shellcheck disable=SC2086
     run "c_${m}" --set "bed.source=\"$bed2d\"" --set run.t_end=$t_end_c ${methods[$m]}
+  done
+  for r in ${RTOLS_C:-}; do
+    # shellcheck disable=SC2086
+    run "c_imex_rtol$r" --set "bed.source=\"$bed2d\"" --set run.t_end=$t_end_c ${methods[imex]} --set integrator.rtol=$r
   done
 fi
 /usr/bin/python3 benchmarks/long_settle_table.py "$out" > "$out/long_settle.csv"
