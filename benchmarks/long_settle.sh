@@ -8,7 +8,7 @@
 # Every run writes <out>/<scene>_<method>[_s<seed>].txt (demark's summary); benchmarks/long_settle_table.py turns
 # them into <out>/long_settle.csv (t reached, at rest, wall, counters, contacts, H, φ, largest overlap, |v|max).
 # Verlet runs scenes a and b with seeds 1, 2, 3 (the seed-to-seed spread of the observables); the ARKODE
-# methods run seed 1.
+# methods run seed 1 (ARKODE_SEEDS).
 # Usage: benchmarks/long_settle.sh [build] [outdir] [quick|full] [BED2D]
 #   quick: caps a, b = 1e4, span c = 2e4 (≈ 15–25 min on a loaded 2-core machine)
 #   full:  caps a, b = 2e5, span c = 1e6 (issue 10 §1; hours: Verlet alone ≈ 3.8 ms per time unit in 2D)
@@ -25,7 +25,8 @@ case $mode in
   *) echo "long_settle.sh: mode must be quick or full, not '$mode'" >&2; exit 1 ;;
 esac
 # environment overrides: SCENES (default "a b c"), METHODS (below), CAP_A, CAP_B, SPAN_C, LIMIT (s per run),
-# RTOLS_C (e.g. "1e-4 3e-5 1e-5 3e-6": scene c again with the imex setting at each rtol, runs c_imex_rtol<r>)
+# RTOLS_C (e.g. "1e-4 3e-5 1e-5 3e-6": scene c again with the imex setting at each rtol, runs c_imex_rtol<r>),
+# ARKODE_SEEDS (default "1": the seeds the ARKODE settings run on scenes a and b)
 cap_a=${CAP_A:-$cap}; cap_b=${CAP_B:-$cap}; span_c=${SPAN_C:-$span_c}; limit=${LIMIT:-$limit}
 read -r -a scenes <<< "${SCENES:-a b c}"
 mkdir -p "$out"
@@ -60,7 +61,7 @@ for scene in "${scenes[@]}"; do
   [ "$scene" = c ] && continue
   dim=2 cap=$cap_a; [ "$scene" = b ] && dim=3 cap=$cap_b
   for m in "${order[@]}"; do
-    seeds=1; [ $m = verlet ] && seeds="1 2 3"
+    seeds=${ARKODE_SEEDS:-1}; [ $m = verlet ] && seeds="1 2 3"
     for s in $seeds; do
       # shellcheck disable=SC2086
       run "${scene}_${m}_s$s" --set scene.dim=$dim --set bed.seed=$s --set run.t_end=$cap ${methods[$m]}
