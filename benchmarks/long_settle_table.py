@@ -52,7 +52,7 @@ def parse(path):
     return row
 
 
-rows = [parse(p) for p in sorted(glob.glob(os.path.join(sys.argv[1], "*.txt")))]
+rows = [parse(p) for p in sorted(glob.glob(os.path.join(sys.argv[1], "*.txt"))) if not p.endswith(".failed.txt")]
 fields = ["run", "integrator", "settings", "t_reached", "at_rest", "wall_s", "contacts", "plate_contacts", "H", "phi", "max_overlap",
           "v_max", "w_max"] + COUNTERS
 w = csv.DictWriter(sys.stdout, fieldnames=fields, lineterminator="\n")
