@@ -16,6 +16,18 @@ import matplotlib.pyplot as plt  # noqa: E402
 SCENES = {"a": "(a) 2D from P0", "b": "(b) 3D from P0", "c": "(c) 2D creep tail from t = 1e6"}
 
 
+def short(x):
+    """1e-05 → 1e-5, 3e-06 → 3e-6, 0.0001 → 1e-4"""
+    m, e = f"{float(x):e}".split("e")
+    return f"{float(m):g}e{int(e)}"
+
+
+def seed(row):
+    """the seed of a run named <scene>_<setting>_s<seed> ('' for scene c)"""
+    last = row["run"].rsplit("_", 1)[-1]
+    return last if last[:1] == "s" and last[1:].isdigit() else ""
+
+
 def label(row):
     run = row["run"][2:]
     integ = row["integrator"]
@@ -23,12 +35,12 @@ def label(row):
         return "Verlet t_c/50 " + run.replace("verlet", "").strip("_")
     if row.get("settings"):  # long_settle_table.py's record of /parameters
         kv = dict(p.split("=", 1) for p in row["settings"].split())
-        text = f"{kv.get('handover_method', kv['method'])} {kv.get('table', '')} rtol {kv.get('rtol', '')}"
+        text = f"{kv.get('handover_method', kv['method'])} {kv.get('table', '')} rtol {short(kv.get('rtol', 0))}"
         if kv.get("lsetup_frequency", "1") != "1":
-            text += f" lsetup_frequency {kv['lsetup_frequency']}"
+            text += f" lsetup {kv['lsetup_frequency']}"
         if "handover_method" in kv:
-            text = f"Verlet → {text}, from |v|max < {kv['handover_speed']}"
-        return text
+            text = f"Verlet → {text} at |v|max < {short(kv['handover_speed'])}"
+        return (text + " " + seed(row)).strip()
     method, rest = integ.split(":", 1)
     table = rest.split("/")[0].replace("ARKODE_", "").replace("_DIRK", "")
     parts = run.split("_")
@@ -49,8 +61,8 @@ def main():
     for ax, key in zip(axes[:, 0], present):
         rs = [r for r in rows if r["run"].startswith(key + "_")]
         t_end = max(float(r["t_reached"]) for r in rs)
-        title = f"{SCENES[key]}, to t = {t_end:.6g}"
-        rs.sort(key=lambda r: (r["integrator"] != "verlet", float(r["wall_s"])))
+        title = f"{SCENES[key]}, to S(1e-10) or t = {t_end:.6g}"
+        rs.sort(key=lambda r: (seed(r), r["integrator"] != "verlet", float(r["wall_s"])))
         y = list(range(len(rs)))[::-1]
         colours = ["black" if r["integrator"] == "verlet" else
                    "tab:purple" if "handover" in r.get("settings", "") else
@@ -60,10 +72,12 @@ def main():
         ax.set_yticks(y)
         ax.set_yticklabels([label(r) for r in rs], fontsize=8)
         ax.set_xscale("log")
-        ax.set_xlim(min(walls) / 2, max(walls) * 40)
+        ax.set_xlim(min(walls) / 2, max(walls) * 1500)
         for yi, r, w in zip(y, rs, walls):
+            rest = f"at rest at t = {float(r['t_reached']):.6g}" if r["at_rest"] == "True" else "not at rest"
             ax.text(w * 1.1, yi, f"{w:.3g} s · {r['contacts']}+{r['plate_contacts']} contacts · "
-                                 f"|v|max {float(r['v_max']):.3e} · {r['steps']} steps", va="center", fontsize=7)
+                                 f"|v|max {float(r['v_max']):.2e} · {int(float(r['steps'])):,} steps · {rest}",
+                    va="center", fontsize=7)
         verlet = [float(r["wall_s"]) for r in rs if r["integrator"] == "verlet"]
         if verlet:
             ax.axvline(min(verlet), color="black", lw=0.8, ls=":")
