@@ -65,13 +65,14 @@ struct Result {
   std::string out, err;
 };
 
-/// Run `demark ARGS` (shell text) with stdout and stderr captured outside `dir` (so dir stays unchanged).
-inline Result demark(const std::string& args) {
+/// Run `demark ARGS` (shell text) with stdout and stderr captured outside `dir` (so dir stays unchanged);
+/// `prefix` is shell text put before the binary (e.g. "timeout -s TERM 1 ").
+inline Result demark(const std::string& args, const std::string& prefix = "") {
   static int counter = 0;
   const fs::path base = fs::temp_directory_path() / ("demark_robust_io_" + std::to_string(::getpid()) + "_" +
                                                      std::to_string(counter++));
   const std::string out = base.string() + ".out", err = base.string() + ".err";
-  const std::string cmd = std::string("'") + DEM_BINARY + "' " + args + " >'" + out + "' 2>'" + err + "'";
+  const std::string cmd = prefix + "'" + DEM_BINARY + "' " + args + " >'" + out + "' 2>'" + err + "'";
   const int raw = std::system(cmd.c_str());
   Result r;
   r.status = (raw != -1 && WIFEXITED(raw)) ? WEXITSTATUS(raw) : -1;

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <memory>
@@ -60,6 +61,25 @@ std::string format_duration(double s) {
   else std::snprintf(buf, sizeof buf, "%.1fh", s / 3600);
   return buf;
 }
+
+// SIGTERM / SIGINT (a batch system's time limit, Ctrl-C): the run stops at its next check and writes a checkpoint
+// it can resume from; a second signal kills at once (the handler restores the default action)
+volatile std::sig_atomic_t g_stop_signal = 0;
+extern "C" void request_stop(int sig) {
+  g_stop_signal = sig;
+  std::signal(sig, SIG_DFL);
+}
+struct StopOnSignal {
+  StopOnSignal() {
+    g_stop_signal = 0;
+    std::signal(SIGTERM, request_stop);
+    std::signal(SIGINT, request_stop);
+  }
+  ~StopOnSignal() {
+    std::signal(SIGTERM, SIG_DFL);
+    std::signal(SIGINT, SIG_DFL);
+  }
+};
 
 /// the largest |v| of the mobile grains (the v block of y)
 double max_grain_speed(const OdeSystem& system, const double* y) {
@@ -213,6 +233,7 @@ int run_scene(SceneConfig config, const RunOptions& options) {
                  d.max_overlap);
     std::fflush(history.get());
   };
+  const StopOnSignal stop_on_signal;
   try {
     while (integrator->time() < t_end) {
       // a check never ends a step: advance past the next check time, cutting steps only at t_end and at
@@ -258,6 +279,13 @@ int run_scene(SceneConfig config, const RunOptions& options) {
       if (config.run.checkpoint_interval > 0 && seconds_since(last_checkpoint) >= config.run.checkpoint_interval) {
         save_checkpoint();
         last_checkpoint = Clock::now();
+      }
+      if (g_stop_signal != 0 && !(at_rest && config.run.stop_at_rest) && t < t_end) {
+        save_checkpoint();
+        std::fprintf(stderr, "demark: signal %d at t = %.9g: checkpoint written to %s (continue with --resume); %s "
+                             "not written\n", static_cast<int>(g_stop_signal), integrator->time(),
+                     shown_path(checkpoint).c_str(), shown_path(output).c_str());
+        return 128 + static_cast<int>(g_stop_signal);
       }
       if (at_rest && config.run.stop_at_rest) break;
       if (handover_pending && !plate.active(t) && max_grain_speed(*model, y) < config.integrator.handover_speed) {

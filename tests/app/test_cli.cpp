@@ -334,3 +334,26 @@ BOOST_AUTO_TEST_CASE(verlet_hands_over_to_arkode) {
                {"'integrator.table'", "nonsense"});
   BOOST_TEST(!fs::exists(dir.file("never.h5")));
 }
+
+// SIGTERM (a batch system's time limit) or Ctrl-C: the run stops at its next check, writes a checkpoint, exits with
+// 128 + the signal and writes no output; --resume continues from the checkpoint.
+BOOST_AUTO_TEST_CASE(sigterm_writes_a_checkpoint_to_resume_from) {
+  TempDir dir;
+  const std::string out = dir.file("long.h5"), checkpoint = out + ".checkpoint.h5", rest = dir.file("rest.h5");
+  // 40 grains to t = 1e6 take ~30 s: the signal after 1 s arrives mid-run
+  const std::string long_run = "run --set bed.n_grains=40 --set bed.sites_x=10 --set run.t_end=1e6 "
+                               "--set run.checkpoint_interval=0 --set run.progress_interval=1e6 " + output_to(out);
+  const Result r = robust::demark(long_run, "timeout --preserve-status -s TERM 1 ");
+  BOOST_TEST(r.status == 128 + 15);
+  BOOST_TEST(r.err.find("signal 15") != std::string::npos, r.err);
+  BOOST_TEST(r.err.find("checkpoint written") != std::string::npos, r.err);
+  BOOST_TEST(!fs::exists(out));
+  BOOST_REQUIRE(fs::exists(checkpoint));
+  const double t_stop = dem::read_state_file(checkpoint).time;
+  BOOST_TEST(t_stop > 0.0);
+  BOOST_TEST(t_stop < 1e6);
+  const Result resumed = demark(dir, "run --quiet --resume '" + checkpoint + "' --set run.t_end=" +
+                                         std::to_string(t_stop + 100) + " " + output_to(rest));
+  BOOST_TEST(resumed.status == 0);
+  BOOST_TEST(dem::read_state_file(rest).time == t_stop + 100, tt::tolerance(1e-9));  // to_string: 6 decimals
+}
