@@ -124,27 +124,50 @@ void DemSystem<D>::body_forces(double /*t*/, const double* y, double* ydot, Term
   const bool rotational = drag_rotational_ && (mask & kTermDragRotational);
   if (flow_ && (forcing || quadratic)) compute_packing_fractions(y);
   const double g = physics_.grains.gravity;
-  for (Eigen::Index k = 0; k < nm; ++k) {
-    Eigen::Map<Vec> f(ydot + ov + D * k);
-    const Eigen::Map<const Vec> v(y + ov + D * k);
-    if (gravity) f[kUp] -= mass_[k] * g;
-    // E20: F_f = B1 w + B2|w|w with w = v_f0 f(φ) r̂_f − v, split into −B1 v, B1 v_f0 f r̂_f and B2|w|w
-    if (drag_) {
-      const Vec fluid = flow_ ? Vec(flow_speed_ * models::flow_profile(D, physics_.fluid, phi_[k]) * flow_dir_)
-                              : Vec(Vec::Zero());
+  if (flow_ && (forcing || quadratic)) {
+    for (Eigen::Index k = 0; k < nm; ++k) {
+      Eigen::Map<Vec> f(ydot + ov + D * k);
+      const Eigen::Map<const Vec> v(y + ov + D * k);
+      if (gravity) f[kUp] -= mass_[k] * g;
+      // E20: F_f = B1 w + B2|w|w with w = v_f0 f(φ) r̂_f − v, split into −B1 v, B1 v_f0 f r̂_f and B2|w|w
+      const Vec fluid = flow_speed_ * models::flow_profile(D, physics_.fluid, phi_[k]) * flow_dir_;
       if (linear) f -= drag_b1_[k] * v;
       if (forcing) f += drag_b1_[k] * fluid;
       if (quadratic) {
         const Vec w = fluid - v;
         f += drag_b2_[k] * w.norm() * w;
       }
+      f *= inv_mass_[k];
     }
-    f *= inv_mass_[k];
-    if (friction_) {
-      Eigen::Map<Spin> torque(ydot + ow + kS * k);
-      if (rotational) torque -= drag_b3_[k] * Eigen::Map<const Spin>(y + ow + kS * k);  // E20b
-      torque *= inv_inertia_[k];
+  } else {  // fluid at rest (the usual case): w = −v, so B2|w|w = −B2|v|v exactly; plain loops over the components
+    // (the per-grain arrays as local pointers: a store through f could otherwise alias the members)
+    double* const f = ydot + ov;
+    const double* const v = y + ov;
+    const double *const mass = mass_.data(), *const b1 = drag_b1_.data(), *const b2 = drag_b2_.data(),
+                        *const inv_mass = inv_mass_.data();
+    for (Eigen::Index k = 0; k < nm; ++k) {
+      double fk[D];
+      for (int a = 0; a < D; ++a) fk[a] = f[D * k + a];
+      if (gravity) fk[kUp] -= mass[k] * g;
+      if (linear)
+        for (int a = 0; a < D; ++a) fk[a] -= b1[k] * v[D * k + a];
+      if (quadratic) {
+        const double b2v = b2[k] * Eigen::Map<const Vec>(v + D * k).norm();
+        for (int a = 0; a < D; ++a) fk[a] -= b2v * v[D * k + a];
+      }
+      for (int a = 0; a < D; ++a) f[D * k + a] = fk[a] * inv_mass[k];
     }
+  }
+  if (friction_) {
+    double* const torque = ydot + ow;
+    const double* const w = y + ow;
+    const double *const b3 = drag_b3_.data(), *const inv_inertia = inv_inertia_.data();
+    for (Eigen::Index k = 0; k < nm; ++k)
+      for (int a = 0; a < kS; ++a) {
+        double tk = torque[kS * k + a];
+        if (rotational) tk -= b3[k] * w[kS * k + a];  // E20b
+        torque[kS * k + a] = tk * inv_inertia[k];
+      }
   }
 }
 
