@@ -110,12 +110,13 @@ struct SlotGeometry {
 
 /// First half of the slot physics: the geometry from x_i, x_j (x_j unused for the plate). Checks the sign of
 /// δ before taking the square root, so separated pairs cost one squared norm.
-template <int D, class T>
+/// kPlate: −1 = from s.plate; 0 = grain pair, 1 = plate, fixed at compile time (the hot loops, dem_rhs.cpp).
+template <int D, class T, int kPlate = -1>
 DEM_ALWAYS_INLINE void slot_geometry(const ContactSlot<D>& s, const ContactContext<D>& c, const VecOf<D, T>& x_i,
                           const VecOf<D, T>& x_j, SlotGeometry<D, T>& g) {
   using std::sqrt;
   constexpr int kUp = Dim<D>::kUp;
-  if (s.plate) {
+  if (kPlate < 0 ? s.plate : kPlate == 1) {
     g.n.setZero();
     g.n[kUp] = T(1.0);
     g.r = g.n;
@@ -139,8 +140,8 @@ DEM_ALWAYS_INLINE void slot_geometry(const ContactSlot<D>& s, const ContactConte
 
 /// Second half, for a slot in contact: forces, torques and u (or the Verlet ζ update), see the file header.
 /// v_j, w_j are unused for the plate. zeta is ζ on input; with kVerlet it is updated in place.
-/// kConvention: −1 = from c.lammps; 0 = SPEC, 1 = LAMMPS fixed at compile time (the hot loops, dem_rhs.cpp).
-template <int D, class T, bool kVerlet = false, int kConvention = -1>
+/// kConvention: −1 = from c.lammps; 0 = SPEC, 1 = LAMMPS fixed at compile time; kPlate as in slot_geometry().
+template <int D, class T, bool kVerlet = false, int kConvention = -1, int kPlate = -1>
 DEM_ALWAYS_INLINE void slot_forces(const ContactSlot<D>& s, const ContactContext<D>& c, const SlotGeometry<D, T>& g,
                         const VecOf<D, T>& v_i, const VecOf<D, T>& v_j, const SpinOf<D, T>& w_i,
                         const SpinOf<D, T>& w_j, VecOf<D, T>& zeta, SlotRates<D, T>& out, double dt = 0.0,
@@ -150,13 +151,14 @@ DEM_ALWAYS_INLINE void slot_forces(const ContactSlot<D>& s, const ContactContext
   constexpr int kUp = Dim<D>::kUp;
   static_assert(!kVerlet || std::is_same_v<T, double>, "the Verlet update is double only");
   const bool lammps = kConvention < 0 ? c.lammps : kConvention == 1;
+  const bool plate = kPlate < 0 ? s.plate : kPlate == 1;
   const Vec& n = g.n;
   const Vec& r = g.r;
   const T& delta = g.delta;
   out.contact = true;
   out.delta = g.delta_value;
   Vec v_ij = v_i;
-  if (s.plate) v_ij[kUp] -= c.vz_b;
+  if (plate) v_ij[kUp] -= c.vz_b;
   else v_ij -= v_j;
 
   // normal spring and dashpot (E8, E9)
@@ -171,7 +173,7 @@ DEM_ALWAYS_INLINE void slot_forces(const ContactSlot<D>& s, const ContactContext
   if (!c.tangential || !(s.mu > 0.0)) return;
 
   // tangential spring (E11–E16)
-  const TangentialCundallStrack<D>& law = s.plate ? *c.plate_law : *c.grain_law;
+  const TangentialCundallStrack<D>& law = plate ? *c.plate_law : *c.grain_law;
   Vec zeta_t = zeta - zeta.dot(n) * n;
   // Coulomb bound F_max and its rate (E11, E13b). SPEC: μKδ, rate −μK v_n. LAMMPS convention (MODEL.md §3a, (ii)):
   // μ|F_n| with the whole normal force F_n = Kδ − c v_n, whatever terms the mask holds (the bound belongs to
@@ -188,7 +190,7 @@ DEM_ALWAYS_INLINE void slot_forces(const ContactSlot<D>& s, const ContactContext
   }
   // E12: tangential slip of the contact point; the plate has infinite radius and no spin (E18)
   Vec u;
-  if (s.plate) {
+  if (plate) {
     const Spin aw = s.a_i * w_i;
     u = v_ij - v_n * n - cross(aw, n);
   } else {
@@ -219,7 +221,7 @@ DEM_ALWAYS_INLINE void slot_forces(const ContactSlot<D>& s, const ContactContext
   out.force += f_t;
   // E15–E16: T = (a/σ_ij) F^t × r_ij on both grains (for the plate, a_i F^t × ẑ); LAMMPS convention (iii):
   // T = (a/|r|) F^t × r_ij = a F^t × n
-  if (s.plate) {
+  if (plate) {
     out.torque_i = s.a_i * cross(f_t, n);
   } else if (lammps) {
     const Spin lever = cross(f_t, r) * T(1.0 / g.r_len);

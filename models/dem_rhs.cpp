@@ -3,6 +3,7 @@
 // fused Verlet history update (SecondOrderSystem) and the fresh force pass of the stopping test S(tol) (§8.0).
 #include <algorithm>
 #include <cmath>
+#include <type_traits>
 
 #include "dem_system.hpp"
 #include "fluid_drag.hpp"
@@ -66,32 +67,41 @@ int DemSystem<D>::contact_loop(const models::ContactContext<D>& context, const d
     return (friction && i >= 0) ? Spin(Eigen::Map<const Spin>(ws + kS * i)) : Spin(Spin::Zero());
   };
 
-  for (std::size_t k = 0; k < n_slots; ++k) {
-    const Slot& s = slots[k];
+  // One slot; false if the overlap is above the limit. kPlate is fixed at compile time, so that the grain-pair
+  // path carries none of the plate's branches (a plate slot has a mobile i and no j).
+  auto slot = [&](auto plate_tag, std::size_t k, const Slot& s) {
+    constexpr int kPlate = decltype(plate_tag)::value;
     models::SlotGeometry<D, double> geo;
     const Vec x_i = pos(s.i, s.gi);
-    models::slot_geometry<D, double>(s, ctx, x_i, s.plate ? x_i : pos(s.j, s.gj), geo);
+    models::slot_geometry<D, double, kPlate>(s, ctx, x_i, kPlate ? x_i : pos(s.j, s.gj), geo);
     if (!geo.contact) {  // not in contact: no force, dζ/dt = 0; Verlet deletes the contact (E14)
       if (kVerlet && friction) Eigen::Map<Vec>(xi_out + D * k).setZero();
-      continue;
+      return true;
     }
-    if (check_overlap && geo.delta_value > overlap_limit) return kRhsRecoverable;
+    if (check_overlap && geo.delta_value > overlap_limit) return false;
     Vec zeta = ctx.tangential ? Vec(Eigen::Map<const Vec>(zs + D * k)) : Vec(Vec::Zero());
     models::SlotRates<D, double> out;
-    models::slot_forces<D, double, kVerlet, kConvention>(s, ctx, geo, vel(s.i), vel(s.j), spin(s.i), spin(s.j),
-                                                         zeta, out, dt, discrete);
+    models::slot_forces<D, double, kVerlet, kConvention, kPlate>(s, ctx, geo, vel(s.i), kPlate ? Vec(Vec::Zero()) : vel(s.j),
+                                                                 spin(s.i), kPlate ? Spin(Spin::Zero()) : spin(s.j),
+                                                                 zeta, out, dt, discrete);
     if (ctx.tangential && s.mu > 0.0) {
       if (kVerlet) Eigen::Map<Vec>(xi_out + D * k) = zeta;
       else Eigen::Map<Vec>(zdot + D * k) = out.zeta_rate;
     }
-    if (s.i >= 0) {
+    if (kPlate || s.i >= 0) {
       Eigen::Map<Vec>(fs + D * s.i) += out.force;
       if (friction) Eigen::Map<Spin>(ts + kS * s.i) += out.torque_i;
     }
-    if (s.j >= 0) {
+    if (!kPlate && s.j >= 0) {
       Eigen::Map<Vec>(fs + D * s.j) -= out.force;
       if (friction) Eigen::Map<Spin>(ts + kS * s.j) += out.torque_j;
     }
+    return true;
+  };
+  for (std::size_t k = 0; k < n_slots; ++k) {
+    const Slot& s = slots[k];
+    const bool ok = s.plate ? slot(std::integral_constant<int, 1>(), k, s) : slot(std::integral_constant<int, 0>(), k, s);
+    if (!ok) return kRhsRecoverable;
   }
   return kRhsOk;
 }
