@@ -25,8 +25,10 @@
 // costs a call and a round trip of the result structs through memory per contact.
 #if defined(__GNUC__)
 #define DEM_ALWAYS_INLINE inline __attribute__((always_inline))
+#define DEM_ALWAYS_INLINE_LAMBDA __attribute__((always_inline))  // after a lambda's parameter list
 #else
 #define DEM_ALWAYS_INLINE inline
+#define DEM_ALWAYS_INLINE_LAMBDA
 #endif
 
 namespace dem::models {
@@ -38,19 +40,19 @@ using SpinOf = Eigen::Matrix<T, Dim<D>::kSpin, 1>;
 
 /// 2D: ω ŷ × r
 template <class T>
-Eigen::Matrix<T, 2, 1> cross(const Eigen::Matrix<T, 1, 1>& w, const Eigen::Matrix<T, 2, 1>& r) {
+DEM_ALWAYS_INLINE Eigen::Matrix<T, 2, 1> cross(const Eigen::Matrix<T, 1, 1>& w, const Eigen::Matrix<T, 2, 1>& r) {
   const T a = w[0] * r[1], b = -w[0] * r[0];
   return Eigen::Matrix<T, 2, 1>(a, b);
 }
 /// 2D: (a × b)·ŷ
 template <class T>
-Eigen::Matrix<T, 1, 1> cross(const Eigen::Matrix<T, 2, 1>& a, const Eigen::Matrix<T, 2, 1>& b) {
+DEM_ALWAYS_INLINE Eigen::Matrix<T, 1, 1> cross(const Eigen::Matrix<T, 2, 1>& a, const Eigen::Matrix<T, 2, 1>& b) {
   const T c = a[1] * b[0] - a[0] * b[1];
   return Eigen::Matrix<T, 1, 1>(c);
 }
 /// 3D: a × b
 template <class T>
-Eigen::Matrix<T, 3, 1> cross(const Eigen::Matrix<T, 3, 1>& a, const Eigen::Matrix<T, 3, 1>& b) {
+DEM_ALWAYS_INLINE Eigen::Matrix<T, 3, 1> cross(const Eigen::Matrix<T, 3, 1>& a, const Eigen::Matrix<T, 3, 1>& b) {
   const T c0 = a[1] * b[2] - a[2] * b[1], c1 = a[2] * b[0] - a[0] * b[2], c2 = a[0] * b[1] - a[1] * b[0];
   return Eigen::Matrix<T, 3, 1>(c0, c1, c2);
 }
@@ -140,8 +142,9 @@ DEM_ALWAYS_INLINE void slot_geometry(const ContactSlot<D>& s, const ContactConte
 
 /// Second half, for a slot in contact: forces, torques and u (or the Verlet ζ update), see the file header.
 /// v_j, w_j are unused for the plate. zeta is ζ on input; with kVerlet it is updated in place.
-/// kConvention: −1 = from c.lammps; 0 = SPEC, 1 = LAMMPS fixed at compile time; kPlate as in slot_geometry().
-template <int D, class T, bool kVerlet = false, int kConvention = -1, int kPlate = -1>
+/// kConvention: −1 = from c.lammps; 0 = SPEC, 1 = LAMMPS fixed at compile time; kPlate as in slot_geometry();
+/// kAllTerms: spring, dashpot, tangential term and E13b known to be on (the Verlet pass with friction).
+template <int D, class T, bool kVerlet = false, int kConvention = -1, int kPlate = -1, bool kAllTerms = false>
 DEM_ALWAYS_INLINE void slot_forces(const ContactSlot<D>& s, const ContactContext<D>& c, const SlotGeometry<D, T>& g,
                         const VecOf<D, T>& v_i, const VecOf<D, T>& v_j, const SpinOf<D, T>& w_i,
                         const SpinOf<D, T>& w_j, VecOf<D, T>& zeta, SlotRates<D, T>& out, double dt = 0.0,
@@ -152,6 +155,8 @@ DEM_ALWAYS_INLINE void slot_forces(const ContactSlot<D>& s, const ContactContext
   static_assert(!kVerlet || std::is_same_v<T, double>, "the Verlet update is double only");
   const bool lammps = kConvention < 0 ? c.lammps : kConvention == 1;
   const bool plate = kPlate < 0 ? s.plate : kPlate == 1;
+  const bool spring = kAllTerms || c.spring, dashpot = kAllTerms || c.dashpot;
+  const bool tangential = kAllTerms || c.tangential, sweep = kAllTerms || c.sweep;
   const Vec& n = g.n;
   const Vec& r = g.r;
   const T& delta = g.delta;
@@ -164,13 +169,13 @@ DEM_ALWAYS_INLINE void slot_forces(const ContactSlot<D>& s, const ContactContext
   // normal spring and dashpot (E8, E9)
   const T v_n = v_ij.dot(n);
   T f_n = T(0.0);
-  if (c.spring) f_n += NormalHookeDashpot::spring(c.k_n, delta);
-  if (c.dashpot) f_n += NormalHookeDashpot::dashpot(s.dashpot, v_n);
+  if (spring) f_n += NormalHookeDashpot::spring(c.k_n, delta);
+  if (dashpot) f_n += NormalHookeDashpot::dashpot(s.dashpot, v_n);
   out.force = f_n * n;
   out.torque_i.setZero(), out.torque_j.setZero();
   out.slip = out.swept = false;
   if (!kVerlet) out.zeta_rate.setZero();
-  if (!c.tangential || !(s.mu > 0.0)) return;
+  if (!tangential || !(s.mu > 0.0)) return;
 
   // tangential spring (E11–E16)
   const TangentialCundallStrack<D>& law = plate ? *c.plate_law : *c.grain_law;
@@ -202,7 +207,7 @@ DEM_ALWAYS_INLINE void slot_forces(const ContactSlot<D>& s, const ContactContext
     const T turn = zeta_t.dot(v_ij) / g.r_len;  // ζ turns with n
     u = v_ij - v_n * n - cross(w_ij, r) - turn * n;
   }
-  if (c.sweep && (!kVerlet || !discrete)) {  // E13b
+  if (sweep && (!kVerlet || !discrete)) {  // E13b
     out.swept = lammps ? law.sweep_bounded(zeta_t, T(f_max / law.k_t), T(f_max_rate / law.k_t), u)
                          : law.sweep(zeta_t, delta, v_n, u);
   }

@@ -31,13 +31,18 @@ template <bool kVerlet>
 int DemSystem<D>::contact_pass(double t, const double* y, double* ydot, TermMask mask, double dt, bool discrete,
                                double* xi_out, bool check_overlap) {
   const models::ContactContext<D> ctx = contact_context(t, mask);
-  // the convention is a compile-time constant of the loop, so that neither pays for the other's branches
-  if (ctx.lammps) return contact_loop<kVerlet, 1>(ctx, y, ydot, dt, discrete, xi_out, check_overlap);
-  return contact_loop<kVerlet, 0>(ctx, y, ydot, dt, discrete, xi_out, check_overlap);
+  // the convention, and whether every contact term is on (always so in the Verlet pass with friction), are
+  // compile-time constants of the loop, so that no variant pays for another's branches
+  const bool all = ctx.spring && ctx.dashpot && ctx.tangential && ctx.sweep;
+  if (ctx.lammps)
+    return all ? contact_loop<kVerlet, 1, true>(ctx, y, ydot, dt, discrete, xi_out, check_overlap)
+               : contact_loop<kVerlet, 1, false>(ctx, y, ydot, dt, discrete, xi_out, check_overlap);
+  return all ? contact_loop<kVerlet, 0, true>(ctx, y, ydot, dt, discrete, xi_out, check_overlap)
+             : contact_loop<kVerlet, 0, false>(ctx, y, ydot, dt, discrete, xi_out, check_overlap);
 }
 
 template <int D>
-template <bool kVerlet, int kConvention>
+template <bool kVerlet, int kConvention, bool kAllTerms>
 int DemSystem<D>::contact_loop(const models::ContactContext<D>& context, const double* y, double* ydot, double dt,
                                bool discrete, double* xi_out, bool check_overlap) {
   // Everything the loop reads from *this is copied to locals first: the stores through ydot would otherwise make
@@ -47,7 +52,7 @@ int DemSystem<D>::contact_loop(const models::ContactContext<D>& context, const d
   models::ContactContext<D> ctx = context;
   ctx.grain_law = &grain_law, ctx.plate_law = &plate_law;
   const double overlap_limit = options_.overlap_limit;
-  const bool friction = friction_;
+  const bool friction = kAllTerms || friction_;  // (the tangential term needs ω and ζ in the state)
   const double* const xs = y + layout_.x.offset;
   const double* const vs = y + layout_.v.offset;
   const double* const ws = y + layout_.w.offset;
@@ -69,7 +74,7 @@ int DemSystem<D>::contact_loop(const models::ContactContext<D>& context, const d
 
   // One slot; false if the overlap is above the limit. kPlate is fixed at compile time, so that the grain-pair
   // path carries none of the plate's branches (a plate slot has a mobile i and no j).
-  auto slot = [&](auto plate_tag, std::size_t k, const Slot& s) {
+  auto slot = [&](auto plate_tag, std::size_t k, const Slot& s) DEM_ALWAYS_INLINE_LAMBDA {
     constexpr int kPlate = decltype(plate_tag)::value;
     models::SlotGeometry<D, double> geo;
     const Vec x_i = pos(s.i, s.gi);
@@ -79,12 +84,12 @@ int DemSystem<D>::contact_loop(const models::ContactContext<D>& context, const d
       return true;
     }
     if (check_overlap && geo.delta_value > overlap_limit) return false;
-    Vec zeta = ctx.tangential ? Vec(Eigen::Map<const Vec>(zs + D * k)) : Vec(Vec::Zero());
+    Vec zeta = kAllTerms || ctx.tangential ? Vec(Eigen::Map<const Vec>(zs + D * k)) : Vec(Vec::Zero());
     models::SlotRates<D, double> out;
-    models::slot_forces<D, double, kVerlet, kConvention, kPlate>(s, ctx, geo, vel(s.i), kPlate ? Vec(Vec::Zero()) : vel(s.j),
-                                                                 spin(s.i), kPlate ? Spin(Spin::Zero()) : spin(s.j),
-                                                                 zeta, out, dt, discrete);
-    if (ctx.tangential && s.mu > 0.0) {
+    models::slot_forces<D, double, kVerlet, kConvention, kPlate, kAllTerms>(
+        s, ctx, geo, vel(s.i), kPlate ? Vec(Vec::Zero()) : vel(s.j), spin(s.i), kPlate ? Spin(Spin::Zero()) : spin(s.j),
+        zeta, out, dt, discrete);
+    if ((kAllTerms || ctx.tangential) && s.mu > 0.0) {
       if (kVerlet) Eigen::Map<Vec>(xi_out + D * k) = zeta;
       else Eigen::Map<Vec>(zdot + D * k) = out.zeta_rate;
     }
