@@ -22,13 +22,15 @@
 #include "dim.hpp"
 
 // The slot kernel runs once per neighbour pair per rhs call; GCC 12 leaves it out of line otherwise, which
-// costs a call and a round trip of the result structs through memory per contact.
+// costs a call and a round trip of the result structs through memory per contact. The hot slot loops
+// (dem_rhs.cpp) are flattened: grown past GCC's inlining budget, they had left cross(), the laws and even
+// Eigen's operator+= out of line.
 #if defined(__GNUC__)
 #define DEM_ALWAYS_INLINE inline __attribute__((always_inline))
-#define DEM_ALWAYS_INLINE_LAMBDA __attribute__((always_inline))  // after a lambda's parameter list
+#define DEM_FLATTEN __attribute__((flatten))
 #else
 #define DEM_ALWAYS_INLINE inline
-#define DEM_ALWAYS_INLINE_LAMBDA
+#define DEM_FLATTEN
 #endif
 
 namespace dem::models {
@@ -40,19 +42,19 @@ using SpinOf = Eigen::Matrix<T, Dim<D>::kSpin, 1>;
 
 /// 2D: ω ŷ × r
 template <class T>
-DEM_ALWAYS_INLINE Eigen::Matrix<T, 2, 1> cross(const Eigen::Matrix<T, 1, 1>& w, const Eigen::Matrix<T, 2, 1>& r) {
+Eigen::Matrix<T, 2, 1> cross(const Eigen::Matrix<T, 1, 1>& w, const Eigen::Matrix<T, 2, 1>& r) {
   const T a = w[0] * r[1], b = -w[0] * r[0];
   return Eigen::Matrix<T, 2, 1>(a, b);
 }
 /// 2D: (a × b)·ŷ
 template <class T>
-DEM_ALWAYS_INLINE Eigen::Matrix<T, 1, 1> cross(const Eigen::Matrix<T, 2, 1>& a, const Eigen::Matrix<T, 2, 1>& b) {
+Eigen::Matrix<T, 1, 1> cross(const Eigen::Matrix<T, 2, 1>& a, const Eigen::Matrix<T, 2, 1>& b) {
   const T c = a[1] * b[0] - a[0] * b[1];
   return Eigen::Matrix<T, 1, 1>(c);
 }
 /// 3D: a × b
 template <class T>
-DEM_ALWAYS_INLINE Eigen::Matrix<T, 3, 1> cross(const Eigen::Matrix<T, 3, 1>& a, const Eigen::Matrix<T, 3, 1>& b) {
+Eigen::Matrix<T, 3, 1> cross(const Eigen::Matrix<T, 3, 1>& a, const Eigen::Matrix<T, 3, 1>& b) {
   const T c0 = a[1] * b[2] - a[2] * b[1], c1 = a[2] * b[0] - a[0] * b[2], c2 = a[0] * b[1] - a[1] * b[0];
   return Eigen::Matrix<T, 3, 1>(c0, c1, c2);
 }

@@ -43,8 +43,8 @@ int DemSystem<D>::contact_pass(double t, const double* y, double* ydot, TermMask
 
 template <int D>
 template <bool kVerlet, int kConvention, bool kAllTerms>
-int DemSystem<D>::contact_loop(const models::ContactContext<D>& context, const double* y, double* ydot, double dt,
-                               bool discrete, double* xi_out, bool check_overlap) {
+DEM_FLATTEN int DemSystem<D>::contact_loop(const models::ContactContext<D>& context, const double* y, double* ydot,
+                                           double dt, bool discrete, double* xi_out, bool check_overlap) {
   // Everything the loop reads from *this is copied to locals first: the stores through ydot would otherwise make
   // the compiler reload the slot vector's bounds, the layout offsets and the flags for every slot.
   // (the context and the laws too: a double stored through ydot may alias any double the loop reads by reference)
@@ -64,21 +64,28 @@ int DemSystem<D>::contact_loop(const models::ContactContext<D>& context, const d
   const Slot* const slots = slots_.data();
   const std::size_t n_slots = slots_.size();
 
-  auto pos = [&](std::int32_t i, std::int32_t g) {
-    return i >= 0 ? Vec(Eigen::Map<const Vec>(xs + D * i)) : Vec(Eigen::Map<const Vec>(fixed_x + D * g));
+  // state of a grain that is mobile (index i) or not (fixed: bed index g; the plate: no j)
+  auto pos = [&](bool mobile, std::int32_t i, std::int32_t g) {
+    return mobile ? Vec(Eigen::Map<const Vec>(xs + D * i)) : Vec(Eigen::Map<const Vec>(fixed_x + D * g));
   };
-  auto vel = [&](std::int32_t i) { return i >= 0 ? Vec(Eigen::Map<const Vec>(vs + D * i)) : Vec(Vec::Zero()); };
-  auto spin = [&](std::int32_t i) {
-    return (friction && i >= 0) ? Spin(Eigen::Map<const Spin>(ws + kS * i)) : Spin(Spin::Zero());
+  auto vel = [&](bool mobile, std::int32_t i) {
+    return mobile ? Vec(Eigen::Map<const Vec>(vs + D * i)) : Vec(Vec::Zero());
+  };
+  auto spin = [&](bool mobile, std::int32_t i) {
+    return (friction && mobile) ? Spin(Eigen::Map<const Spin>(ws + kS * i)) : Spin(Spin::Zero());
   };
 
-  // One slot; false if the overlap is above the limit. kPlate is fixed at compile time, so that the grain-pair
-  // path carries none of the plate's branches (a plate slot has a mobile i and no j).
-  auto slot = [&](auto plate_tag, std::size_t k, const Slot& s) DEM_ALWAYS_INLINE_LAMBDA {
-    constexpr int kPlate = decltype(plate_tag)::value;
+  // One slot; false if the overlap is above the limit. Its kind is fixed at compile time (kPair: two mobile
+  // grains, kPlate: a mobile i and the plate, kFixed: a fixed grain among i, j), so that the common path carries
+  // none of the other kinds' branches. Slots stay in their order, and so do the sums into every grain.
+  enum : int { kPair, kPlate, kFixed };
+  auto slot = [&](auto kind_tag, std::size_t k, const Slot& s) {
+    constexpr int kKind = decltype(kind_tag)::value;
+    constexpr bool plate = kKind == kPlate;
+    const bool mobile_i = kKind != kFixed || s.i >= 0, mobile_j = kKind == kPair || (kKind == kFixed && s.j >= 0);
     models::SlotGeometry<D, double> geo;
-    const Vec x_i = pos(s.i, s.gi);
-    models::slot_geometry<D, double, kPlate>(s, ctx, x_i, kPlate ? x_i : pos(s.j, s.gj), geo);
+    const Vec x_i = pos(mobile_i, s.i, s.gi);
+    models::slot_geometry<D, double, plate>(s, ctx, x_i, plate ? x_i : pos(mobile_j, s.j, s.gj), geo);
     if (!geo.contact) {  // not in contact: no force, dζ/dt = 0; Verlet deletes the contact (E14)
       if (kVerlet && friction) Eigen::Map<Vec>(xi_out + D * k).setZero();
       return true;
@@ -86,18 +93,18 @@ int DemSystem<D>::contact_loop(const models::ContactContext<D>& context, const d
     if (check_overlap && geo.delta_value > overlap_limit) return false;
     Vec zeta = kAllTerms || ctx.tangential ? Vec(Eigen::Map<const Vec>(zs + D * k)) : Vec(Vec::Zero());
     models::SlotRates<D, double> out;
-    models::slot_forces<D, double, kVerlet, kConvention, kPlate, kAllTerms>(
-        s, ctx, geo, vel(s.i), kPlate ? Vec(Vec::Zero()) : vel(s.j), spin(s.i), kPlate ? Spin(Spin::Zero()) : spin(s.j),
-        zeta, out, dt, discrete);
+    models::slot_forces<D, double, kVerlet, kConvention, plate, kAllTerms>(
+        s, ctx, geo, vel(mobile_i, s.i), vel(mobile_j, s.j), spin(mobile_i, s.i), spin(mobile_j, s.j), zeta, out, dt,
+        discrete);
     if ((kAllTerms || ctx.tangential) && s.mu > 0.0) {
       if (kVerlet) Eigen::Map<Vec>(xi_out + D * k) = zeta;
       else Eigen::Map<Vec>(zdot + D * k) = out.zeta_rate;
     }
-    if (kPlate || s.i >= 0) {
+    if (mobile_i) {
       Eigen::Map<Vec>(fs + D * s.i) += out.force;
       if (friction) Eigen::Map<Spin>(ts + kS * s.i) += out.torque_i;
     }
-    if (!kPlate && s.j >= 0) {
+    if (mobile_j) {
       Eigen::Map<Vec>(fs + D * s.j) -= out.force;
       if (friction) Eigen::Map<Spin>(ts + kS * s.j) += out.torque_j;
     }
@@ -105,7 +112,9 @@ int DemSystem<D>::contact_loop(const models::ContactContext<D>& context, const d
   };
   for (std::size_t k = 0; k < n_slots; ++k) {
     const Slot& s = slots[k];
-    const bool ok = s.plate ? slot(std::integral_constant<int, 1>(), k, s) : slot(std::integral_constant<int, 0>(), k, s);
+    const bool ok = s.plate                   ? slot(std::integral_constant<int, kPlate>(), k, s)
+                    : (s.i >= 0 && s.j >= 0) ? slot(std::integral_constant<int, kPair>(), k, s)
+                                             : slot(std::integral_constant<int, kFixed>(), k, s);
     if (!ok) return kRhsRecoverable;
   }
   return kRhsOk;
