@@ -169,29 +169,40 @@ void DemSystem<D>::body_forces(double /*t*/, const double* y, double* ydot, Term
     const double* const v = y + ov;
     const double *const mass = mass_.data(), *const b1 = drag_b1_.data(), *const b2 = drag_b2_.data(),
                         *const inv_mass = inv_mass_.data();
-    for (Eigen::Index k = 0; k < nm; ++k) {
-      double fk[D];
-      for (int a = 0; a < D; ++a) fk[a] = f[D * k + a];
-      if (gravity) fk[kUp] -= mass[k] * g;
-      if (linear)
-        for (int a = 0; a < D; ++a) fk[a] -= b1[k] * v[D * k + a];
-      if (quadratic) {
-        const double b2v = b2[k] * Eigen::Map<const Vec>(v + D * k).norm();
-        for (int a = 0; a < D; ++a) fk[a] -= b2v * v[D * k + a];
+    // the terms are bool or std::bool_constant: the usual case (all on; the quadratic drag is 3D only) has no
+    // branches in the loop
+    auto grains = [&](auto with_gravity, auto with_linear, auto with_quadratic) {
+      for (Eigen::Index k = 0; k < nm; ++k) {
+        double fk[D];
+        for (int a = 0; a < D; ++a) fk[a] = f[D * k + a];
+        if (with_gravity) fk[kUp] -= mass[k] * g;
+        if (with_linear)
+          for (int a = 0; a < D; ++a) fk[a] -= b1[k] * v[D * k + a];
+        if (with_quadratic) {
+          const double b2v = b2[k] * Eigen::Map<const Vec>(v + D * k).norm();
+          for (int a = 0; a < D; ++a) fk[a] -= b2v * v[D * k + a];
+        }
+        for (int a = 0; a < D; ++a) f[D * k + a] = fk[a] * inv_mass[k];
       }
-      for (int a = 0; a < D; ++a) f[D * k + a] = fk[a] * inv_mass[k];
-    }
+    };
+    const std::true_type on;
+    if (gravity && linear && quadratic == (D == 3)) grains(on, on, std::bool_constant<D == 3>());
+    else grains(gravity, linear, quadratic);
   }
   if (friction_) {
     double* const torque = ydot + ow;
     const double* const w = y + ow;
     const double *const b3 = drag_b3_.data(), *const inv_inertia = inv_inertia_.data();
-    for (Eigen::Index k = 0; k < nm; ++k)
-      for (int a = 0; a < kS; ++a) {
-        double tk = torque[kS * k + a];
-        if (rotational) tk -= b3[k] * w[kS * k + a];  // E20b
-        torque[kS * k + a] = tk * inv_inertia[k];
-      }
+    auto spins = [&](auto with_rotational) {
+      for (Eigen::Index k = 0; k < nm; ++k)
+        for (int a = 0; a < kS; ++a) {
+          double tk = torque[kS * k + a];
+          if (with_rotational) tk -= b3[k] * w[kS * k + a];  // E20b
+          torque[kS * k + a] = tk * inv_inertia[k];
+        }
+    };
+    if (rotational) spins(std::true_type());
+    else spins(false);
   }
 }
 
