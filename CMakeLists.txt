@@ -8,8 +8,9 @@ if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
 endif()
 set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")
-# sqrt() without the errno path (a compare and a branch around every square root); results are unchanged
-add_compile_options(-fno-math-errno)
+# sqrt() without the errno path (a compare and a branch around every square root), and floating-point code free
+# to be if-converted or scheduled as if it could not trap (nothing reads the exception flags); results unchanged
+add_compile_options(-fno-math-errno -fno-trapping-math)
 
 option(DEM_BUILD_TESTS "Build the Boost.Test suite" ON)
 option(DEM_BUILD_BENCHMARKS "Build the benchmarks" ON)
