@@ -65,13 +65,13 @@ DEM_FLATTEN int DemSystem<D>::contact_loop(const models::ContactContext<D>& cont
   const std::size_t n_slots = slots_.size();
 
   // state of a grain that is mobile (index i) or not (fixed: bed index g; the plate: no j)
-  auto pos = [&](bool mobile, std::int32_t i, std::int32_t g) {
+  auto pos = [&](bool mobile, Eigen::Index i, Eigen::Index g) {
     return mobile ? Vec(Eigen::Map<const Vec>(xs + D * i)) : Vec(Eigen::Map<const Vec>(fixed_x + D * g));
   };
-  auto vel = [&](bool mobile, std::int32_t i) {
+  auto vel = [&](bool mobile, Eigen::Index i) {
     return mobile ? Vec(Eigen::Map<const Vec>(vs + D * i)) : Vec(Vec::Zero());
   };
-  auto spin = [&](bool mobile, std::int32_t i) {
+  auto spin = [&](bool mobile, Eigen::Index i) {
     return (friction && mobile) ? Spin(Eigen::Map<const Spin>(ws + kS * i)) : Spin(Spin::Zero());
   };
 
@@ -83,9 +83,11 @@ DEM_FLATTEN int DemSystem<D>::contact_loop(const models::ContactContext<D>& cont
     constexpr int kKind = decltype(kind_tag)::value;
     constexpr bool plate = kKind == kPlate;
     const bool mobile_i = kKind != kFixed || s.i >= 0, mobile_j = kKind == kPair || (kKind == kFixed && s.j >= 0);
+    // the indices widened once: offsets in 64 bits fold into the addressing, and stay in registers across the stores
+    const Eigen::Index i = s.i, j = s.j;
     models::SlotGeometry<D, double> geo;
-    const Vec x_i = pos(mobile_i, s.i, s.gi);
-    models::slot_geometry<D, double, plate>(s, ctx, x_i, plate ? x_i : pos(mobile_j, s.j, s.gj), geo);
+    const Vec x_i = pos(mobile_i, i, s.gi);
+    models::slot_geometry<D, double, plate>(s, ctx, x_i, plate ? x_i : pos(mobile_j, j, s.gj), geo);
     if (!geo.contact) {  // not in contact: no force, dζ/dt = 0; Verlet deletes the contact (E14)
       if (kVerlet && friction) Eigen::Map<Vec>(xi_out + D * k).setZero();
       return true;
@@ -94,19 +96,19 @@ DEM_FLATTEN int DemSystem<D>::contact_loop(const models::ContactContext<D>& cont
     Vec zeta = kAllTerms || ctx.tangential ? Vec(Eigen::Map<const Vec>(zs + D * k)) : Vec(Vec::Zero());
     models::SlotRates<D, double> out;
     models::slot_forces<D, double, kVerlet, kConvention, plate, kAllTerms>(
-        s, ctx, geo, vel(mobile_i, s.i), vel(mobile_j, s.j), spin(mobile_i, s.i), spin(mobile_j, s.j), zeta, out, dt,
+        s, ctx, geo, vel(mobile_i, i), vel(mobile_j, j), spin(mobile_i, i), spin(mobile_j, j), zeta, out, dt,
         discrete);
     if ((kAllTerms || ctx.tangential) && s.mu > 0.0) {
       if (kVerlet) Eigen::Map<Vec>(xi_out + D * k) = zeta;
       else Eigen::Map<Vec>(zdot + D * k) = out.zeta_rate;
     }
     if (mobile_i) {
-      Eigen::Map<Vec>(fs + D * s.i) += out.force;
-      if (friction) Eigen::Map<Spin>(ts + kS * s.i) += out.torque_i;
+      Eigen::Map<Vec>(fs + D * i) += out.force;
+      if (friction) Eigen::Map<Spin>(ts + kS * i) += out.torque_i;
     }
     if (mobile_j) {
-      Eigen::Map<Vec>(fs + D * s.j) -= out.force;
-      if (friction) Eigen::Map<Spin>(ts + kS * s.j) += out.torque_j;
+      Eigen::Map<Vec>(fs + D * j) -= out.force;
+      if (friction) Eigen::Map<Spin>(ts + kS * j) += out.torque_j;
     }
     return true;
   };
