@@ -145,8 +145,9 @@ DEM_ALWAYS_INLINE void slot_geometry(const ContactSlot<D>& s, const ContactConte
 /// Second half, for a slot in contact: forces, torques and u (or the Verlet ζ update), see the file header.
 /// v_j, w_j are unused for the plate. zeta is ζ on input; with kVerlet it is updated in place.
 /// kConvention: −1 = from c.lammps; 0 = SPEC, 1 = LAMMPS fixed at compile time; kPlate as in slot_geometry();
-/// kAllTerms: spring, dashpot, tangential term and E13b known to be on (the Verlet pass with friction).
-template <int D, class T, bool kVerlet = false, int kConvention = -1, int kPlate = -1, bool kAllTerms = false>
+/// kUsual: the usual model, known at compile time: spring, dashpot, tangential term and E13b on, W weighted, and
+/// the Verlet update discrete (E13a).
+template <int D, class T, bool kVerlet = false, int kConvention = -1, int kPlate = -1, bool kUsual = false>
 DEM_ALWAYS_INLINE void slot_forces(const ContactSlot<D>& s, const ContactContext<D>& c, const SlotGeometry<D, T>& g,
                         const VecOf<D, T>& v_i, const VecOf<D, T>& v_j, const SpinOf<D, T>& w_i,
                         const SpinOf<D, T>& w_j, VecOf<D, T>& zeta, SlotRates<D, T>& out, double dt = 0.0,
@@ -157,8 +158,9 @@ DEM_ALWAYS_INLINE void slot_forces(const ContactSlot<D>& s, const ContactContext
   static_assert(!kVerlet || std::is_same_v<T, double>, "the Verlet update is double only");
   const bool lammps = kConvention < 0 ? c.lammps : kConvention == 1;
   const bool plate = kPlate < 0 ? s.plate : kPlate == 1;
-  const bool spring = kAllTerms || c.spring, dashpot = kAllTerms || c.dashpot;
-  const bool tangential = kAllTerms || c.tangential, sweep = kAllTerms || c.sweep;
+  const bool spring = kUsual || c.spring, dashpot = kUsual || c.dashpot;
+  const bool tangential = kUsual || c.tangential, sweep = kUsual || c.sweep, weighted = kUsual || c.weighted;
+  const bool e13a = kUsual || discrete;  // (read only by the Verlet update)
   const Vec& n = g.n;
   const Vec& r = g.r;
   const T& delta = g.delta;
@@ -203,20 +205,20 @@ DEM_ALWAYS_INLINE void slot_forces(const ContactSlot<D>& s, const ContactContext
   } else {
     // LAMMPS convention (iii): W = (a_iω_i + a_jω_j)/|r|, so W × r = (a_iω_i + a_jω_j) × n (lever arms a_i, a_j)
     // (times 1/|r|, as LAMMPS computes it: one division per contact instead of one per component)
-    const Spin w_ij = lammps       ? Spin((s.a_i * w_i + s.a_j * w_j) * T(1.0 / g.r_len))
-                      : c.weighted ? Spin((s.a_i * w_i + s.a_j * w_j) / s.sigma)
-                                   : Spin(0.5 * (w_i + w_j));
+    const Spin w_ij = lammps     ? Spin((s.a_i * w_i + s.a_j * w_j) * T(1.0 / g.r_len))
+                      : weighted ? Spin((s.a_i * w_i + s.a_j * w_j) / s.sigma)
+                                 : Spin(0.5 * (w_i + w_j));
     const T turn = zeta_t.dot(v_ij) / g.r_len;  // ζ turns with n
     u = v_ij - v_n * n - cross(w_ij, r) - turn * n;
   }
-  if (sweep && (!kVerlet || !discrete)) {  // E13b
+  if (sweep && (!kVerlet || !e13a)) {  // E13b
     out.swept = lammps ? law.sweep_bounded(zeta_t, T(f_max / law.k_t), T(f_max_rate / law.k_t), u)
                          : law.sweep(zeta_t, delta, v_n, u);
   }
   if constexpr (kVerlet) {
     zeta += dt * u;
     zeta -= zeta.dot(n) * n;
-    if (discrete) {  // E13a
+    if (e13a) {  // E13a
       if (lammps) law.truncate_to(value_of(f_max) / law.k_t, zeta);
       else law.truncate(g.delta_value, zeta);
     }

@@ -31,18 +31,19 @@ template <bool kVerlet>
 int DemSystem<D>::contact_pass(double t, const double* y, double* ydot, TermMask mask, double dt, bool discrete,
                                double* xi_out, bool check_overlap) {
   const models::ContactContext<D> ctx = contact_context(t, mask);
-  // the convention, and whether every contact term is on (always so in the Verlet pass with friction), are
-  // compile-time constants of the loop, so that no variant pays for another's branches
-  const bool all = ctx.spring && ctx.dashpot && ctx.tangential && ctx.sweep;
+  // the convention, and whether the model is the usual one (every contact term on, W weighted, E13a in the
+  // Verlet update; always so in the Verlet pass with friction and the default options), are compile-time
+  // constants of the loop, so that no variant pays for another's branches
+  const bool usual = ctx.spring && ctx.dashpot && ctx.tangential && ctx.sweep && ctx.weighted && (!kVerlet || discrete);
   if (ctx.lammps)
-    return all ? contact_loop<kVerlet, 1, true>(ctx, y, ydot, dt, discrete, xi_out, check_overlap)
-               : contact_loop<kVerlet, 1, false>(ctx, y, ydot, dt, discrete, xi_out, check_overlap);
-  return all ? contact_loop<kVerlet, 0, true>(ctx, y, ydot, dt, discrete, xi_out, check_overlap)
-             : contact_loop<kVerlet, 0, false>(ctx, y, ydot, dt, discrete, xi_out, check_overlap);
+    return usual ? contact_loop<kVerlet, 1, true>(ctx, y, ydot, dt, discrete, xi_out, check_overlap)
+                 : contact_loop<kVerlet, 1, false>(ctx, y, ydot, dt, discrete, xi_out, check_overlap);
+  return usual ? contact_loop<kVerlet, 0, true>(ctx, y, ydot, dt, discrete, xi_out, check_overlap)
+               : contact_loop<kVerlet, 0, false>(ctx, y, ydot, dt, discrete, xi_out, check_overlap);
 }
 
 template <int D>
-template <bool kVerlet, int kConvention, bool kAllTerms>
+template <bool kVerlet, int kConvention, bool kUsual>
 DEM_FLATTEN int DemSystem<D>::contact_loop(const models::ContactContext<D>& context, const double* y, double* ydot,
                                            double dt, bool discrete, double* xi_out, bool check_overlap) {
   // Everything the loop reads from *this is copied to locals first: the stores through ydot would otherwise make
@@ -52,7 +53,7 @@ DEM_FLATTEN int DemSystem<D>::contact_loop(const models::ContactContext<D>& cont
   models::ContactContext<D> ctx = context;
   ctx.grain_law = &grain_law, ctx.plate_law = &plate_law;
   const double overlap_limit = options_.overlap_limit;
-  const bool friction = kAllTerms || friction_;  // (the tangential term needs ω and ζ in the state)
+  const bool friction = kUsual || friction_;  // (the tangential term needs ω and ζ in the state)
   const double* const xs = y + layout_.x.offset;
   const double* const vs = y + layout_.v.offset;
   const double* const ws = y + layout_.w.offset;
@@ -93,12 +94,12 @@ DEM_FLATTEN int DemSystem<D>::contact_loop(const models::ContactContext<D>& cont
       return true;
     }
     if (check_overlap && geo.delta_value > overlap_limit) return false;
-    Vec zeta = kAllTerms || ctx.tangential ? Vec(Eigen::Map<const Vec>(zs + D * k)) : Vec(Vec::Zero());
+    Vec zeta = kUsual || ctx.tangential ? Vec(Eigen::Map<const Vec>(zs + D * k)) : Vec(Vec::Zero());
     models::SlotRates<D, double> out;
-    models::slot_forces<D, double, kVerlet, kConvention, plate, kAllTerms>(
+    models::slot_forces<D, double, kVerlet, kConvention, plate, kUsual>(
         s, ctx, geo, vel(mobile_i, i), vel(mobile_j, j), spin(mobile_i, i), spin(mobile_j, j), zeta, out, dt,
         discrete);
-    if ((kAllTerms || ctx.tangential) && s.mu > 0.0) {
+    if ((kUsual || ctx.tangential) && s.mu > 0.0) {
       if (kVerlet) Eigen::Map<Vec>(xi_out + D * k) = zeta;
       else Eigen::Map<Vec>(zdot + D * k) = out.zeta_rate;
     }
