@@ -22,11 +22,15 @@
 #include "dim.hpp"
 
 // The slot kernel runs once per neighbour pair per rhs call; GCC 12 leaves it out of line otherwise, which
-// costs a call and a round trip of the result structs through memory per contact.
+// costs a call and a round trip of the result structs through memory per contact. The hot slot loops
+// (dem_rhs.cpp) are flattened: grown past GCC's inlining budget, they had left cross(), the laws and even
+// Eigen's operator+= out of line.
 #if defined(__GNUC__)
 #define DEM_ALWAYS_INLINE inline __attribute__((always_inline))
+#define DEM_FLATTEN __attribute__((flatten))
 #else
 #define DEM_ALWAYS_INLINE inline
+#define DEM_FLATTEN
 #endif
 
 namespace dem::models {
@@ -110,12 +114,13 @@ struct SlotGeometry {
 
 /// First half of the slot physics: the geometry from x_i, x_j (x_j unused for the plate). Checks the sign of
 /// δ before taking the square root, so separated pairs cost one squared norm.
-template <int D, class T>
+/// kPlate: −1 = from s.plate; 0 = grain pair, 1 = plate, fixed at compile time (the hot loops, dem_rhs.cpp).
+template <int D, class T, int kPlate = -1>
 DEM_ALWAYS_INLINE void slot_geometry(const ContactSlot<D>& s, const ContactContext<D>& c, const VecOf<D, T>& x_i,
                           const VecOf<D, T>& x_j, SlotGeometry<D, T>& g) {
   using std::sqrt;
   constexpr int kUp = Dim<D>::kUp;
-  if (s.plate) {
+  if (kPlate < 0 ? s.plate : kPlate == 1) {
     g.n.setZero();
     g.n[kUp] = T(1.0);
     g.r = g.n;
@@ -139,8 +144,10 @@ DEM_ALWAYS_INLINE void slot_geometry(const ContactSlot<D>& s, const ContactConte
 
 /// Second half, for a slot in contact: forces, torques and u (or the Verlet ζ update), see the file header.
 /// v_j, w_j are unused for the plate. zeta is ζ on input; with kVerlet it is updated in place.
-/// kConvention: −1 = from c.lammps; 0 = SPEC, 1 = LAMMPS fixed at compile time (the hot loops, dem_rhs.cpp).
-template <int D, class T, bool kVerlet = false, int kConvention = -1>
+/// kConvention: −1 = from c.lammps; 0 = SPEC, 1 = LAMMPS fixed at compile time; kPlate as in slot_geometry();
+/// kUsual: the usual model, known at compile time: spring, dashpot, tangential term and E13b on, W weighted, and
+/// the Verlet update discrete (E13a).
+template <int D, class T, bool kVerlet = false, int kConvention = -1, int kPlate = -1, bool kUsual = false>
 DEM_ALWAYS_INLINE void slot_forces(const ContactSlot<D>& s, const ContactContext<D>& c, const SlotGeometry<D, T>& g,
                         const VecOf<D, T>& v_i, const VecOf<D, T>& v_j, const SpinOf<D, T>& w_i,
                         const SpinOf<D, T>& w_j, VecOf<D, T>& zeta, SlotRates<D, T>& out, double dt = 0.0,
@@ -150,28 +157,32 @@ DEM_ALWAYS_INLINE void slot_forces(const ContactSlot<D>& s, const ContactContext
   constexpr int kUp = Dim<D>::kUp;
   static_assert(!kVerlet || std::is_same_v<T, double>, "the Verlet update is double only");
   const bool lammps = kConvention < 0 ? c.lammps : kConvention == 1;
+  const bool plate = kPlate < 0 ? s.plate : kPlate == 1;
+  const bool spring = kUsual || c.spring, dashpot = kUsual || c.dashpot;
+  const bool tangential = kUsual || c.tangential, sweep = kUsual || c.sweep, weighted = kUsual || c.weighted;
+  const bool e13a = kUsual || discrete;  // (read only by the Verlet update)
   const Vec& n = g.n;
   const Vec& r = g.r;
   const T& delta = g.delta;
   out.contact = true;
   out.delta = g.delta_value;
   Vec v_ij = v_i;
-  if (s.plate) v_ij[kUp] -= c.vz_b;
+  if (plate) v_ij[kUp] -= c.vz_b;
   else v_ij -= v_j;
 
   // normal spring and dashpot (E8, E9)
   const T v_n = v_ij.dot(n);
   T f_n = T(0.0);
-  if (c.spring) f_n += NormalHookeDashpot::spring(c.k_n, delta);
-  if (c.dashpot) f_n += NormalHookeDashpot::dashpot(s.dashpot, v_n);
+  if (spring) f_n += NormalHookeDashpot::spring(c.k_n, delta);
+  if (dashpot) f_n += NormalHookeDashpot::dashpot(s.dashpot, v_n);
   out.force = f_n * n;
   out.torque_i.setZero(), out.torque_j.setZero();
   out.slip = out.swept = false;
   if (!kVerlet) out.zeta_rate.setZero();
-  if (!c.tangential || !(s.mu > 0.0)) return;
+  if (!tangential || !(s.mu > 0.0)) return;
 
   // tangential spring (E11–E16)
-  const TangentialCundallStrack<D>& law = s.plate ? *c.plate_law : *c.grain_law;
+  const TangentialCundallStrack<D>& law = plate ? *c.plate_law : *c.grain_law;
   Vec zeta_t = zeta - zeta.dot(n) * n;
   // Coulomb bound F_max and its rate (E11, E13b). SPEC: μKδ, rate −μK v_n. LAMMPS convention (MODEL.md §3a, (ii)):
   // μ|F_n| with the whole normal force F_n = Kδ − c v_n, whatever terms the mask holds (the bound belongs to
@@ -188,26 +199,26 @@ DEM_ALWAYS_INLINE void slot_forces(const ContactSlot<D>& s, const ContactContext
   }
   // E12: tangential slip of the contact point; the plate has infinite radius and no spin (E18)
   Vec u;
-  if (s.plate) {
+  if (plate) {
     const Spin aw = s.a_i * w_i;
     u = v_ij - v_n * n - cross(aw, n);
   } else {
     // LAMMPS convention (iii): W = (a_iω_i + a_jω_j)/|r|, so W × r = (a_iω_i + a_jω_j) × n (lever arms a_i, a_j)
     // (times 1/|r|, as LAMMPS computes it: one division per contact instead of one per component)
-    const Spin w_ij = lammps       ? Spin((s.a_i * w_i + s.a_j * w_j) * T(1.0 / g.r_len))
-                      : c.weighted ? Spin((s.a_i * w_i + s.a_j * w_j) / s.sigma)
-                                   : Spin(0.5 * (w_i + w_j));
+    const Spin w_ij = lammps     ? Spin((s.a_i * w_i + s.a_j * w_j) * T(1.0 / g.r_len))
+                      : weighted ? Spin((s.a_i * w_i + s.a_j * w_j) / s.sigma)
+                                 : Spin(0.5 * (w_i + w_j));
     const T turn = zeta_t.dot(v_ij) / g.r_len;  // ζ turns with n
     u = v_ij - v_n * n - cross(w_ij, r) - turn * n;
   }
-  if (c.sweep && (!kVerlet || !discrete)) {  // E13b
+  if (sweep && (!kVerlet || !e13a)) {  // E13b
     out.swept = lammps ? law.sweep_bounded(zeta_t, T(f_max / law.k_t), T(f_max_rate / law.k_t), u)
                          : law.sweep(zeta_t, delta, v_n, u);
   }
   if constexpr (kVerlet) {
     zeta += dt * u;
     zeta -= zeta.dot(n) * n;
-    if (discrete) {  // E13a
+    if (e13a) {  // E13a
       if (lammps) law.truncate_to(value_of(f_max) / law.k_t, zeta);
       else law.truncate(g.delta_value, zeta);
     }
@@ -219,7 +230,7 @@ DEM_ALWAYS_INLINE void slot_forces(const ContactSlot<D>& s, const ContactContext
   out.force += f_t;
   // E15–E16: T = (a/σ_ij) F^t × r_ij on both grains (for the plate, a_i F^t × ẑ); LAMMPS convention (iii):
   // T = (a/|r|) F^t × r_ij = a F^t × n
-  if (s.plate) {
+  if (plate) {
     out.torque_i = s.a_i * cross(f_t, n);
   } else if (lammps) {
     const Spin lever = cross(f_t, r) * T(1.0 / g.r_len);

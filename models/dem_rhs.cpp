@@ -3,6 +3,7 @@
 // fused Verlet history update (SecondOrderSystem) and the fresh force pass of the stopping test S(tol) (§8.0).
 #include <algorithm>
 #include <cmath>
+#include <type_traits>
 
 #include "dem_system.hpp"
 #include "fluid_drag.hpp"
@@ -30,15 +31,21 @@ template <bool kVerlet>
 int DemSystem<D>::contact_pass(double t, const double* y, double* ydot, TermMask mask, double dt, bool discrete,
                                double* xi_out, bool check_overlap) {
   const models::ContactContext<D> ctx = contact_context(t, mask);
-  // the convention is a compile-time constant of the loop, so that neither pays for the other's branches
-  if (ctx.lammps) return contact_loop<kVerlet, 1>(ctx, y, ydot, dt, discrete, xi_out, check_overlap);
-  return contact_loop<kVerlet, 0>(ctx, y, ydot, dt, discrete, xi_out, check_overlap);
+  // the convention, and whether the model is the usual one (every contact term on, W weighted, E13a in the
+  // Verlet update; always so in the Verlet pass with friction and the default options), are compile-time
+  // constants of the loop, so that no variant pays for another's branches
+  const bool usual = ctx.spring && ctx.dashpot && ctx.tangential && ctx.sweep && ctx.weighted && (!kVerlet || discrete);
+  if (ctx.lammps)
+    return usual ? contact_loop<kVerlet, 1, true>(ctx, y, ydot, dt, discrete, xi_out, check_overlap)
+                 : contact_loop<kVerlet, 1, false>(ctx, y, ydot, dt, discrete, xi_out, check_overlap);
+  return usual ? contact_loop<kVerlet, 0, true>(ctx, y, ydot, dt, discrete, xi_out, check_overlap)
+               : contact_loop<kVerlet, 0, false>(ctx, y, ydot, dt, discrete, xi_out, check_overlap);
 }
 
 template <int D>
-template <bool kVerlet, int kConvention>
-int DemSystem<D>::contact_loop(const models::ContactContext<D>& context, const double* y, double* ydot, double dt,
-                               bool discrete, double* xi_out, bool check_overlap) {
+template <bool kVerlet, int kConvention, bool kUsual>
+DEM_FLATTEN int DemSystem<D>::contact_loop(const models::ContactContext<D>& context, const double* y, double* ydot,
+                                           double dt, bool discrete, double* xi_out, bool check_overlap) {
   // Everything the loop reads from *this is copied to locals first: the stores through ydot would otherwise make
   // the compiler reload the slot vector's bounds, the layout offsets and the flags for every slot.
   // (the context and the laws too: a double stored through ydot may alias any double the loop reads by reference)
@@ -46,7 +53,7 @@ int DemSystem<D>::contact_loop(const models::ContactContext<D>& context, const d
   models::ContactContext<D> ctx = context;
   ctx.grain_law = &grain_law, ctx.plate_law = &plate_law;
   const double overlap_limit = options_.overlap_limit;
-  const bool friction = friction_;
+  const bool friction = kUsual || friction_;  // (the tangential term needs ω and ζ in the state)
   const double* const xs = y + layout_.x.offset;
   const double* const vs = y + layout_.v.offset;
   const double* const ws = y + layout_.w.offset;
@@ -58,40 +65,60 @@ int DemSystem<D>::contact_loop(const models::ContactContext<D>& context, const d
   const Slot* const slots = slots_.data();
   const std::size_t n_slots = slots_.size();
 
-  auto pos = [&](std::int32_t i, std::int32_t g) {
-    return i >= 0 ? Vec(Eigen::Map<const Vec>(xs + D * i)) : Vec(Eigen::Map<const Vec>(fixed_x + D * g));
+  // state of a grain that is mobile (index i) or not (fixed: bed index g; the plate: no j)
+  auto pos = [&](bool mobile, Eigen::Index i, Eigen::Index g) {
+    return mobile ? Vec(Eigen::Map<const Vec>(xs + D * i)) : Vec(Eigen::Map<const Vec>(fixed_x + D * g));
   };
-  auto vel = [&](std::int32_t i) { return i >= 0 ? Vec(Eigen::Map<const Vec>(vs + D * i)) : Vec(Vec::Zero()); };
-  auto spin = [&](std::int32_t i) {
-    return (friction && i >= 0) ? Spin(Eigen::Map<const Spin>(ws + kS * i)) : Spin(Spin::Zero());
+  auto vel = [&](bool mobile, Eigen::Index i) {
+    return mobile ? Vec(Eigen::Map<const Vec>(vs + D * i)) : Vec(Vec::Zero());
+  };
+  auto spin = [&](bool mobile, Eigen::Index i) {
+    return (friction && mobile) ? Spin(Eigen::Map<const Spin>(ws + kS * i)) : Spin(Spin::Zero());
   };
 
-  for (std::size_t k = 0; k < n_slots; ++k) {
-    const Slot& s = slots[k];
+  // One slot; false if the overlap is above the limit. Its kind is fixed at compile time (kPair: two mobile
+  // grains, kPlate: a mobile i and the plate, kFixed: a fixed grain among i, j), so that the common path carries
+  // none of the other kinds' branches. Slots stay in their order, and so do the sums into every grain.
+  enum : int { kPair, kPlate, kFixed };
+  auto slot = [&](auto kind_tag, std::size_t k, const Slot& s) {
+    constexpr int kKind = decltype(kind_tag)::value;
+    constexpr bool plate = kKind == kPlate;
+    const bool mobile_i = kKind != kFixed || s.i >= 0, mobile_j = kKind == kPair || (kKind == kFixed && s.j >= 0);
+    // the indices widened once: offsets in 64 bits fold into the addressing, and stay in registers across the stores
+    const Eigen::Index i = s.i, j = s.j;
     models::SlotGeometry<D, double> geo;
-    const Vec x_i = pos(s.i, s.gi);
-    models::slot_geometry<D, double>(s, ctx, x_i, s.plate ? x_i : pos(s.j, s.gj), geo);
+    const Vec x_i = pos(mobile_i, i, s.gi);
+    models::slot_geometry<D, double, plate>(s, ctx, x_i, plate ? x_i : pos(mobile_j, j, s.gj), geo);
     if (!geo.contact) {  // not in contact: no force, dζ/dt = 0; Verlet deletes the contact (E14)
       if (kVerlet && friction) Eigen::Map<Vec>(xi_out + D * k).setZero();
-      continue;
+      return true;
     }
-    if (check_overlap && geo.delta_value > overlap_limit) return kRhsRecoverable;
-    Vec zeta = ctx.tangential ? Vec(Eigen::Map<const Vec>(zs + D * k)) : Vec(Vec::Zero());
+    if (check_overlap && geo.delta_value > overlap_limit) return false;
+    Vec zeta = kUsual || ctx.tangential ? Vec(Eigen::Map<const Vec>(zs + D * k)) : Vec(Vec::Zero());
     models::SlotRates<D, double> out;
-    models::slot_forces<D, double, kVerlet, kConvention>(s, ctx, geo, vel(s.i), vel(s.j), spin(s.i), spin(s.j),
-                                                         zeta, out, dt, discrete);
-    if (ctx.tangential && s.mu > 0.0) {
+    models::slot_forces<D, double, kVerlet, kConvention, plate, kUsual>(
+        s, ctx, geo, vel(mobile_i, i), vel(mobile_j, j), spin(mobile_i, i), spin(mobile_j, j), zeta, out, dt,
+        discrete);
+    if ((kUsual || ctx.tangential) && s.mu > 0.0) {
       if (kVerlet) Eigen::Map<Vec>(xi_out + D * k) = zeta;
       else Eigen::Map<Vec>(zdot + D * k) = out.zeta_rate;
     }
-    if (s.i >= 0) {
-      Eigen::Map<Vec>(fs + D * s.i) += out.force;
-      if (friction) Eigen::Map<Spin>(ts + kS * s.i) += out.torque_i;
+    if (mobile_i) {
+      Eigen::Map<Vec>(fs + D * i) += out.force;
+      if (friction) Eigen::Map<Spin>(ts + kS * i) += out.torque_i;
     }
-    if (s.j >= 0) {
-      Eigen::Map<Vec>(fs + D * s.j) -= out.force;
-      if (friction) Eigen::Map<Spin>(ts + kS * s.j) += out.torque_j;
+    if (mobile_j) {
+      Eigen::Map<Vec>(fs + D * j) -= out.force;
+      if (friction) Eigen::Map<Spin>(ts + kS * j) += out.torque_j;
     }
+    return true;
+  };
+  for (std::size_t k = 0; k < n_slots; ++k) {
+    const Slot& s = slots[k];
+    const bool ok = s.plate                   ? slot(std::integral_constant<int, kPlate>(), k, s)
+                    : (s.i >= 0 && s.j >= 0) ? slot(std::integral_constant<int, kPair>(), k, s)
+                                             : slot(std::integral_constant<int, kFixed>(), k, s);
+    if (!ok) return kRhsRecoverable;
   }
   return kRhsOk;
 }
@@ -124,27 +151,61 @@ void DemSystem<D>::body_forces(double /*t*/, const double* y, double* ydot, Term
   const bool rotational = drag_rotational_ && (mask & kTermDragRotational);
   if (flow_ && (forcing || quadratic)) compute_packing_fractions(y);
   const double g = physics_.grains.gravity;
-  for (Eigen::Index k = 0; k < nm; ++k) {
-    Eigen::Map<Vec> f(ydot + ov + D * k);
-    const Eigen::Map<const Vec> v(y + ov + D * k);
-    if (gravity) f[kUp] -= mass_[k] * g;
-    // E20: F_f = B1 w + B2|w|w with w = v_f0 f(φ) r̂_f − v, split into −B1 v, B1 v_f0 f r̂_f and B2|w|w
-    if (drag_) {
-      const Vec fluid = flow_ ? Vec(flow_speed_ * models::flow_profile(D, physics_.fluid, phi_[k]) * flow_dir_)
-                              : Vec(Vec::Zero());
+  if (flow_ && (forcing || quadratic)) {
+    for (Eigen::Index k = 0; k < nm; ++k) {
+      Eigen::Map<Vec> f(ydot + ov + D * k);
+      const Eigen::Map<const Vec> v(y + ov + D * k);
+      if (gravity) f[kUp] -= mass_[k] * g;
+      // E20: F_f = B1 w + B2|w|w with w = v_f0 f(φ) r̂_f − v, split into −B1 v, B1 v_f0 f r̂_f and B2|w|w
+      const Vec fluid = flow_speed_ * models::flow_profile(D, physics_.fluid, phi_[k]) * flow_dir_;
       if (linear) f -= drag_b1_[k] * v;
       if (forcing) f += drag_b1_[k] * fluid;
       if (quadratic) {
         const Vec w = fluid - v;
         f += drag_b2_[k] * w.norm() * w;
       }
+      f *= inv_mass_[k];
     }
-    f *= inv_mass_[k];
-    if (friction_) {
-      Eigen::Map<Spin> torque(ydot + ow + kS * k);
-      if (rotational) torque -= drag_b3_[k] * Eigen::Map<const Spin>(y + ow + kS * k);  // E20b
-      torque *= inv_inertia_[k];
-    }
+  } else {  // fluid at rest (the usual case): w = −v, so B2|w|w = −B2|v|v exactly; plain loops over the components
+    // (the per-grain arrays as local pointers: a store through f could otherwise alias the members)
+    double* const f = ydot + ov;
+    const double* const v = y + ov;
+    const double *const mass = mass_.data(), *const b1 = drag_b1_.data(), *const b2 = drag_b2_.data(),
+                        *const inv_mass = inv_mass_.data();
+    // the terms are bool or std::bool_constant: the usual case (all on; the quadratic drag is 3D only) has no
+    // branches in the loop
+    auto grains = [&](auto with_gravity, auto with_linear, auto with_quadratic) {
+      for (Eigen::Index k = 0; k < nm; ++k) {
+        double fk[D];
+        for (int a = 0; a < D; ++a) fk[a] = f[D * k + a];
+        if (with_gravity) fk[kUp] -= mass[k] * g;
+        if (with_linear)
+          for (int a = 0; a < D; ++a) fk[a] -= b1[k] * v[D * k + a];
+        if (with_quadratic) {
+          const double b2v = b2[k] * Eigen::Map<const Vec>(v + D * k).norm();
+          for (int a = 0; a < D; ++a) fk[a] -= b2v * v[D * k + a];
+        }
+        for (int a = 0; a < D; ++a) f[D * k + a] = fk[a] * inv_mass[k];
+      }
+    };
+    const std::true_type on;
+    if (gravity && linear && quadratic == (D == 3)) grains(on, on, std::bool_constant<D == 3>());
+    else grains(gravity, linear, quadratic);
+  }
+  if (friction_) {
+    double* const torque = ydot + ow;
+    const double* const w = y + ow;
+    const double *const b3 = drag_b3_.data(), *const inv_inertia = inv_inertia_.data();
+    auto spins = [&](auto with_rotational) {
+      for (Eigen::Index k = 0; k < nm; ++k)
+        for (int a = 0; a < kS; ++a) {
+          double tk = torque[kS * k + a];
+          if (with_rotational) tk -= b3[k] * w[kS * k + a];  // E20b
+          torque[kS * k + a] = tk * inv_inertia[k];
+        }
+    };
+    if (rotational) spins(std::true_type());
+    else spins(false);
   }
 }
 
