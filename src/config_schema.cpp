@@ -234,7 +234,7 @@ std::vector<ConfigKey> make_schema() {
              {"none", "erk", "imex", "dirk"}, DEM_FIELD(integrator.handover_method)),
       key("integrator.handover_speed", "velocity", kPositive, "",
           "the hand-over threshold on the largest grain speed (falling grains move at ~1e-4, a creeping bed at "
-          "1e-8–1e-6)",
+          "1e-8–1e-6; a 3D bed that rearranges in bursts can dip below 1e-5 early, README \"Long settles\")",
           DEM_FIELD(integrator.handover_speed)),
       // [neighbor]
       key("neighbor.skin", "σ_s", kPositive, "", "neighbour-list skin; slots cover pairs within cut-off + skin",
