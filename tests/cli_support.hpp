@@ -159,4 +159,19 @@ inline void set_double_attribute(const std::string& path, const char* name, doub
   });
 }
 
+/// A numeric config key recorded in a state file's /parameters (what a resumed run's physics is checked against).
+inline void set_recorded_parameter(const std::string& path, const char* key, double value) {
+  edit_hdf5(path, [&](hid_t f) {
+    // (through the group: writing through an H5Aopen_by_name handle failed with HDF5 1.10.8, "can't locate open
+    // attribute")
+    const hid_t g = H5Gopen2(f, "/parameters", H5P_DEFAULT);
+    BOOST_REQUIRE(g >= 0);
+    const hid_t a = H5Aopen(g, key, H5P_DEFAULT);
+    BOOST_REQUIRE(a >= 0);
+    BOOST_REQUIRE(H5Awrite(a, H5T_NATIVE_DOUBLE, &value) >= 0);
+    H5Aclose(a);
+    H5Gclose(g);
+  });
+}
+
 }  // namespace robust

@@ -81,6 +81,30 @@ struct StopOnSignal {
   }
 };
 
+/// --resume continues a run: its physics (the scene, grains, contact, fluid and plate keys, derived defaults
+/// resolved) must be the one the resumed state was computed with, as recorded in its /parameters; a config that
+/// differs (a forgotten --set, another config file) would silently change the run's equations midway.
+void check_resumed_physics(const SceneConfig& config, const StateFileMeta& file, const std::string& path) {
+  StateFileMeta now;
+  record_parameters(config, &now);
+  auto physics = [](const std::string& key) {
+    for (const char* table : {"scene.", "grains.", "contact.", "fluid.", "plate."})
+      if (key.rfind(table, 0) == 0) return true;
+    return false;
+  };
+  auto refuse = [&](const std::string& key, const std::string& value, const std::string& recorded) {
+    throw ConfigError(error_message("key '", key, "' = ", value, ": the run resumed from '", shown_path(path),
+                                    "' used ", recorded, "; a resumed run keeps its physics (pass the config it "
+                                    "was started with, or start a new run from that state with bed.source)"));
+  };
+  for (const auto& [key, value] : now.parameters)
+    for (const auto& [k, recorded] : file.parameters)
+      if (k == key && physics(key) && !(value == recorded)) refuse(key, format_double(value), format_double(recorded));
+  for (const auto& [key, text] : now.parameter_texts)
+    for (const auto& [k, recorded] : file.parameter_texts)
+      if (k == key && physics(key) && text != recorded) refuse(key, text, recorded);
+}
+
 /// the largest |v| of the mobile grains (the v block of y)
 double max_grain_speed(const OdeSystem& system, const double* y) {
   const StateLayout& l = system.layout();
@@ -154,6 +178,7 @@ int run_scene(SceneConfig config, const RunOptions& options) {
   const bool dt_derived = config.integrator.dt <= 0;
   if (dt_derived) config.integrator.dt = default_time_step(config.physics);
   check_run_scales(config, bed.time, box_from, dt_derived, bed_origin);
+  if (!options.resume.empty()) check_resumed_physics(config, file_meta, input);
   const std::string output = config.run.output;
   check_output_path(output, {input, config.bed.source == "lattice" ? std::string() : config.bed.source});
 

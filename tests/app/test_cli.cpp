@@ -272,13 +272,15 @@ BOOST_AUTO_TEST_CASE(parameters_record_every_key) {
 }
 
 // integrator.handover_method: a Verlet run goes on with ARKODE from the first check at which |v|max falls below
-// integrator.handover_speed. On the 40-grain bed (the collapse lasts ~5e4 time units) both the plain Verlet run
-// and the hand-over run reach S(1e-10); their rest states agree (measured: 7e-9 σ_s). The history rows (one per
-// check) show the hand-over at the first slow check; a run resumed after the hand-over stays with ARKODE and
-// keeps the Verlet part's counters.
+// integrator.handover_speed. On the 40-grain bed, under ten times the default gravity so that it collapses in
+// ~5e3 time units instead of ~5e4 (the sanitizer build runs this too), both the plain Verlet run and the
+// hand-over run reach S(1e-10); their rest states agree (measured: 7e-9 σ_s). The history rows (one per check)
+// show the hand-over at the first slow check; a run resumed after the hand-over stays with ARKODE and keeps the
+// Verlet part's counters.
 BOOST_AUTO_TEST_CASE(verlet_hands_over_to_arkode) {
   TempDir dir;
-  const std::string settle = "run --quiet --set bed.n_grains=40 --set bed.sites_x=10 --set run.check_interval=100 ";
+  const std::string settle = "run --quiet --set bed.n_grains=40 --set bed.sites_x=10 --set grains.gravity=1e-3 "
+                             "--set run.check_interval=100 ";
   const std::string handover = "--set integrator.handover_method=imex --set integrator.handover_speed=1e-5 ";
   const std::string verlet = dir.file("verlet.h5"), handed = dir.file("handed.h5");
   BOOST_REQUIRE(demark(dir, settle + "--set run.t_end=1e5 " + output_to(verlet)).status == 0);
@@ -310,15 +312,15 @@ BOOST_AUTO_TEST_CASE(verlet_hands_over_to_arkode) {
     if (t < t_h && !at_handover) before += speed >= 1e-5 ? 1 : -1000;
     if (at_handover) at += speed < 1e-5 ? 1 : -1000;
   }
-  BOOST_TEST(before > 100);
+  BOOST_TEST(before > 30);  // the hand-over came after the bed had collapsed (measured: t_h = 4500)
   BOOST_TEST(at == 1);
 
   // stop just after the hand-over, resume: ARKODE from the start, the Verlet counters carried over
   const std::string part = dir.file("part.h5"), rest = dir.file("rest.h5");
   BOOST_REQUIRE(demark(dir, settle + handover + "--set run.t_end=" + std::to_string(t_h + 50) + " " +
                                 output_to(part)).status == 0);
-  BOOST_REQUIRE(demark(dir, "run --quiet --resume '" + part + "' " + handover + "--set run.t_end=1e5 " +
-                                output_to(rest)).status == 0);
+  BOOST_REQUIRE(demark(dir, "run --quiet --resume '" + part + "' --set grains.gravity=1e-3 " + handover +
+                                "--set run.t_end=1e5 " + output_to(rest)).status == 0);
   dem::StateFileMeta mr;
   const dem::Bed br = dem::read_state_file(rest, &mr);
   BOOST_TEST(mr.stats.integrator == mh.stats.integrator);
@@ -356,4 +358,22 @@ BOOST_AUTO_TEST_CASE(sigterm_writes_a_checkpoint_to_resume_from) {
                                          std::to_string(t_stop + 100) + " " + output_to(rest));
   BOOST_TEST(resumed.status == 0);
   BOOST_TEST(dem::read_state_file(rest).time == t_stop + 100, tt::tolerance(1e-9));  // to_string: 6 decimals
+}
+
+// --resume continues a run with its own physics: a config that differs from the one recorded in the state's
+// /parameters (here a forgotten --set) is refused, naming the key and both values, before anything is written.
+BOOST_AUTO_TEST_CASE(resume_refuses_other_physics) {
+  TempDir dir;
+  const std::string part = dir.file("part.h5"), next = dir.file("next.h5");
+  BOOST_REQUIRE(demark(dir, "run --quiet --set bed.n_grains=40 --set bed.sites_x=10 --set grains.gravity=1e-3 "
+                            "--set run.t_end=100 " + output_to(part)).status == 0);
+  expect_error(demark(dir, "run --quiet --resume '" + part + "' --set run.t_end=200 " + output_to(next)),
+               {"'grains.gravity' = 0.0001", "0.001", part});
+  expect_error(demark(dir, "run --quiet --resume '" + part + "' --set grains.gravity=1e-3 --set contact.friction=0.5 "
+                            "--set run.t_end=200 " + output_to(next)),
+               {"'contact.friction' = 0.5", part});
+  BOOST_TEST(!fs::exists(next));
+  // the same physics (and another integrator, horizon or output) resumes
+  BOOST_TEST(demark(dir, "run --quiet --resume '" + part + "' --set grains.gravity=1e-3 --set integrator.method=erk "
+                         "--set run.t_end=200 " + output_to(next)).status == 0);
 }

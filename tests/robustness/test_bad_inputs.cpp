@@ -78,6 +78,7 @@ bool all_finite(const std::string& file, const char* dataset) {
 std::string exploding_bed(const TempDir& dir) {
   const std::string p = copy_good(dir, "exploding.h5");
   set_element<double>(p, "/grains/v", H5T_NATIVE_DOUBLE, 1, 1e307);  // grain 0, v_z
+  set_recorded_parameter(p, "fluid.viscosity", 0.0);  // resumed with ν = 0 (no drag to tame the overflow)
   return p;
 }
 
