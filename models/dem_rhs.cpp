@@ -149,49 +149,43 @@ void DemSystem<D>::body_forces(double /*t*/, const double* y, double* ydot, Term
   const bool forcing = flow_ && (mask & kTermFluidForcing);
   const bool quadratic = drag_ && physics_.dim == 3 && (mask & kTermDragQuadratic);
   const bool rotational = drag_rotational_ && (mask & kTermDragRotational);
-  if (flow_ && (forcing || quadratic)) compute_packing_fractions(y);
+  const bool moving_fluid = flow_ && (forcing || quadratic);  // v_f needed, hence φ (E22)
+  if (moving_fluid) compute_packing_fractions(y);
   const double g = physics_.grains.gravity;
-  if (flow_ && (forcing || quadratic)) {
+  // (the per-grain arrays as local pointers: a store through f could otherwise alias the members)
+  double* const f = ydot + ov;
+  const double* const v = y + ov;
+  const double *const mass = mass_.data(), *const b1 = drag_b1_.data(), *const b2 = drag_b2_.data(),
+                      *const inv_mass = inv_mass_.data();
+  // E20: F_f = B1 w + B2|w|w with w = v_f − v, split into −B1 v, B1 v_f and B2|w|w; v_f = v_f0 f(φ) r̂_f under flow,
+  // 0 in fluid at rest (w = −v exactly). The flags are bool or std::bool_constant: the usual case (fluid at rest,
+  // gravity and drag on; the quadratic drag is 3D only) has no branches in the loop.
+  auto grains = [&](auto with_gravity, auto with_linear, auto with_quadratic, auto with_moving_fluid) {
     for (Eigen::Index k = 0; k < nm; ++k) {
-      Eigen::Map<Vec> f(ydot + ov + D * k);
-      const Eigen::Map<const Vec> v(y + ov + D * k);
-      if (gravity) f[kUp] -= mass_[k] * g;
-      // E20: F_f = B1 w + B2|w|w with w = v_f0 f(φ) r̂_f − v, split into −B1 v, B1 v_f0 f r̂_f and B2|w|w
-      const Vec fluid = flow_speed_ * models::flow_profile(D, physics_.fluid, phi_[k]) * flow_dir_;
-      if (linear) f -= drag_b1_[k] * v;
-      if (forcing) f += drag_b1_[k] * fluid;
-      if (quadratic) {
-        const Vec w = fluid - v;
-        f += drag_b2_[k] * w.norm() * w;
+      double fk[D];
+      for (int a = 0; a < D; ++a) fk[a] = f[D * k + a];
+      const Eigen::Map<const Vec> v_k(v + D * k);
+      if (with_gravity) fk[kUp] -= mass[k] * g;
+      if (with_linear)
+        for (int a = 0; a < D; ++a) fk[a] -= b1[k] * v_k[a];
+      Vec fluid;  // v_f, set and read only with a moving fluid
+      if (with_moving_fluid) {
+        fluid = flow_speed_ * models::flow_profile(D, physics_.fluid, phi_[k]) * flow_dir_;
+        if (forcing)
+          for (int a = 0; a < D; ++a) fk[a] += b1[k] * fluid[a];
       }
-      f *= inv_mass_[k];
+      if (with_quadratic) {
+        const Vec w = with_moving_fluid ? Vec(fluid - v_k) : Vec(-v_k);
+        const double b2w = b2[k] * w.norm();
+        for (int a = 0; a < D; ++a) fk[a] += b2w * w[a];
+      }
+      for (int a = 0; a < D; ++a) f[D * k + a] = fk[a] * inv_mass[k];
     }
-  } else {  // fluid at rest (the usual case): w = −v, so B2|w|w = −B2|v|v exactly; plain loops over the components
-    // (the per-grain arrays as local pointers: a store through f could otherwise alias the members)
-    double* const f = ydot + ov;
-    const double* const v = y + ov;
-    const double *const mass = mass_.data(), *const b1 = drag_b1_.data(), *const b2 = drag_b2_.data(),
-                        *const inv_mass = inv_mass_.data();
-    // the terms are bool or std::bool_constant: the usual case (all on; the quadratic drag is 3D only) has no
-    // branches in the loop
-    auto grains = [&](auto with_gravity, auto with_linear, auto with_quadratic) {
-      for (Eigen::Index k = 0; k < nm; ++k) {
-        double fk[D];
-        for (int a = 0; a < D; ++a) fk[a] = f[D * k + a];
-        if (with_gravity) fk[kUp] -= mass[k] * g;
-        if (with_linear)
-          for (int a = 0; a < D; ++a) fk[a] -= b1[k] * v[D * k + a];
-        if (with_quadratic) {
-          const double b2v = b2[k] * Eigen::Map<const Vec>(v + D * k).norm();
-          for (int a = 0; a < D; ++a) fk[a] -= b2v * v[D * k + a];
-        }
-        for (int a = 0; a < D; ++a) f[D * k + a] = fk[a] * inv_mass[k];
-      }
-    };
-    const std::true_type on;
-    if (gravity && linear && quadratic == (D == 3)) grains(on, on, std::bool_constant<D == 3>());
-    else grains(gravity, linear, quadratic);
-  }
+  };
+  const std::true_type on;
+  if (gravity && linear && quadratic == (D == 3) && !moving_fluid)
+    grains(on, on, std::bool_constant<D == 3>(), std::false_type());
+  else grains(gravity, linear, quadratic, moving_fluid);
   if (friction_) {
     double* const torque = ydot + ow;
     const double* const w = y + ow;
