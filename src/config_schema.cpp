@@ -59,6 +59,12 @@ ConfigKey key(const char* dotted, const char* unit, Range range, const char* not
   return k;
 }
 
+/// k, refusing the empty string (a string key)
+ConfigKey non_empty(ConfigKey k) {
+  k.non_empty = true;
+  return k;
+}
+
 /// a string key with a fixed set of names; `names[i]` is the enum value static_cast<E>(i)
 template <typename Field>
 ConfigKey choice(const char* dotted, const char* doc, std::vector<std::string> names, Field field) {
@@ -117,14 +123,10 @@ std::vector<ConfigKey> make_schema() {
           "periodic length L_x (= L_y in 3D) (E19); 0 = `sites_x`·l_c from the lattice (P0)",
           DEM_FIELD(physics.box_length)),
       // [bed] (P0)
-      [] {
-        ConfigKey k = key("bed.source", "–", kAny, "`\"lattice\"` or a path (non-empty)",
-                          "initial bed: the P0 lattice or a state file; a state file also supplies `scene.dim`, "
-                          "`grains.size_ratio` (and the box length) unless you set them",
-                          DEM_FIELD(bed.source));
-        k.non_empty = true;
-        return k;
-      }(),
+      non_empty(key("bed.source", "–", kAny, "`\"lattice\"` or a path (non-empty)",
+                    "initial bed: the P0 lattice or a state file; a state file also supplies `scene.dim`, "
+                    "`grains.size_ratio` (and the box length) unless you set them",
+                    DEM_FIELD(bed.source))),
       key("bed.n_grains", "–", kAtLeastOne, "even for `\"lattice\"`", "N, half small and half large",
           DEM_FIELD(bed.n_grains)),
       key("bed.seed", "–", kNonNegative, "", "seed of the random species permutation (P0); identifies the bed",
@@ -255,12 +257,8 @@ std::vector<ConfigKey> make_schema() {
           "Δt_chk: S is tested at the end of the first accepted step at or after each t0 + kΔt_chk; a check "
           "never ends or shortens a step (§8.0)",
           DEM_FIELD(run.check_interval)),
-      [] {
-        ConfigKey k = key("run.output", "–", kAny, "writable, not the input", "final state file (HDF5)",
-                          DEM_FIELD(run.output));
-        k.non_empty = true;
-        return k;
-      }(),
+      non_empty(key("run.output", "–", kAny, "writable, not the input", "final state file (HDF5)",
+                    DEM_FIELD(run.output))),
       key("run.checkpoint_interval", "wall s", kNonNegative, "", "wall-clock seconds between checkpoints; 0 = never",
           DEM_FIELD(run.checkpoint_interval)),
       key("run.progress_interval", "wall s", kNonNegative, "", "wall-clock seconds between progress lines on stderr",
