@@ -112,6 +112,7 @@ class ArkodeIntegrator final : public Integrator {
   void setup_linear_solver();
   void setup_preconditioner_blocks();
   void setup_reduced_klu();
+  sun::Matrix pattern_matrix() const;  ///< a CSC SUNSparseMatrix with pattern_ (the diagonal stored), values 0
   void note_klu_fill() const;
   void setup_roots();
   void enable_roots();

@@ -39,10 +39,7 @@ void ArkodeIntegrator::setup_linear_solver() {
   } else if (choice_.linear_solver == LinearSolverKind::kKlu) {
     note_klu_fill();
     const sunindextype nnz = std::max<sunindextype>(pattern_.nnz(), 1);
-    sun::Matrix a(sun::check_ptr(SUNSparseMatrix(n, n, nnz, CSC_MAT, ctx_.get()), "SUNSparseMatrix"));
-    std::copy(pattern_.col_ptr.begin(), pattern_.col_ptr.end(), SM_INDEXPTRS_S(a.get()));
-    std::copy(pattern_.row_idx.begin(), pattern_.row_idx.end(), SM_INDEXVALS_S(a.get()));
-    std::fill(SM_DATA_S(a.get()), SM_DATA_S(a.get()) + nnz, 0.0);
+    sun::Matrix a = pattern_matrix();
     if (linear_solver_) {
       // same KLU object, new pattern: drop the symbolic and numeric factorisations
       sun::check_module(SUNLinSol_KLUReInit(linear_solver_.get(), a.get(), nnz, SUNKLU_REINIT_FULL),
@@ -124,13 +121,18 @@ int reduced_free(SUNLinearSolver s) {
 }
 }  // namespace
 
-void ArkodeIntegrator::setup_reduced_klu() {
+sun::Matrix ArkodeIntegrator::pattern_matrix() const {
   const auto n = static_cast<sunindextype>(y_.size());
   const sunindextype nnz = std::max<sunindextype>(pattern_.nnz(), 1);
   sun::Matrix a(sun::check_ptr(SUNSparseMatrix(n, n, nnz, CSC_MAT, ctx_.get()), "SUNSparseMatrix"));
   std::copy(pattern_.col_ptr.begin(), pattern_.col_ptr.end(), SM_INDEXPTRS_S(a.get()));
   std::copy(pattern_.row_idx.begin(), pattern_.row_idx.end(), SM_INDEXVALS_S(a.get()));
   std::fill(SM_DATA_S(a.get()), SM_DATA_S(a.get()) + nnz, 0.0);
+  return a;
+}
+
+void ArkodeIntegrator::setup_reduced_klu() {
+  sun::Matrix a = pattern_matrix();
   auto solver = std::make_unique<ReducedKlu>(system_.layout());
   SUNLinearSolver s = sun::check_ptr(SUNLinSolNewEmpty(ctx_.get()), "SUNLinSolNewEmpty");
   s->content = solver.get();
