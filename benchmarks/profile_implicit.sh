@@ -23,6 +23,7 @@ echo "$(basename "$bed") $solver span $span: $steps steps, $total instructions i
 for f in 'ArkodeIntegrator::rhs_explicit' 'ArkodeIntegrator::rhs_implicit' 'ArkodeIntegrator::jac_fn' 'SUNMatCopy_Sparse' \
   'SUNMatScaleAddI_Sparse' 'arkLsSetup' 'arkLsSolve' 'SUNLinSolSetup_KLU' 'klu_l_analyze' 'klu_l_factor' 'klu_l_refactor' 'klu_l_rcond' \
   'klu_l_condest' 'SUNLinSolSolve_KLU' 'ReducedKlu::setup' 'ReducedKlu::solve' 'klu_l_solve' \
+  'SchurGmres::setup' 'SchurGmres::solve' 'SchurGmres::atimes' 'SchurGmres::psolve' \
   'delete_separated_history' 'DemSystem<2>::rebuild' 'DemSystem<3>::rebuild' 'N_VLinearCombination_Serial' \
   'N_VWrmsNorm_Serial' 'N_VLinearSum_Serial' 'arkStep_TakeStep_Z'; do
   c=$(grep -F "$f" "$tmp/incl.txt" | grep -v "'" | head -n 1 | awk '{ gsub(",", "", $1); print $1 }' || true)

@@ -7,6 +7,7 @@ add_library(dem_integrators
   arkode_roots.cpp          # root-located contact events
   arkode_counters.cpp       # statistics over Resize/Reset
   reduced_klu.cpp           # Schur-complement KLU on the grain unknowns (linear_solver = "klu_reduced")
+  schur_gmres.cpp           # ILU(0)-preconditioned GMRES on the same S (linear_solver = "gmres_reduced")
   integrator_factory.cpp
 )
 target_include_directories(dem_integrators PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

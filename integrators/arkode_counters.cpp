@@ -38,7 +38,13 @@ RunStats ArkodeIntegrator::stats() const {
   for (const Counter& c : counters_)
     s.set(c.name, c.pending ? c.banked : c.banked + static_cast<double>(c.read(mem()) - c.base));
   if (choice_.method != Method::kErk) s.add("jac_evals", prec_jac_evals_);  // spgmr: J for the preconditioner
-  if (choice_.linear_solver == LinearSolverKind::kKluReduced && reduced_) {
+  if (choice_.linear_solver == LinearSolverKind::kGmresReduced && reduced_) {
+    const ReducedKluStats& r = reduced_->stats();
+    s.set("reduced_solves", static_cast<double>(reduced_banked_.solves + r.solves));
+    s.set("reduced_size", static_cast<double>(r.n_reduced));
+    s.set("reduced_nnz", static_cast<double>(r.nnz_reduced));
+    s.set("gmres_failures", static_cast<double>(reduced_banked_.gmres_failures + r.gmres_failures));
+  } else if (choice_.linear_solver == LinearSolverKind::kKluReduced && reduced_) {
     const ReducedKluStats& r = reduced_->stats();
     s.set("klu_analyses", static_cast<double>(reduced_banked_.analyses + r.analyses));
     s.set("klu_factors", static_cast<double>(reduced_banked_.factors + r.factors));

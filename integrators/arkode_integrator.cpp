@@ -18,6 +18,9 @@
 //            x and ζ eliminated exactly, KLU (AMD) on the Schur complement on (v | ω) with the slots not in
 //            contact dropped. Same Newton iterates as klu up to round-off; 36× fewer instructions per step on
 //            the 3D N = 200 bed, 30× less wall time per step at N = 800 (issue 10 §2).
+//     gmres_reduced  the same reduction, S solved by GMRES with an ILU(0) of S (schur_gmres.hpp), a
+//            SUNLinearSolver of type MATRIX_ITERATIVE: ARKODE's tolerance (eps_lin × Newton tolerance) and
+//            weights apply to the full residual, which the exact elimination confines to the v | ω rows.
 //     spgmr  matrix-free GMRES with Jv = jacobian_times, left preconditioner P = blockdiag(I − γJ):
 //            a 2×2 block per (x_k, v_k) pair and 1×1 blocks for the w and xi components (from
 //            jacobian_values; no preconditioner when the model has no Jacobian pattern).

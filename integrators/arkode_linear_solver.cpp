@@ -34,7 +34,8 @@ void ArkodeIntegrator::setup_linear_solver() {
     }
   }
 
-  if (choice_.linear_solver == LinearSolverKind::kKluReduced) {
+  if (choice_.linear_solver == LinearSolverKind::kKluReduced ||
+      choice_.linear_solver == LinearSolverKind::kGmresReduced) {
     setup_reduced_klu();
   } else if (choice_.linear_solver == LinearSolverKind::kKlu) {
     note_klu_fill();
@@ -73,10 +74,30 @@ void ArkodeIntegrator::setup_linear_solver() {
 }
 
 // ---- klu_reduced: a SUNLinearSolver of type DIRECT around ReducedKlu (content = the ReducedKlu) ----
+// ---- gmres_reduced: the same, of type MATRIX_ITERATIVE: ARKODE passes its weights and the tolerance ----
 
 namespace {
-ReducedKlu& reduced(SUNLinearSolver s) { return *static_cast<ReducedKlu*>(s->content); }
+struct ReducedContent {
+  ReducedKlu* solver = nullptr;
+  N_Vector res_weights = nullptr, sol_weights = nullptr;  // ARKODE's rwt, ewt (gmres_reduced)
+};
+ReducedContent& content(SUNLinearSolver s) { return *static_cast<ReducedContent*>(s->content); }
+ReducedKlu& reduced(SUNLinearSolver s) { return *content(s).solver; }
 SUNLinearSolver_Type reduced_type(SUNLinearSolver) { return SUNLINEARSOLVER_DIRECT; }
+SUNLinearSolver_Type reduced_iterative_type(SUNLinearSolver) { return SUNLINEARSOLVER_MATRIX_ITERATIVE; }
+int reduced_set_scaling(SUNLinearSolver s, N_Vector res_weights, N_Vector sol_weights) {
+  content(s).res_weights = res_weights;
+  content(s).sol_weights = sol_weights;
+  return 0;
+}
+int reduced_num_iters(SUNLinearSolver s) { return reduced(s).last_iters(); }
+realtype reduced_res_norm(SUNLinearSolver s) { return reduced(s).last_residual(); }
+int reduced_iterative_solve(SUNLinearSolver s, SUNMatrix, N_Vector x, N_Vector b, realtype tol) {
+  const ReducedContent& c = content(s);
+  const KrylovControl control{tol, c.res_weights ? N_VGetArrayPointer(c.res_weights) : nullptr,
+                              c.sol_weights ? N_VGetArrayPointer(c.sol_weights) : nullptr};
+  return reduced(s).solve(N_VGetArrayPointer(b), N_VGetArrayPointer(x), &control);
+}
 SUNLinearSolver_ID reduced_id(SUNLinearSolver) { return SUNLINEARSOLVER_CUSTOM; }
 int reduced_initialize(SUNLinearSolver) { return 0; }
 int reduced_setup(SUNLinearSolver s, SUNMatrix a) {
@@ -115,7 +136,8 @@ int set_restarted_conv_test(SUNNonlinearSolver nls, SUNNonlinSolConvTestFn, void
   return SUNNonlinSolSetConvTestFn_Newton(nls, restarted_conv_test, nls);
 }
 int reduced_free(SUNLinearSolver s) {
-  s->content = nullptr;  // the ReducedKlu is owned by the integrator
+  delete &content(s);  // the ReducedKlu itself is owned by the integrator
+  s->content = nullptr;
   SUNLinSolFreeEmpty(s);
   return 0;
 }
@@ -133,16 +155,23 @@ sun::Matrix ArkodeIntegrator::pattern_matrix() const {
 
 void ArkodeIntegrator::setup_reduced_klu() {
   sun::Matrix a = pattern_matrix();
-  auto solver = std::make_unique<ReducedKlu>(system_.layout());
+  const bool iterative = choice_.linear_solver == LinearSolverKind::kGmresReduced;
+  auto solver = std::make_unique<ReducedKlu>(system_.layout(), 0, iterative ? SolveS::kGmres : SolveS::kKlu,
+                                             ctx_.get());
   SUNLinearSolver s = sun::check_ptr(SUNLinSolNewEmpty(ctx_.get()), "SUNLinSolNewEmpty");
-  s->content = solver.get();
-  s->ops->gettype = reduced_type;
+  s->content = new ReducedContent{solver.get()};
+  s->ops->gettype = iterative ? reduced_iterative_type : reduced_type;
   s->ops->getid = reduced_id;
   s->ops->initialize = reduced_initialize;
   s->ops->setup = reduced_setup;
-  s->ops->solve = reduced_solve;
+  s->ops->solve = iterative ? reduced_iterative_solve : reduced_solve;
   s->ops->lastflag = reduced_last_flag;
   s->ops->free = reduced_free;
+  if (iterative) {
+    s->ops->setscalingvectors = reduced_set_scaling;
+    s->ops->numiters = reduced_num_iters;
+    s->ops->resnorm = reduced_res_norm;
+  }
   sun::LinearSolver ls(s);
   sun::check(ARKStepSetLinearSolver(mem(), ls.get(), a.get()), "ARKStepSetLinearSolver");
   // the old solver, matrix and ReducedKlu are released only after ARKODE let go of them
@@ -156,6 +185,8 @@ void ArkodeIntegrator::setup_reduced_klu() {
     reduced_banked_.refactors += o.refactors;
     reduced_banked_.solves += o.solves;
     reduced_banked_.nnz_lu_max = std::max(reduced_banked_.nnz_lu_max, o.nnz_lu_max);
+    reduced_banked_.gmres_iters += o.gmres_iters;
+    reduced_banked_.gmres_failures += o.gmres_failures;
   }
   reduced_ = std::move(solver);
   sun::check(ARKStepSetJacFn(mem(), jac_fn), "ARKStepSetJacFn");

@@ -160,6 +160,7 @@ MethodChoice choose_method(const IntegratorSettings& s) {
       case LinearSolver::Klu: c.linear_solver = LinearSolverKind::kKlu; break;
       case LinearSolver::KluReduced: c.linear_solver = LinearSolverKind::kKluReduced; break;
       case LinearSolver::Spgmr: c.linear_solver = LinearSolverKind::kSpgmr; break;
+      case LinearSolver::GmresReduced: c.linear_solver = LinearSolverKind::kGmresReduced; break;
     }
     c.label += std::string("/") + linear_solver_name(s.linear_solver);
   }

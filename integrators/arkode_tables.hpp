@@ -10,7 +10,7 @@
 namespace dem::arkode {
 
 enum class Method { kErk, kImex, kDirk };
-enum class LinearSolverKind { kKlu, kKluReduced, kSpgmr };
+enum class LinearSolverKind { kKlu, kKluReduced, kSpgmr, kGmresReduced };
 
 /// Everything the settings decide before any SUNDIALS object exists.
 struct MethodChoice {

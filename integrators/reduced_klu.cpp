@@ -58,7 +58,8 @@ std::size_t slot_index(std::vector<std::int64_t>& keys, std::int64_t key) {
 }
 }  // namespace
 
-ReducedKlu::ReducedKlu(const StateLayout& layout, int ordering) : l_(layout), ordering_(ordering) {
+ReducedKlu::ReducedKlu(const StateLayout& layout, int ordering, SolveS how, SUNContext ctx)
+    : l_(layout), ordering_(ordering), how_(how) {
   if (l_.x.size != l_.v.size)
     throw IntegrationError("ReducedKlu: the x and v blocks differ in size");
   n_ = l_.size();
@@ -68,6 +69,7 @@ ReducedKlu::ReducedKlu(const StateLayout& layout, int ordering) : l_(layout), or
   xc_.resize(static_cast<std::size_t>(l_.x.size));
   slots_.resize(static_cast<std::size_t>(l_.xi.size / std::max(1, l_.dim)));
   for (std::size_t k = 0; k < slots_.size(); ++k) slots_[k].first = l_.xi.offset + l_.dim * static_cast<std::int64_t>(k);
+  if (how_ == SolveS::kGmres) gmres_ = std::make_unique<SchurGmres>(nk_, ctx);
   auto* c = new klu_l_common;
   klu_l_defaults(c);
   c->ordering = ordering_;
@@ -231,6 +233,12 @@ int ReducedKlu::setup(const std::int64_t* cp, const std::int64_t* ri, const doub
   stats_.n_reduced = nk_;
   stats_.nnz_reduced = static_cast<long>(s_idx_.size());
   stats_.nnz_analysed = static_cast<long>(p_idx_.size());
+  if (gmres_) {
+    const int status = gmres_->setup(s_ptr_, s_idx_, s_val_);
+    stats_.ilu_nnz = gmres_->nnz();
+    if (status != 0) message_ = "ReducedKlu: zero pivot in the ILU(0) of S";
+    return status;
+  }
   return factor();
 }
 
@@ -316,7 +324,7 @@ int ReducedKlu::factor() {
   return 0;
 }
 
-int ReducedKlu::solve(const double* b, double* x) {
+int ReducedKlu::solve(const double* b, double* x, const KrylovControl* control) {
   ++stats_.solves;
   const int d = l_.dim;
   const std::int64_t ox = l_.x.offset, ov = l_.v.offset, nx = l_.x.size;
@@ -336,7 +344,25 @@ int ReducedKlu::solve(const double* b, double* x) {
     for (std::size_t p = 0; p < s.g_rows.size(); ++p)
       for (int a = 0; a < d; ++a) rk[s.g_rows[p]] -= s.c[p * d + a] * z[a];
   }
-  if (nk_ > 0 && klu_l_solve(symbolic(symbolic_), numeric(numeric_), nk_, 1, rk, common(common_)) == 0) {
+  int status = 0;
+  if (gmres_) {
+    // without ARKODE (tests): unit weights, ‖r̃ − SΔ‖₂ ≤ 1e-10 ‖r̃‖₂; ARKODE's weights start at v, as rk does
+    KrylovControl c = control ? *control : KrylovControl{};
+    if (!control) {
+      double sum = 0.0;
+      for (std::int64_t i = 0; i < nk_; ++i) sum += rk[i] * rk[i];
+      c.tol = 1e-8 * std::sqrt(sum);
+    }
+    status = gmres_->solve(rk, c.tol, c.res_weights ? c.res_weights + ov : nullptr,
+                           c.sol_weights ? c.sol_weights + ov : nullptr);
+    stats_.gmres_iters += gmres_->last_iters();
+    if (status != 0) {
+      ++stats_.gmres_failures;
+      message_ = error_message("ReducedKlu: GMRES on S stopped with flag ", status, " after ", gmres_->last_iters(),
+                               " iterations (residual ", gmres_->last_residual(), ", tolerance ", c.tol, ")");
+      if (status < 0) return status;
+    }
+  } else if (nk_ > 0 && klu_l_solve(symbolic(symbolic_), numeric(numeric_), nk_, 1, rk, common(common_)) == 0) {
     message_ = "ReducedKlu: klu_solve failed";
     return 1;
   }
@@ -354,7 +380,7 @@ int ReducedKlu::solve(const double* b, double* x) {
   }
   for (std::int64_t e = 0; e < nx; ++e) x[ox + e] = (work_[ox + e] - xc_[e] * rk[e]) / xa_[e];
   std::copy(rk, rk + nk_, x + ov);
-  return 0;
+  return status;
 }
 
 }  // namespace dem::arkode

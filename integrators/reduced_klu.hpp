@@ -18,12 +18,23 @@
 // klu_factor when the reciprocal condition estimate drops below ε^{2/3} — the test SUNLinSol_KLU uses).
 //
 // The solve is exact (no approximation beyond round-off): the tests compare it with KLU on the full matrix.
+//
+// With SolveS::kGmres (`integrator.linear_solver = "gmres_reduced"`) S is not factorised: its solve is GMRES
+// (SUNDIALS SPGMR) preconditioned on the right by an ILU(0) of S (schur_gmres.hpp). The elimination of x and ζ
+// is the same, so the residual of the full system is zero on the x and ζ rows and equals S's residual on the
+// v | w rows: the GMRES stopping test ‖W(r̃ − SΔ)‖₂ < δ with ARKODE's weights W and tolerance δ is ARKODE's test
+// for an iterative linear solver on the full system. Why: in 3D the direct factor of S fills in like a dense
+// front (§2 of the README's implicit scaling), while S = I + γM⁻¹C + γ²M⁻¹K (+ the tangential terms) has
+// eigenvalues bounded away from 0 by the identity and above by the local stiffness, independent of N: the
+// GMRES iterations, and with them the cost per Newton iteration, do not grow with N.
 #pragma once
 
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
+#include "schur_gmres.hpp"
 #include "state_layout.hpp"
 
 namespace dem::arkode {
@@ -39,12 +50,19 @@ struct ReducedKluStats {
   long nnz_analysed = 0;  ///< nnz of the analysed pattern P ⊇ pattern(S)
   long nnz_lu = 0;        ///< nnz(L + U) of the last factorisation (off-diagonal blocks of BTF included)
   long nnz_lu_max = 0;
+  long ilu_nnz = 0;           ///< gmres: nnz of the ILU(0) factor (= nnz(S))
+  long gmres_iters = 0;       ///< gmres: Krylov iterations, all solves
+  long gmres_failures = 0;    ///< gmres: solves that did not reach the tolerance
 };
+
+/// How S is solved.
+enum class SolveS { kKlu, kGmres };
 
 class ReducedKlu {
  public:
-  /// ordering: KLU's (0 AMD, 1 COLAMD, 2 natural).
-  explicit ReducedKlu(const StateLayout& layout, int ordering = 0);
+  /// ordering: KLU's (0 AMD, 1 COLAMD, 2 natural). kGmres needs a SUNDIALS context (for SPGMR's vectors).
+  explicit ReducedKlu(const StateLayout& layout, int ordering = 0, SolveS how = SolveS::kKlu,
+                      SUNContext ctx = nullptr);
   ~ReducedKlu();
   ReducedKlu(const ReducedKlu&) = delete;
   ReducedKlu& operator=(const ReducedKlu&) = delete;
@@ -52,8 +70,13 @@ class ReducedKlu {
   /// A in CSC (n = layout.size()). Returns 0 ok, > 0 recoverable (singular pivot), < 0 fatal (A does not have
   /// the structure above: message()).
   int setup(const std::int64_t* col_ptr, const std::int64_t* row_idx, const double* values);
-  /// x = A⁻¹ b (x and b may alias). 0 ok, > 0 recoverable.
-  int solve(const double* b, double* x);
+  /// x = A⁻¹ b (x and b may alias). 0 ok, > 0 recoverable. kGmres: `control` gives the tolerance and weights
+  /// (null: relative residual 1e-10, unit weights); a solve that stops short returns SPGMR's recoverable flag
+  /// with x the best iterate.
+  int solve(const double* b, double* x, const KrylovControl* control = nullptr);
+  /// kGmres: iterations and scaled residual norm of the last solve
+  int last_iters() const { return gmres_ ? gmres_->last_iters() : 0; }
+  double last_residual() const { return gmres_ ? gmres_->last_residual() : 0.0; }
 
   const ReducedKluStats& stats() const { return stats_; }
   const std::string& message() const { return message_; }
@@ -70,6 +93,8 @@ class ReducedKlu {
 
   StateLayout l_;
   int ordering_;
+  SolveS how_;
+  std::unique_ptr<SchurGmres> gmres_;  // kGmres only
   std::int64_t n_ = 0, nk_ = 0;    // full size, kept size
   std::vector<std::int64_t> red_;  // full index → reduced index (−1 for x and xi)
   // copies of the x rows' pivots and x columns, for the solve: x_e = (b_x − c_e Δv_e) / a_e

@@ -32,11 +32,11 @@ struct BedSpec {
 enum class IntegratorMethod { Verlet, VerletContinuous, Erk, Imex, Dirk };
 /// Linear solvers of the implicit stages: sparse direct (KLU) on the whole Newton matrix, KLU on its Schur
 /// complement on (v | ω) (x and ζ eliminated), or matrix-free Krylov (SPGMR).
-enum class LinearSolver { Klu, KluReduced, Spgmr };
+enum class LinearSolver { Klu, KluReduced, Spgmr, GmresReduced };
 /// The ARKODE method a Verlet run hands over to once the bed has stopped colliding (integrator.handover_method).
 enum class HandoverMethod { None, Erk, Imex, Dirk };
 
-/// Config names: "verlet", "verlet_continuous", "erk", "imex", "dirk"; "klu", "klu_reduced", "spgmr".
+/// Config names: "verlet", "verlet_continuous", "erk", "imex", "dirk"; "klu", "klu_reduced", "spgmr", "gmres_reduced".
 const char* method_name(IntegratorMethod method);
 const char* linear_solver_name(LinearSolver solver);
 /// The method of a config name; ConfigError naming key 'integrator.method' if there is none.
@@ -63,7 +63,7 @@ struct IntegratorSettings {
   bool fixed_step = false;         ///< ARKODE fixed-step mode with step dt
   bool root_events = false;        ///< locate contact onset/release (δ = 0) with root finding
   LinearSolver linear_solver = LinearSolver::KluReduced;
-  long lsetup_frequency = 1;       ///< klu_reduced: ARKStepSetLSetupFrequency; > 1 with the restarted Newton test
+  long lsetup_frequency = 1;       ///< klu_reduced, gmres_reduced: ARKStepSetLSetupFrequency; > 1 with the restarted Newton test
   TermMask implicit_terms = kDefaultImplicitTerms;
   bool post_step_truncation = false;  ///< ARKODE: apply E13a in the post-step hook (voids error control)
   /// Verlet → ARKODE hand-over: at the first check with |v|max < handover_speed (plate at rest), the run goes on

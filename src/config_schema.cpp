@@ -218,10 +218,12 @@ std::vector<ConfigKey> make_schema() {
       choice("integrator.linear_solver",
              "linear solver of implicit stages: sparse direct (KLU) on the whole state (`klu`), KLU on the Schur "
              "complement on the velocities and spins (`klu_reduced`: x and ζ eliminated exactly, contacts not in "
-             "force dropped; integrators/reduced_klu.hpp), or matrix-free Krylov (`spgmr`)",
-             {"klu", "klu_reduced", "spgmr"}, DEM_FIELD(integrator.linear_solver)),
+             "force dropped; integrators/reduced_klu.hpp), matrix-free Krylov (`spgmr`), or GMRES on the same "
+             "Schur complement with an ILU(0) preconditioner (`gmres_reduced`: cost per iteration linear in N; "
+             "integrators/schur_gmres.hpp)",
+             {"klu", "klu_reduced", "spgmr", "gmres_reduced"}, DEM_FIELD(integrator.linear_solver)),
       key("integrator.lsetup_frequency", "steps", kAtLeastOne, "",
-          "`klu_reduced` only: steps between refreshes of the Newton matrix I − γJ (ARKStepSetLSetupFrequency); "
+          "`klu_reduced` and `gmres_reduced`: steps between refreshes of the Newton matrix I − γJ (ARKStepSetLSetupFrequency); "
           "above 1 the Newton test restarts its convergence-rate estimate at every stage (arkode_linear_solver.cpp), "
           "which makes the reuse safe",
           DEM_FIELD(integrator.lsetup_frequency)),

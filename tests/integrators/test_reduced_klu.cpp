@@ -13,6 +13,13 @@
 //     with fewer matrices.
 //  4. Counters: one KLU solve per Newton iteration, one analysis or refactorisation per Newton matrix; the
 //     factor of the reduced system is smaller than the full one.
+//  5. gmres_reduced (the same S, solved by ILU(0)-preconditioned GMRES, schur_gmres.hpp): (a) with its own
+//     tolerance (‖r̃ − SΔ‖₂ ≤ 1e-8‖r̃‖₂) the solve agrees with the dense LU of the full matrix within
+//     1e-7·cond and the full residual is ≤ 1e-7‖b‖ for γ ≤ 1; at γ = 10 and 1e3 a solve that stops short is
+//     a recoverable failure that says so (measured: 2D γ = 10 reaches 2e-5 in 150 iterations, 3D converges
+//     in 25); (b) under ARKODE (tolerance eps_lin ×
+//     Newton tolerance, ARKODE's weights) the trajectory agrees with klu_reduced's to the integration tolerance
+//     (same bound as 2), with a few Krylov iterations per Newton iteration.
 #define BOOST_TEST_MODULE test_reduced_klu
 #include <boost/test/unit_test.hpp>
 
@@ -22,6 +29,7 @@
 #include <vector>
 
 #include "reduced_klu.hpp"
+#include "sundials_handles.hpp"
 #include "test_support.hpp"
 
 using namespace dem;
@@ -53,7 +61,7 @@ IntegratorSettings imex(const std::string& solver, double rtol, long lsetup_freq
   return s;
 }
 
-void check_solve(int dim) {
+void check_solve(int dim, arkode::SolveS how = arkode::SolveS::kKlu) {
   const Scene sc = compressed_pile(dim, 3);
   Run r = make_run(sc.physics, sc.bed, imex("klu_reduced", 1e-6));
   r.integrator->advance_to(2.0);  // ζ built up, a state ARKODE accepted
@@ -68,7 +76,7 @@ void check_solve(int dim) {
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   Eigen::VectorXd b(n);
   for (Eigen::Index k = 0; k < n; ++k) b[k] = u(rng);
-  for (double gamma : {0.1, 10.0, 1e3}) {
+  for (double gamma : {0.1, 1.0, 10.0, 1e3}) {
     std::vector<double> a(j.size());
     Eigen::MatrixXd dense = Eigen::MatrixXd::Zero(n, n);
     for (Eigen::Index c = 0; c < n; ++c)
@@ -78,25 +86,51 @@ void check_solve(int dim) {
       }
     const Eigen::PartialPivLU<Eigen::MatrixXd> lu = dense.partialPivLu();
     const Eigen::VectorXd ref = lu.solve(b);
-    arkode::ReducedKlu red(m.layout());
+    const dem::sundials::Context ctx = dem::sundials::make_context();
+    arkode::ReducedKlu red(m.layout(), 0, how, ctx.get());
     BOOST_REQUIRE_EQUAL(red.setup(p.col_ptr.data(), p.row_idx.data(), a.data()), 0);
     Eigen::VectorXd x(n);
-    BOOST_REQUIRE_EQUAL(red.solve(b.data(), x.data()), 0);
+    const int status = red.solve(b.data(), x.data());
     // a second setup with the same values refactorises with the analysed pattern
     BOOST_REQUIRE_EQUAL(red.setup(p.col_ptr.data(), p.row_idx.data(), a.data()), 0);
     Eigen::VectorXd x2(n);
-    BOOST_REQUIRE_EQUAL(red.solve(b.data(), x2.data()), 0);
+    const int status2 = red.solve(b.data(), x2.data());
     const double err = (x - ref).cwiseAbs().maxCoeff() / ref.cwiseAbs().maxCoeff();
     const double err2 = (x2 - ref).cwiseAbs().maxCoeff() / ref.cwiseAbs().maxCoeff();
     const double cond = 1.0 / lu.rcond();  // Eigen's estimate of the 1-norm condition number
-    BOOST_TEST_MESSAGE(dim << "D gamma " << gamma << ": n " << n << " -> " << red.stats().n_reduced << ", nnz(S) "
+    // the residual of the full system, relative to ‖b‖ (GMRES: ≤ its tolerance on S, as the elimination is exact)
+    const double res = (dense * x - b).norm() / b.norm();
+    BOOST_TEST_MESSAGE(dim << "D gamma " << gamma << " (" << (how == arkode::SolveS::kKlu ? "klu" : "gmres")
+                           << "): n " << n << " -> " << red.stats().n_reduced << ", nnz(S) "
                            << red.stats().nnz_reduced << ", relative error " << err << " / " << err2 << ", cond "
-                           << cond);
-    BOOST_TEST(err <= 1e-14 * cond);
-    BOOST_TEST(err2 <= 1e-14 * cond);
-    BOOST_TEST(red.stats().analyses == 1);
-    BOOST_TEST(red.stats().refactors + red.stats().factors >= 2);
+                           << cond << ", residual " << res << ", GMRES iterations " << red.stats().gmres_iters);
     BOOST_TEST(red.stats().n_reduced == m.layout().v.size + m.layout().w.size);
+    if (how == arkode::SolveS::kKlu) {
+      BOOST_TEST(status == 0);
+      BOOST_TEST(status2 == 0);
+      BOOST_TEST(err <= 1e-14 * cond);
+      BOOST_TEST(err2 <= 1e-14 * cond);
+      BOOST_TEST(red.stats().analyses == 1);
+      BOOST_TEST(red.stats().refactors + red.stats().factors >= 2);
+    } else if (gamma <= 1.0) {
+      // converged: S's residual ≤ 1e-8 ‖r̃‖ (the full residual is S's, and ‖r̃‖ ~ ‖b‖ at these γ)
+      BOOST_TEST(status == 0);
+      BOOST_TEST(status2 == 0);
+      BOOST_TEST(res <= 1e-7);
+      BOOST_TEST(err <= 1e-7 * cond);
+      BOOST_TEST(err2 == err);  // the same S, ILU and Krylov sequence: the same iterate
+      BOOST_TEST(red.stats().gmres_failures == 0);
+      BOOST_TEST(red.stats().gmres_iters >= 2);  // two solves, at least one iteration each
+      BOOST_TEST(red.stats().ilu_nnz == red.stats().nnz_reduced);
+    } else {
+      // γ = 10, 1e3: S ≈ γ²M⁻¹K is a stiff elastic operator on this compressed pile (cond(A) 3e3–1e8);
+      // ILU(0)-GMRES need not reach 1e-8 within its 150 iterations. A solve that stops short must be a
+      // recoverable failure (ARKODE then retries a smaller step) that says so; one that converges must be right.
+      for (int st : {status, status2}) BOOST_TEST((st == 0 || st == SUNLS_RES_REDUCED || st == SUNLS_CONV_FAIL));
+      if (status == 0) BOOST_TEST(res <= 1e-7);
+      else BOOST_TEST(red.message().find("GMRES on S stopped") != std::string::npos);
+      BOOST_TEST(red.stats().gmres_failures == (status != 0) + (status2 != 0));
+    }
   }
 }
 
@@ -118,6 +152,29 @@ void check_trajectory(int dim, double rtol, double horizon, double bound) {
   BOOST_TEST(sr.get("klu_analyses") + sr.get("klu_refactors") == sr.get("lin_setups"));
   BOOST_TEST(sr.get("klu_analyses") >= 1);
   BOOST_TEST(sr.get("lu_nnz_max") < sf.get("lu_nnz_max"));
+}
+
+/// gmres_reduced against klu_reduced: the same ODE, Newton with an inexact (ARKODE-tolerance) linear solve.
+void check_gmres_trajectory(int dim, double rtol, double horizon, double bound) {
+  const Scene sc = compressed_pile(dim, 5);
+  Run direct = make_run(sc.physics, sc.bed, imex("klu_reduced", rtol));
+  Run krylov = make_run(sc.physics, sc.bed, imex("gmres_reduced", rtol));
+  direct.integrator->advance_to(horizon);
+  krylov.integrator->advance_to(horizon);
+  const Bed bd = direct.bed(), bk = krylov.bed();
+  const double dx = (bd.x - bk.x).cwiseAbs().maxCoeff(), dv = (bd.v - bk.v).cwiseAbs().maxCoeff();
+  const RunStats sd = direct.integrator->stats(), sk = krylov.integrator->stats();
+  const double iters_per_solve = sk.get("lin_iters") / std::max(1.0, sk.get("reduced_solves"));
+  BOOST_TEST_MESSAGE(dim << "D gmres: max |dx| " << dx << ", max |dv| " << dv << "; steps " << sd.get("steps")
+                         << " / " << sk.get("steps") << ", Newton " << sd.get("newton_iters") << " / "
+                         << sk.get("newton_iters") << ", GMRES iterations per solve " << iters_per_solve);
+  BOOST_TEST(dx <= bound);
+  BOOST_TEST(dv <= bound);
+  BOOST_TEST(sk.get("gmres_failures") == 0);
+  BOOST_TEST(sk.get("reduced_solves") <= sk.get("newton_iters"));  // ARKODE skips solves with a tiny residual
+  BOOST_TEST(sk.get("reduced_solves") >= 0.5 * sk.get("newton_iters"));
+  BOOST_TEST(iters_per_solve > 0.5);  // a solve whose right-hand side is already below the tolerance takes none
+  BOOST_TEST(iters_per_solve <= 20.0);
 }
 
 /// integrator.lsetup_frequency = 20 (matrices reused over steps, restarted Newton test) against a tight reference
@@ -150,6 +207,10 @@ BOOST_AUTO_TEST_CASE(matrix_reuse_keeps_the_error_3d) { check_reuse(3, 1e-6); }
 
 BOOST_AUTO_TEST_CASE(solve_matches_full_lu_2d) { check_solve(2); }
 BOOST_AUTO_TEST_CASE(solve_matches_full_lu_3d) { check_solve(3); }
+BOOST_AUTO_TEST_CASE(gmres_solve_matches_full_lu_2d) { check_solve(2, arkode::SolveS::kGmres); }
+BOOST_AUTO_TEST_CASE(gmres_solve_matches_full_lu_3d) { check_solve(3, arkode::SolveS::kGmres); }
+BOOST_AUTO_TEST_CASE(gmres_trajectory_matches_klu_reduced_2d) { check_gmres_trajectory(2, 1e-6, 10.0, 200 * 1e-6); }
+BOOST_AUTO_TEST_CASE(gmres_trajectory_matches_klu_reduced_3d) { check_gmres_trajectory(3, 1e-6, 1.0, 200 * 1e-6); }
 BOOST_AUTO_TEST_CASE(trajectory_matches_full_klu_2d) {
   check_trajectory(2, 1e-6, 10.0, 200 * 1e-6);
 }
