@@ -88,8 +88,7 @@ ReducedKlu::~ReducedKlu() {
   delete common(common_);
 }
 
-int ReducedKlu::setup(const std::int64_t* cp, const std::int64_t* ri, const double* av) {
-  ++stats_.setups;
+int ReducedKlu::plan(const std::int64_t* cp, const std::int64_t* ri) {
   const int d = l_.dim;
   const std::int64_t ox = l_.x.offset, ov = l_.v.offset, nx = l_.x.size;
   auto is_x = [&](std::int64_t i) { return i >= ox && i < ox + nx; };
@@ -98,50 +97,36 @@ int ReducedKlu::setup(const std::int64_t* cp, const std::int64_t* ri, const doub
     message_ = error_message("ReducedKlu: entry (", row, ", ", col, ") of I - gamma J ", why);
     return -1;
   };
-  // x rows: a_e = A(x_e, x_e), c_e = A(x_e, v_e); x columns kept for the fold and the solve
-  std::fill(xa_.begin(), xa_.end(), 0.0);
-  std::fill(xc_.begin(), xc_.end(), 0.0);
-  xcol_ptr_.assign(static_cast<std::size_t>(nx) + 1, 0);
-  xcol_row_.clear();
-  xcol_val_.clear();
+  a_ptr_.assign(cp, cp + n_ + 1);
+  a_idx_.assign(ri, ri + cp[n_]);
+  // x columns: the pivot a_e and the entries folded into v_e's column (S rows or R); c_e = A(x_e, v_e)
+  xa_pos_.assign(static_cast<std::size_t>(nx), -1);
+  xc_pos_.assign(static_cast<std::size_t>(nx), -1);
+  fold_ptr_.assign(static_cast<std::size_t>(nx) + 1, 0);
+  fold_row_.clear();
+  fold_apos_.clear();
   for (std::int64_t e = 0; e < nx; ++e) {
     for (std::int64_t q = cp[ox + e]; q < cp[ox + e + 1]; ++q) {
       const std::int64_t r = ri[q];
-      if (r == ox + e) xa_[e] = av[q];
+      if (r == ox + e) xa_pos_[e] = q;
       else if (is_x(r)) return bad(r, ox + e, "couples two positions (J_xx must be 0, E4)");
-      else if (av[q] != 0.0) {
-        xcol_row_.push_back(r);
-        xcol_val_.push_back(av[q]);
+      else {
+        fold_row_.push_back(r);
+        fold_apos_.push_back(q);
       }
     }
-    xcol_ptr_[e + 1] = static_cast<std::int64_t>(xcol_row_.size());
-    if (!(xa_[e] != 0.0)) {
-      message_ = "ReducedKlu: zero pivot in an x row";
-      return 1;
-    }
+    fold_ptr_[e + 1] = static_cast<std::int64_t>(fold_row_.size());
   }
-  for (SlotBlock& s : slots_) {
-    std::fill(s.binv, s.binv + 9, 0.0);
-    s.g_rows.clear();
-    s.g_cols.clear();
-    s.c.clear();
-    s.r.clear();
-  }
-  trip_col_.clear();
-  trip_row_.clear();
-  trip_val_.clear();
-  auto add = [&](std::int64_t row, std::int64_t col, double v) {
-    trip_row_.push_back(row);
-    trip_col_.push_back(col);
-    trip_val_.push_back(v);
+  // per slot: B, C (kept rows of its ξ columns), R (its ξ rows in kept columns, and in x columns via the fold)
+  std::vector<std::vector<std::int64_t>> rows(slots_.size()), cols(slots_.size());
+  struct Entry {
+    std::int64_t apos, slot, key, comp;  // key: kept row (C) or kept column (R); comp: the ξ component
   };
-  auto add_r = [&](std::int64_t row, std::int64_t gcol, double v) {  // S1(ξ row, kept col) into R
-    SlotBlock& s = slots_[static_cast<std::size_t>(slot_of(row, l_))];
-    const std::size_t q = slot_index(s.g_cols, gcol);
-    if (s.r.size() < static_cast<std::size_t>(d) * s.g_cols.size()) s.r.resize(static_cast<std::size_t>(d) * s.g_cols.size(), 0.0);
-    s.r[q * d + static_cast<std::size_t>(row - s.first)] += v;
-  };
-  // pass 1: the x elimination folded into the v columns; kept entries → triplets, ξ rows → R, ξ columns → B, C
+  std::vector<Entry> c_entries, r_entries;
+  std::vector<std::pair<std::int64_t, std::int64_t>> r_fold;  // (fold entry, kept column v_e)
+  direct_apos_.clear();
+  std::vector<std::pair<std::int64_t, std::int64_t>> direct_rc;  // (row, col) of the direct entries
+  for (SlotBlock& s : slots_) std::fill(s.b_pos, s.b_pos + 9, -1);
   for (std::int64_t j = 0; j < n_; ++j) {
     if (is_x(j)) continue;
     if (!is_xi(j)) {
@@ -150,84 +135,197 @@ int ReducedKlu::setup(const std::int64_t* cp, const std::int64_t* ri, const doub
         const std::int64_t r = ri[q];
         if (is_x(r)) {
           if (j < ov || j >= ov + nx || r != ox + (j - ov)) return bad(r, j, "couples x to anything but its v");
-          xc_[r - ox] = av[q];
+          xc_pos_[r - ox] = q;
         } else if (is_xi(r)) {
-          if (av[q] != 0.0) add_r(r, gj, av[q]);
-        } else if (av[q] != 0.0 || r == j) {
-          add(red_[static_cast<std::size_t>(r)], gj, av[q]);
+          const int k = slot_of(r, l_);
+          r_entries.push_back({q, k, gj, r - slots_[static_cast<std::size_t>(k)].first});
+        } else {
+          direct_apos_.push_back(q);
+          direct_rc.emplace_back(red_[static_cast<std::size_t>(r)], gj);
         }
       }
-      if (j >= ov && j < ov + nx) {  // S1(:, v_e) = A(:, v_e) − A(:, x_e) c_e / a_e
-        const std::int64_t e = j - ov;
-        const double f = -xc_[e] / xa_[e];
-        if (f != 0.0)
-          for (std::int64_t q = xcol_ptr_[e]; q < xcol_ptr_[e + 1]; ++q) {
-            const std::int64_t r = xcol_row_[q];
-            if (is_xi(r)) add_r(r, gj, f * xcol_val_[q]);
-            else add(red_[static_cast<std::size_t>(r)], gj, f * xcol_val_[q]);
-          }
-      }
     } else {
-      SlotBlock& s = slots_[static_cast<std::size_t>(slot_of(j, l_))];
-      const int cj = static_cast<int>(j - s.first);
+      const int k = slot_of(j, l_);
+      SlotBlock& s = slots_[static_cast<std::size_t>(k)];
+      const std::int64_t cj = j - s.first;
       for (std::int64_t q = cp[j]; q < cp[j + 1]; ++q) {
         const std::int64_t r = ri[q];
         if (is_x(r)) return bad(r, j, "couples x to a history component");
         if (is_xi(r)) {
           if (r < s.first || r >= s.first + d) return bad(r, j, "couples the histories of two slots");
-          s.binv[(r - s.first) * d + cj] += av[q];
-        } else if (av[q] != 0.0) {
-          const std::size_t p = slot_index(s.g_rows, red_[static_cast<std::size_t>(r)]);
-          if (s.c.size() < static_cast<std::size_t>(d) * s.g_rows.size()) s.c.resize(static_cast<std::size_t>(d) * s.g_rows.size(), 0.0);
-          s.c[p * d + static_cast<std::size_t>(cj)] += av[q];
+          s.b_pos[(r - s.first) * d + cj] = q;
+        } else {
+          c_entries.push_back({q, k, red_[static_cast<std::size_t>(r)], cj});
         }
       }
     }
   }
-  // pass 2: per slot, B⁻¹ and S −= C B⁻¹ R
+  for (std::int64_t e = 0; e < nx; ++e)
+    for (std::int64_t t = fold_ptr_[e]; t < fold_ptr_[e + 1]; ++t)
+      if (is_xi(fold_row_[t])) r_fold.emplace_back(t, red_[static_cast<std::size_t>(ov + e)]);
+  // the kept rows and columns of each slot, in order of appearance
+  for (const Entry& c : c_entries) slot_index(rows[static_cast<std::size_t>(c.slot)], c.key);
+  for (const Entry& r : r_entries) slot_index(cols[static_cast<std::size_t>(r.slot)], r.key);
+  for (const auto& [t, gcol] : r_fold) slot_index(cols[static_cast<std::size_t>(slot_of(fold_row_[t], l_))], gcol);
+  g_rows_.clear();
+  g_cols_.clear();
+  std::int64_t c_size = 0, r_size = 0, prod_size = 0;
+  for (std::size_t k = 0; k < slots_.size(); ++k) {
+    SlotBlock& s = slots_[k];
+    s.g_off = static_cast<std::int64_t>(g_rows_.size());  // g_rows_ and g_cols_ share offsets: pad to max
+    s.n_rows = static_cast<std::int64_t>(rows[k].size());
+    s.n_cols = static_cast<std::int64_t>(cols[k].size());
+    const std::size_t width = std::max(rows[k].size(), cols[k].size());
+    rows[k].resize(width, -1);
+    cols[k].resize(width, -1);
+    g_rows_.insert(g_rows_.end(), rows[k].begin(), rows[k].end());
+    g_cols_.insert(g_cols_.end(), cols[k].begin(), cols[k].end());
+    s.c_off = c_size;
+    s.r_off = r_size;
+    s.prod_off = prod_size;
+    c_size += s.n_rows * d;
+    r_size += s.n_cols * d;
+    prod_size += s.n_rows * s.n_cols;
+  }
+  auto local = [&](const SlotBlock& s, const std::int64_t* list, std::int64_t key) {
+    return std::find(list + s.g_off, list + s.g_off + std::max(s.n_rows, s.n_cols), key) - (list + s.g_off);
+  };
+  c_apos_.clear();
+  c_dest_.clear();
+  for (const Entry& c : c_entries) {
+    const SlotBlock& s = slots_[static_cast<std::size_t>(c.slot)];
+    c_apos_.push_back(c.apos);
+    c_dest_.push_back(s.c_off + local(s, g_rows_.data(), c.key) * d + c.comp);
+  }
+  r_apos_.clear();
+  r_dest_.clear();
+  for (const Entry& r : r_entries) {
+    const SlotBlock& s = slots_[static_cast<std::size_t>(r.slot)];
+    r_apos_.push_back(r.apos);
+    r_dest_.push_back(s.r_off + local(s, g_cols_.data(), r.key) * d + r.comp);
+  }
+  // the structural pattern of S: direct entries, the fold into kept rows, every slot's C B⁻¹ R, the diagonal
+  std::vector<std::pair<std::int64_t, std::int64_t>> rc = direct_rc;  // (row, col)
+  for (std::int64_t e = 0; e < nx; ++e)
+    for (std::int64_t t = fold_ptr_[e]; t < fold_ptr_[e + 1]; ++t)
+      if (!is_xi(fold_row_[t])) rc.emplace_back(red_[static_cast<std::size_t>(fold_row_[t])], red_[ov + e]);
+  for (const SlotBlock& s : slots_)
+    for (std::int64_t p = 0; p < s.n_rows; ++p)
+      for (std::int64_t q = 0; q < s.n_cols; ++q) rc.emplace_back(g_rows_[s.g_off + p], g_cols_[s.g_off + q]);
+  for (std::int64_t c = 0; c < nk_; ++c) rc.emplace_back(c, c);
+  // bucket by column, then sort and deduplicate each column's rows
+  st_ptr_.assign(static_cast<std::size_t>(nk_) + 1, 0);
+  for (const auto& e : rc) ++st_ptr_[static_cast<std::size_t>(e.second) + 1];
+  for (std::int64_t c = 0; c < nk_; ++c) st_ptr_[c + 1] += st_ptr_[c];
+  st_idx_.resize(rc.size());
+  {
+    std::vector<std::int64_t> next(st_ptr_.begin(), st_ptr_.end() - 1);
+    for (const auto& e : rc) st_idx_[static_cast<std::size_t>(next[static_cast<std::size_t>(e.second)]++)] = e.first;
+  }
+  std::int64_t kept = 0;
+  for (std::int64_t c = 0; c < nk_; ++c) {
+    const auto b = st_idx_.begin() + st_ptr_[c], e = st_idx_.begin() + st_ptr_[c + 1];
+    std::sort(b, e);
+    const auto u = std::unique(b, e);
+    st_ptr_[c] = kept;  // safe: column c's old start is no longer needed, and kept ≤ it
+    kept = static_cast<std::int64_t>(std::copy(b, u, st_idx_.begin() + kept) - st_idx_.begin());
+  }
+  st_ptr_[static_cast<std::size_t>(nk_)] = kept;
+  st_idx_.resize(static_cast<std::size_t>(kept));
+  auto position = [&](std::int64_t row, std::int64_t col) {
+    const auto b = st_idx_.begin() + st_ptr_[col], e = st_idx_.begin() + st_ptr_[col + 1];
+    return static_cast<std::int64_t>(std::lower_bound(b, e, row) - st_idx_.begin());
+  };
+  direct_spos_.resize(direct_rc.size());
+  for (std::size_t t = 0; t < direct_rc.size(); ++t) direct_spos_[t] = position(direct_rc[t].first, direct_rc[t].second);
+  fold_dest_.resize(fold_row_.size());
+  for (std::int64_t e = 0; e < nx; ++e)
+    for (std::int64_t t = fold_ptr_[e]; t < fold_ptr_[e + 1]; ++t)
+      if (!is_xi(fold_row_[t])) fold_dest_[t] = position(red_[static_cast<std::size_t>(fold_row_[t])], red_[ov + e]);
+  for (const auto& [t, gcol] : r_fold) {
+    const SlotBlock& s = slots_[static_cast<std::size_t>(slot_of(fold_row_[t], l_))];
+    fold_dest_[t] = -1 - (s.r_off + local(s, g_cols_.data(), gcol) * d + (fold_row_[t] - s.first));
+  }
+  prod_dest_.resize(static_cast<std::size_t>(prod_size));
+  for (const SlotBlock& s : slots_)
+    for (std::int64_t p = 0; p < s.n_rows; ++p)
+      for (std::int64_t q = 0; q < s.n_cols; ++q)
+        prod_dest_[s.prod_off + p * s.n_cols + q] = position(g_rows_[s.g_off + p], g_cols_[s.g_off + q]);
+  c_.resize(static_cast<std::size_t>(c_size));
+  r_.resize(static_cast<std::size_t>(r_size));
+  fold_val_.resize(fold_row_.size());
+  st_val_.resize(st_idx_.size());
+  return 0;
+}
+
+int ReducedKlu::setup(const std::int64_t* cp, const std::int64_t* ri, const double* av) {
+  ++stats_.setups;
+  const int d = l_.dim;
+  const std::int64_t nx = l_.x.size;
+  if (a_ptr_.empty() || !std::equal(cp, cp + n_ + 1, a_ptr_.begin()) || !std::equal(ri, ri + cp[n_], a_idx_.begin())) {
+    const int status = plan(cp, ri);
+    if (status != 0) return status;
+  }
+  // x pivots, and the x columns kept for the solve: x_e = (b_x − c_e Δv_e) / a_e
+  for (std::int64_t e = 0; e < nx; ++e) {
+    xa_[e] = xa_pos_[e] >= 0 ? av[xa_pos_[e]] : 0.0;
+    xc_[e] = xc_pos_[e] >= 0 ? av[xc_pos_[e]] : 0.0;
+    if (!(xa_[e] != 0.0)) {
+      message_ = "ReducedKlu: zero pivot in an x row";
+      return 1;
+    }
+  }
+  std::fill(st_val_.begin(), st_val_.end(), 0.0);
+  std::fill(c_.begin(), c_.end(), 0.0);
+  std::fill(r_.begin(), r_.end(), 0.0);
+  for (std::size_t t = 0; t < direct_apos_.size(); ++t) st_val_[direct_spos_[t]] += av[direct_apos_[t]];
+  for (std::size_t t = 0; t < c_apos_.size(); ++t) c_[c_dest_[t]] += av[c_apos_[t]];
+  for (std::size_t t = 0; t < r_apos_.size(); ++t) r_[r_dest_[t]] += av[r_apos_[t]];
+  // the x elimination folded into the v columns: S1(:, v_e) = A(:, v_e) − A(:, x_e) c_e / a_e
+  for (std::int64_t e = 0; e < nx; ++e) {
+    const double f = -xc_[e] / xa_[e];
+    for (std::int64_t t = fold_ptr_[e]; t < fold_ptr_[e + 1]; ++t) {
+      fold_val_[t] = av[fold_apos_[t]];
+      if (f == 0.0) continue;
+      const std::int64_t dest = fold_dest_[t];
+      if (dest >= 0) st_val_[dest] += f * fold_val_[t];
+      else r_[-1 - dest] += f * fold_val_[t];
+    }
+  }
+  // per slot: B⁻¹ and S −= C B⁻¹ R (slots whose C or R vanish, i.e. not in contact, are skipped)
   for (SlotBlock& s : slots_) {
+    for (int t = 0; t < d * d; ++t) s.binv[t] = s.b_pos[t] >= 0 ? av[s.b_pos[t]] : 0.0;
     if (!invert_small(s.binv, d)) {
       message_ = "ReducedKlu: singular history block";
       return 1;
     }
-    if (s.g_rows.empty() || s.g_cols.empty()) continue;
-    s.c.resize(static_cast<std::size_t>(d) * s.g_rows.size(), 0.0);
-    s.r.resize(static_cast<std::size_t>(d) * s.g_cols.size(), 0.0);
-    for (std::size_t p = 0; p < s.g_rows.size(); ++p) {
+    const double* c = c_.data() + s.c_off;
+    const double* r = r_.data() + s.r_off;
+    s.has_c = std::any_of(c, c + s.n_rows * d, [](double v) { return v != 0.0; });
+    s.has_r = std::any_of(r, r + s.n_cols * d, [](double v) { return v != 0.0; });
+    if (!s.has_c || !s.has_r) continue;
+    const std::int64_t* dest = prod_dest_.data() + s.prod_off;
+    for (std::int64_t p = 0; p < s.n_rows; ++p) {
       double m[3] = {0, 0, 0};  // row p of C B⁻¹
       for (int a = 0; a < d; ++a)
-        for (int b = 0; b < d; ++b) m[a] += s.c[p * d + b] * s.binv[b * d + a];
-      for (std::size_t q = 0; q < s.g_cols.size(); ++q) {
+        for (int b = 0; b < d; ++b) m[a] += c[p * d + b] * s.binv[b * d + a];
+      for (std::int64_t q = 0; q < s.n_cols; ++q) {
         double v = 0.0;
-        for (int a = 0; a < d; ++a) v += m[a] * s.r[q * d + a];
-        if (v != 0.0) add(s.g_rows[p], s.g_cols[q], -v);
+        for (int a = 0; a < d; ++a) v += m[a] * r[q * d + a];
+        st_val_[dest[p * s.n_cols + q]] -= v;
       }
     }
   }
-  // triplets → CSC: bucket by column, sort rows, sum duplicates, keep nonzeros and the diagonal
-  const std::size_t nt = trip_val_.size();
-  std::vector<std::int64_t> count(static_cast<std::size_t>(nk_) + 1, 0), order(nt);
-  for (std::size_t t = 0; t < nt; ++t) ++count[static_cast<std::size_t>(trip_col_[t]) + 1];
-  for (std::int64_t c = 0; c < nk_; ++c) count[c + 1] += count[c];
-  {
-    std::vector<std::int64_t> next(count.begin(), count.end() - 1);
-    for (std::size_t t = 0; t < nt; ++t) order[static_cast<std::size_t>(next[trip_col_[t]]++)] = static_cast<std::int64_t>(t);
-  }
+  // S without its exact zeros (the diagonal kept): contacts not in force cost nothing in the factor
   s_ptr_.assign(static_cast<std::size_t>(nk_) + 1, 0);
   s_idx_.clear();
   s_val_.clear();
   for (std::int64_t c = 0; c < nk_; ++c) {
-    auto b = order.begin() + count[c], e = order.begin() + count[c + 1];
-    std::sort(b, e, [&](std::int64_t u, std::int64_t w) { return trip_row_[u] < trip_row_[w]; });
-    for (auto it = b; it != e;) {
-      const std::int64_t r = trip_row_[*it];
-      double v = 0.0;
-      for (; it != e && trip_row_[*it] == r; ++it) v += trip_val_[*it];
-      if (v != 0.0 || r == c) {
-        s_idx_.push_back(r);
-        s_val_.push_back(v);
+    for (std::int64_t q = st_ptr_[c]; q < st_ptr_[c + 1]; ++q)
+      if (st_val_[q] != 0.0 || st_idx_[q] == c) {
+        s_idx_.push_back(st_idx_[q]);
+        s_val_.push_back(st_val_[q]);
       }
-    }
     s_ptr_[c + 1] = static_cast<std::int64_t>(s_idx_.size());
   }
   stats_.n_reduced = nk_;
@@ -333,16 +431,17 @@ int ReducedKlu::solve(const double* b, double* x, const KrylovControl* control) 
   for (std::int64_t e = 0; e < nx; ++e) {
     const double f = work_[ox + e] / xa_[e];
     if (f != 0.0)
-      for (std::int64_t q = xcol_ptr_[e]; q < xcol_ptr_[e + 1]; ++q) work_[xcol_row_[q]] -= xcol_val_[q] * f;
+      for (std::int64_t t = fold_ptr_[e]; t < fold_ptr_[e + 1]; ++t) work_[fold_row_[t]] -= fold_val_[t] * f;
   }
   double* rk = work_.data() + ov;  // kept unknowns are contiguous: v | w
   for (const SlotBlock& s : slots_) {
-    if (s.g_rows.empty()) continue;
+    if (!s.has_c) continue;
     double z[3] = {0, 0, 0};
     for (int a = 0; a < d; ++a)
       for (int bb = 0; bb < d; ++bb) z[a] += s.binv[a * d + bb] * work_[s.first + bb];
-    for (std::size_t p = 0; p < s.g_rows.size(); ++p)
-      for (int a = 0; a < d; ++a) rk[s.g_rows[p]] -= s.c[p * d + a] * z[a];
+    const double* c = c_.data() + s.c_off;
+    for (std::int64_t p = 0; p < s.n_rows; ++p)
+      for (int a = 0; a < d; ++a) rk[g_rows_[s.g_off + p]] -= c[p * d + a] * z[a];
   }
   int status = 0;
   if (gmres_) {
@@ -370,8 +469,10 @@ int ReducedKlu::solve(const double* b, double* x, const KrylovControl* control) 
   for (const SlotBlock& s : slots_) {
     double t[3];
     for (int a = 0; a < d; ++a) t[a] = work_[s.first + a];
-    for (std::size_t q = 0; q < s.g_cols.size(); ++q)
-      for (int a = 0; a < d; ++a) t[a] -= s.r[q * d + a] * rk[s.g_cols[q]];
+    const double* r = r_.data() + s.r_off;
+    if (s.has_r)
+      for (std::int64_t q = 0; q < s.n_cols; ++q)
+        for (int a = 0; a < d; ++a) t[a] -= r[q * d + a] * rk[g_cols_[s.g_off + q]];
     for (int a = 0; a < d; ++a) {
       double v = 0.0;
       for (int bb = 0; bb < d; ++bb) v += s.binv[a * d + bb] * t[bb];

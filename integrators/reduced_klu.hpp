@@ -71,7 +71,7 @@ class ReducedKlu {
   /// the structure above: message()).
   int setup(const std::int64_t* col_ptr, const std::int64_t* row_idx, const double* values);
   /// x = A⁻¹ b (x and b may alias). 0 ok, > 0 recoverable. kGmres: `control` gives the tolerance and weights
-  /// (null: relative residual 1e-10, unit weights); a solve that stops short returns SPGMR's recoverable flag
+  /// (null: relative residual 1e-8, unit weights); a solve that stops short returns SPGMR's recoverable flag
   /// with x the best iterate.
   int solve(const double* b, double* x, const KrylovControl* control = nullptr);
   /// kGmres: iterations and scaled residual norm of the last solve
@@ -82,12 +82,18 @@ class ReducedKlu {
   const std::string& message() const { return message_; }
 
  private:
-  struct SlotBlock {              // one slot's ζ block after the x elimination
-    std::int64_t first = 0;       // index of its first component in y
-    double binv[9] = {};          // B⁻¹ (d × d, row-major), B = S1(Ξ, Ξ)
-    std::vector<std::int64_t> g_rows, g_cols;  // kept (reduced) indices of C's rows and R's columns
-    std::vector<double> c, r;     // C (|g_rows| × d, row-major), R (d × |g_cols|, column-major)
+  // The elimination is planned once from A's pattern (fixed between neighbour rebuilds, and a ReducedKlu lives for
+  // one rebuild): where every entry of A goes (S, B, C, R, the x pivots), and the structural pattern of S. A setup
+  // is then one pass over A's values and the per-slot products, no sorting. Exact zeros are dropped afterwards.
+  struct SlotBlock {                  // one slot's ζ block after the x elimination
+    std::int64_t first = 0;           // index of its first component in y
+    std::int64_t b_pos[9];            // A positions of B = A(Ξ, Ξ) (row-major; −1: structurally zero)
+    double binv[9] = {};              // B⁻¹ (d × d, row-major)
+    std::int64_t c_off = 0, r_off = 0, n_rows = 0, n_cols = 0;  // C (n_rows × d), R (d × n_cols) in c_/r_
+    std::int64_t g_off = 0, prod_off = 0;  // its kept rows / cols in g_rows_/g_cols_; S positions of C B⁻¹ R
+    bool has_c = false, has_r = false;  // C, R not zero (a slot not in contact has neither: it costs nothing)
   };
+  int plan(const std::int64_t* col_ptr, const std::int64_t* row_idx);
   int factor();
   static int slot_of(std::int64_t i, const StateLayout& l) { return static_cast<int>((i - l.xi.offset) / l.dim); }
 
@@ -97,16 +103,22 @@ class ReducedKlu {
   std::unique_ptr<SchurGmres> gmres_;  // kGmres only
   std::int64_t n_ = 0, nk_ = 0;    // full size, kept size
   std::vector<std::int64_t> red_;  // full index → reduced index (−1 for x and xi)
-  // copies of the x rows' pivots and x columns, for the solve: x_e = (b_x − c_e Δv_e) / a_e
-  std::vector<double> xa_, xc_;
-  std::vector<std::int64_t> xcol_ptr_, xcol_row_;
-  std::vector<double> xcol_val_;
+  // the plan
+  std::vector<std::int64_t> a_ptr_, a_idx_;               // A's pattern it was made for
+  std::vector<std::int64_t> xa_pos_, xc_pos_;             // A positions of a_e = A(x_e, x_e), c_e = A(x_e, v_e)
+  std::vector<std::int64_t> fold_ptr_, fold_row_, fold_apos_, fold_dest_;  // x columns' other entries, by e;
+                                                          // dest: S position, or −1 − (index in r_) for a ξ row
+  std::vector<std::int64_t> direct_apos_, direct_spos_;   // kept × kept entries of A → S
+  std::vector<std::int64_t> c_apos_, c_dest_, r_apos_, r_dest_;  // A entries → C (c_) and R (r_)
+  std::vector<std::int64_t> g_rows_, g_cols_, prod_dest_;  // per slot (offsets in SlotBlock)
+  std::vector<std::int64_t> st_ptr_, st_idx_;             // structural pattern of S
+  // values of a setup
+  std::vector<double> xa_, xc_, fold_val_, c_, r_, st_val_;
   std::vector<SlotBlock> slots_;
-  // S in CSC (reduced indices) and the pattern of the last analysis
+  // S in CSC (reduced indices, exact zeros dropped) and the pattern of the last analysis
   std::vector<std::int64_t> s_ptr_, s_idx_, p_ptr_, p_idx_;  // S; P = union of S's patterns since the analysis
   std::vector<double> s_val_, p_val_;
-  std::vector<std::int64_t> trip_col_, trip_row_;  // scratch: triplets of S
-  std::vector<double> trip_val_, work_;
+  std::vector<double> work_;
   void* common_ = nullptr;   // klu_l_common
   void* symbolic_ = nullptr;
   void* numeric_ = nullptr;
