@@ -4,6 +4,8 @@ add_library(dem_models
   dem_rhs.cpp          # rhs, body forces, Verlet history pass, S(tol) force pass
   dem_jacobian.cpp     # Jacobian pattern, values, J·v (forward-mode AD of the slot kernel)
   dem_diagnostics.cpp  # diagnostics, rest report, P4 probe
+  contact_simd.cpp     # the Verlet pair kernel in SIMD lanes: pair table, choice of kernel
+  contact_simd_avx2.cpp  # ... in AVX2 (4 lanes)
 )
 target_include_directories(dem_models PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(dem_models PUBLIC dem_core PRIVATE dem_warnings)

@@ -80,8 +80,10 @@ DEM_FLATTEN int DemSystem<D>::contact_loop(const models::ContactContext<D>& cont
   // grains, kPlate: a mobile i and the plate, kFixed: a fixed grain among i, j), so that the common path carries
   // none of the other kinds' branches. Slots stay in their order, and so do the sums into every grain.
   enum : int { kPair, kPlate, kFixed };
-  auto slot = [&](auto kind_tag, std::size_t k, const Slot& s) {
+  // kDefer: the forces and torques go to other_results_ (added by the vector kernel at their place), not to ydot
+  auto slot = [&](auto kind_tag, std::size_t k, const Slot& s, auto defer_tag) {
     constexpr int kKind = decltype(kind_tag)::value;
+    constexpr bool kDefer = decltype(defer_tag)::value;
     constexpr bool plate = kKind == kPlate;
     const bool mobile_i = kKind != kFixed || s.i >= 0, mobile_j = kKind == kPair || (kKind == kFixed && s.j >= 0);
     // the indices widened once: offsets in 64 bits fold into the addressing, and stay in registers across the stores
@@ -103,6 +105,13 @@ DEM_FLATTEN int DemSystem<D>::contact_loop(const models::ContactContext<D>& cont
       if (kVerlet) Eigen::Map<Vec>(xi_out + D * k) = zeta;
       else Eigen::Map<Vec>(zdot + D * k) = out.zeta_rate;
     }
+    if constexpr (kDefer) {
+      models::simd::OtherSlotResult<D>& o = other_results_.emplace_back();
+      o.slot = static_cast<std::int32_t>(k), o.i = mobile_i ? s.i : -1, o.j = mobile_j ? s.j : -1;
+      Eigen::Map<Vec>(o.f) = out.force;
+      Eigen::Map<Spin>(o.t_i) = out.torque_i, Eigen::Map<Spin>(o.t_j) = out.torque_j;
+      return true;
+    }
     if (mobile_i) {
       Eigen::Map<Vec>(fs + D * i) += out.force;
       if (friction) Eigen::Map<Spin>(ts + kS * i) += out.torque_i;
@@ -113,11 +122,32 @@ DEM_FLATTEN int DemSystem<D>::contact_loop(const models::ContactContext<D>& cont
     }
     return true;
   };
+  if constexpr (kVerlet && kUsual) {
+    // the pairs of mobile grains in SIMD lanes (contact_simd.hpp: the same numbers); the other slots here first
+    if (models::simd::vector_width() > 0) {
+      other_results_.clear();
+      for (const std::int32_t k : pair_table_.others) {
+        const Slot& s = slots[k];
+        if (s.plate) slot(std::integral_constant<int, kPlate>(), k, s, std::true_type());
+        else slot(std::integral_constant<int, kFixed>(), k, s, std::true_type());
+      }
+      models::simd::VerletPairArgs<D> a;
+      a.table = &pair_table_;
+      a.x = xs, a.v = vs, a.w = ws, a.zeta = xi_out, a.f = fs, a.t = ts;
+      a.k_n = ctx.k_n, a.dt = dt;
+      a.law_k_n = grain_law.k_n, a.k_t = grain_law.k_t, a.mu = grain_law.mu;
+      a.scratch = pair_scratch_.data();
+      a.others = other_results_.data(), a.n_others = other_results_.size();
+      models::simd::verlet_pairs<D, kConvention>(a);
+      return kRhsOk;
+    }
+  }
   for (std::size_t k = 0; k < n_slots; ++k) {
     const Slot& s = slots[k];
-    const bool ok = s.plate                   ? slot(std::integral_constant<int, kPlate>(), k, s)
-                    : (s.i >= 0 && s.j >= 0) ? slot(std::integral_constant<int, kPair>(), k, s)
-                                             : slot(std::integral_constant<int, kFixed>(), k, s);
+    const std::false_type now;
+    const bool ok = s.plate                   ? slot(std::integral_constant<int, kPlate>(), k, s, now)
+                    : (s.i >= 0 && s.j >= 0) ? slot(std::integral_constant<int, kPair>(), k, s, now)
+                                             : slot(std::integral_constant<int, kFixed>(), k, s, now);
     if (!ok) return kRhsRecoverable;
   }
   return kRhsOk;

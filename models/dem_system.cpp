@@ -141,6 +141,17 @@ void DemSystem<D>::build_slots(const Eigen::MatrixXd& x_all) {
   std::sort(slots_.begin(), slots_.end(), [&](const Slot& a, const Slot& b) { return key_of(a) < key_of(b); });
   slot_keys_.resize(slots_.size());
   for (std::size_t k = 0; k < slots_.size(); ++k) slot_keys_[k] = key_of(slots_[k]);
+  pair_table_.clear();
+  for (std::size_t k = 0; k < slots_.size(); ++k) {
+    const Slot& s = slots_[k];
+    const auto index = static_cast<std::int32_t>(k);
+    if (!s.plate && s.i >= 0 && s.j >= 0)
+      pair_table_.add(index, s.i, s.j, s.shift.data(), s.sigma2, s.sigma, s.a_i, s.a_j, s.arm_i, s.arm_j, s.dashpot);
+    else pair_table_.others.push_back(index);
+  }
+  pair_table_.pad();
+  pair_scratch_.assign(2 * (pair_table_.size() + models::simd::PairTable<D>::kPad), 0);
+  other_results_.reserve(pair_table_.others.size());
 
   layout_ = StateLayout::make(D, static_cast<Eigen::Index>(mobile_grain_.size()),
                               static_cast<Eigen::Index>(slots_.size()), friction_);

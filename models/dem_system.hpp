@@ -31,6 +31,7 @@
 #include <vector>
 
 #include "contact_kernel.hpp"
+#include "contact_simd.hpp"
 #include "dem_model.hpp"
 #include "dim.hpp"
 
@@ -163,12 +164,15 @@ class DemSystem final : public DemModel, public SecondOrderSystem {
   std::vector<Slot> slots_;
   std::vector<PairKey> slot_keys_;
   std::vector<PhiPair> phi_pairs_;
+  models::simd::PairTable<D> pair_table_;      ///< the slots of two mobile grains for the vector kernel
   Eigen::Matrix<double, D, Eigen::Dynamic> x_at_build_;  ///< mobile positions at the last build (skin test)
   std::vector<double> initial_state_;
 
   // per rhs scratch
   std::vector<double> phi_;                   ///< φ_i per mobile grain
   std::vector<double> scratch_;               ///< ydot for at_rest()/diagnostics
+  std::vector<std::int32_t> pair_scratch_;    ///< the vector kernel's lists (contact_simd.hpp)
+  std::vector<models::simd::OtherSlotResult<D>> other_results_;  ///< its other slots' results
   /// One per mask asked for, dropped when topology_version_ changes. Held by pointer so that a pattern reference
   /// handed out stays valid until the next rebuild, whatever other masks are asked for meanwhile.
   std::vector<std::unique_ptr<JacobianCache>> jacobian_caches_;

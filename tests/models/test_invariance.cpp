@@ -7,6 +7,9 @@
 //      separated pairs, which Verlet has already zeroed (E14);
 //  (b) shuffling the bed arrays (each grain keeping its global id) gives the same trajectory per grain id;
 //  (c) both again with verlet_continuous (E13b).
+// (e) the Verlet contact pass in SIMD lanes (models/contact_simd.hpp, AVX2 or AVX-512 when the CPU has them) gives
+//     the scalar loop's state bit for bit after 400 steps: SPEC and LAMMPS forms, a fixed grain, and μ = 0
+//     between grains with μ_wall > 0 (the pairs without tangential term); so results do not depend on the CPU.
 // Meaningfulness checks (d): rebuilds happened, some contact sat on the Coulomb cap |ζ| = 3μδ (sliding), the
 // pile had many active contacts, and restarting with the history dropped halfway changes the trajectory by far
 // more than the tolerance — so a rebuild that lost ζ would fail (a). Measured: all comparisons (a)–(c) are
@@ -21,6 +24,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <map>
 #include <numeric>
 #include <random>
@@ -188,7 +192,51 @@ void check_history_matters(const std::string& method) {
   BOOST_TEST(d_lost > 100.0 * std::max(d_kept, kTolerance));
 }
 
+/// (e): the final state of kSteps Verlet steps with the vector kernel limited to each width, against the scalar loop
+template <int D>
+void check_vector_kernel(const PhysicsParams& p, const Bed& bed, const std::string& what) {
+  auto final_state = [&](int width) {
+    models::simd::set_max_vector_width(width);
+    Run r = make_run(p, bed, verlet(verlet_dt()));
+    r.integrator->advance_to(bed.time + kSteps * verlet_dt());
+    models::simd::set_max_vector_width(8);
+    return r.integrator->state();
+  };
+  const std::vector<double> scalar = final_state(0);
+  for (const int width : {4, 8}) {
+    models::simd::set_max_vector_width(width);
+    const int used = models::simd::vector_width();
+    models::simd::set_max_vector_width(8);
+    const std::vector<double> lanes = final_state(width);
+    BOOST_TEST_MESSAGE(D << "D " << what << ": vector kernel of " << used << " lanes (0: none on this CPU)");
+    BOOST_TEST_REQUIRE(lanes.size() == scalar.size());
+    BOOST_TEST(std::memcmp(lanes.data(), scalar.data(), scalar.size() * sizeof(double)) == 0);
+  }
+}
+
+template <int D>
+void check_vector_kernels() {
+  const Bed bed = pile(D, 7);
+  PhysicsParams p = pile_physics(D);
+  check_vector_kernel<D>(p, bed, "SPEC forms");
+  Bed one_fixed = bed;
+  one_fixed.fixed[3] = 1;
+  one_fixed.v.col(3).setZero(), one_fixed.w.col(3).setZero();
+  check_vector_kernel<D>(p, one_fixed, "SPEC forms, a fixed grain");
+  PhysicsParams lammps = p;
+  lammps.contact.convention = ContactConvention::Lammps;
+  check_vector_kernel<D>(lammps, bed, "LAMMPS forms");
+  check_vector_kernel<D>(lammps, one_fixed, "LAMMPS forms, a fixed grain");
+  PhysicsParams wall_only = p;
+  wall_only.contact.friction = 0.0;
+  wall_only.contact.wall_friction = 0.5;
+  check_vector_kernel<D>(wall_only, bed, "mu = 0, mu_wall = 0.5");
+}
+
 }  // namespace
+
+BOOST_AUTO_TEST_CASE(vector_kernel_2d) { check_vector_kernels<2>(); }
+BOOST_AUTO_TEST_CASE(vector_kernel_3d) { check_vector_kernels<3>(); }
 
 BOOST_AUTO_TEST_CASE(invariance_2d_verlet) { check_invariance<2>("verlet"); }
 BOOST_AUTO_TEST_CASE(invariance_3d_verlet) { check_invariance<3>("verlet"); }

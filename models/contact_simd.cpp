@@ -1,0 +1,70 @@
+// contact_simd.cpp — the pair table and the choice of kernel (contact_simd.hpp).
+#include "contact_simd.hpp"
+
+#include <atomic>
+
+namespace dem::models::simd {
+
+template <int D>
+void PairTable<D>::clear() {
+  n = 0;
+  for (auto* a : {&slot, &i, &j, &others}) a->clear();
+  for (auto* a : {&sigma2, &sigma, &a_i, &a_j, &arm_i, &arm_j, &dashpot}) a->clear();
+  for (auto& a : shift) a.clear();
+}
+
+template <int D>
+void PairTable<D>::add(std::int32_t k, std::int32_t gi, std::int32_t gj, const double* sh, double s2, double s,
+                       double ai, double aj, double armi, double armj, double c) {
+  slot.push_back(k), i.push_back(gi), j.push_back(gj);
+  for (int d = 0; d < D; ++d) shift[d].push_back(sh[d]);
+  sigma2.push_back(s2), sigma.push_back(s), a_i.push_back(ai), a_j.push_back(aj);
+  arm_i.push_back(armi), arm_j.push_back(armj), dashpot.push_back(c);
+  ++n;
+}
+
+template <int D>
+void PairTable<D>::pad() {
+  // grain 0 with itself at σ² = σ = 0: read, never listed (the lanes beyond n are masked off)
+  const double zero[D] = {};
+  const std::size_t n_pairs = n;
+  for (std::size_t k = 0; k < kPad; ++k) add(0, 0, 0, zero, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+  n = n_pairs;
+}
+
+template struct PairTable<2>;
+template struct PairTable<3>;
+
+namespace {
+
+int cpu_width() {
+  // (AVX-512: F for the lanes and masks; AVX2 kernels also use only AVX2 and AVX)
+  if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("popcnt")) return 4;
+  return 0;
+}
+
+std::atomic<int> max_width{8};
+
+}  // namespace
+
+int vector_width() {
+  static const int cpu = cpu_width();
+  const int limit = max_width.load(std::memory_order_relaxed);
+  int width = cpu;
+  while (width > limit) width = width == 8 ? 4 : 0;
+  return width;
+}
+
+void set_max_vector_width(int width) { max_width.store(width, std::memory_order_relaxed); }
+
+template <int D, int kConvention>
+void verlet_pairs(const VerletPairArgs<D>& args) {
+  verlet_pairs_avx2<D, kConvention>(args);
+}
+
+template void verlet_pairs<2, 0>(const VerletPairArgs<2>&);
+template void verlet_pairs<2, 1>(const VerletPairArgs<2>&);
+template void verlet_pairs<3, 0>(const VerletPairArgs<3>&);
+template void verlet_pairs<3, 1>(const VerletPairArgs<3>&);
+
+}  // namespace dem::models::simd

@@ -1,0 +1,82 @@
+// contact_simd.hpp — the Verlet contact pass of the usual model (dem_rhs.cpp, kVerlet and kUsual) for the slots
+// of two mobile grains, several slots at a time in SIMD lanes (AVX2: 4, AVX-512: 8), chosen at run time by what
+// the CPU supports (contact_simd_avx2.cpp, contact_simd_avx512.cpp); without AVX2 dem_rhs.cpp's scalar loop runs.
+//
+// Same numbers as the scalar loop, bit for bit: every lane performs the scalar kernel's floating-point operations
+// (contact_kernel.hpp, contact_laws.hpp, the usual model in the Verlet update, SPEC or LAMMPS forms) in the same
+// order, with every branch (contact, E13a clip, stick or slip) a per-lane select; and the forces and torques are
+// added into the grains in slot order, the other slots' (plate, fixed grain: computed by the scalar code first,
+// OtherSlotResult) merged in at their place. So the result does not depend on the SIMD width or the CPU
+// (tests/models/test_invariance.cpp compares the paths bitwise).
+//
+// Three passes over the pair table (the pair slots in slot order, structure of arrays, built at every rebuild):
+//   A. the contact test on |r|² and δ for every pair (the squared distance and the data it reads contiguous);
+//      ζ of the separated pairs is zeroed (E14), the in-contact ones listed;
+//   B. the kernel for the listed pairs, W at a time (gathers), ζ written back;
+//   C. (fused with B) the forces and torques added per grain in slot order.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+namespace dem::models::simd {
+
+/// The slots of two mobile grains, in slot order, with what the kernel reads (structure of arrays). Every array
+/// has kPad entries beyond size() (harmless values: grain 0, σ² = 0) so that a last partial group of lanes reads
+/// in bounds.
+template <int D>
+struct PairTable {
+  static constexpr std::size_t kPad = 8;
+  std::vector<std::int32_t> slot, i, j;  ///< slot index (ζ), state indices of the two grains
+  std::vector<double> shift[D];          ///< periodic image shift, per component
+  std::vector<double> sigma2, sigma, a_i, a_j, arm_i, arm_j, dashpot;
+  std::vector<std::int32_t> others;      ///< every other slot (plate, fixed grain), in slot order
+  std::size_t n = 0;                     ///< number of pairs
+  std::size_t size() const { return n; }
+  void clear();
+  /// append a pair (slot order)
+  void add(std::int32_t k, std::int32_t gi, std::int32_t gj, const double* sh, double s2, double s, double ai,
+           double aj, double armi, double armj, double c);
+  void pad();  ///< after the last add(): the kPad padding entries
+};
+
+/// The scalar code's result for a slot that is not a pair of mobile grains, in contact: added into the grains
+/// at its place in slot order.
+template <int D>
+struct OtherSlotResult {
+  static constexpr int kS = D == 3 ? 3 : 1;
+  std::int32_t slot = 0, i = -1, j = -1;  ///< i, j: state index, −1 if not mobile
+  double f[D], t_i[kS], t_j[kS];
+};
+
+template <int D>
+struct VerletPairArgs {
+  const PairTable<D>* table = nullptr;
+  const double *x = nullptr, *v = nullptr, *w = nullptr;  ///< state blocks of y
+  double* zeta = nullptr;                                  ///< ζ block of y: updated in place
+  double *f = nullptr, *t = nullptr;                       ///< force and torque blocks of ydot: added to
+  double k_n = 1, dt = 0;                                  ///< K (E8), the step
+  double law_k_n = 1, k_t = 1, mu = 0;                     ///< the grain law's K, K_t, μ (E11, E13)
+  std::int32_t* scratch = nullptr;                         ///< 2·(table size + kPad) entries
+  const OtherSlotResult<D>* others = nullptr;              ///< in slot order
+  std::size_t n_others = 0;
+};
+
+/// Which kernel runs: 0 none (the scalar loop), 4 AVX2, 8 AVX-512 (what the CPU supports, unless limited).
+int vector_width();
+/// Limit the vector kernel (tests and benchmarks): 0 = scalar loop only, 4 = at most AVX2, 8 = any (default).
+void set_max_vector_width(int width);
+
+/// The three passes above with the widest kernel available (vector_width() > 0 required).
+/// kConvention: 0 SPEC forms, 1 LAMMPS forms (contact_kernel.hpp).
+template <int D, int kConvention>
+void verlet_pairs(const VerletPairArgs<D>& args);
+
+// the kernels of each instruction set (contact_simd_avx2.cpp, contact_simd_avx512.cpp)
+template <int D, int kConvention>
+void verlet_pairs_avx2(const VerletPairArgs<D>& args);
+template <int D, int kConvention>
+void verlet_pairs_avx512(const VerletPairArgs<D>& args);
+
+}  // namespace dem::models::simd

@@ -1,0 +1,211 @@
+// contact_simd_kernel.inc — the lanes kernel of contact_simd.hpp, written once for any lane type S. Included by
+// contact_simd_avx2.cpp and contact_simd_avx512.cpp after their `#pragma GCC target`, inside an anonymous namespace,
+// with S defined there:
+//   W lanes; V (W doubles, GCC vector operators + − * / and unary −), M (mask), I (W int32);
+//   set1, load, gather(base, I), loadi, seti, iota (0, 1, …), gatheri(base, I), addi, storei, sqrt, le/ge/gt
+//   (ordered: false on NaN), mor, sel(m, a, b) = m ? a : b, bits(M) (lane l → bit l), store, compress(dst, I, bits)
+//   (stores the lanes whose bit is set, in order, to dst, which has room for W; returns their number).
+// Nothing here may call a function with external linkage compiled for the baseline (Eigen, the standard library):
+// it would be compiled with this file's instruction set (an ODR hazard). Only intrinsics and builtins.
+//
+// Every floating-point operation is the scalar kernel's (contact_kernel.hpp: slot_geometry, slot_forces with
+// kVerlet, kUsual, a pair of mobile grains; contact_laws.hpp: truncate, force, force_bounded), in its order:
+// Eigen's 3-vector dot product and squared norm are (a0 b0 + a1 b1) + a2 b2.
+
+template <int kM>
+DEM_SIMD_INLINE typename S::I times(typename S::I a) {
+  if constexpr (kM == 1) return a;
+  else if constexpr (kM == 2) return S::addi(a, a);
+  else return S::addi(S::addi(a, a), a);
+}
+
+template <int D>
+DEM_SIMD_INLINE typename S::V dot(const typename S::V* a, const typename S::V* b) {
+  if constexpr (D == 2) return a[0] * b[0] + a[1] * b[1];
+  else return (a[0] * b[0] + a[1] * b[1]) + a[2] * b[2];
+}
+
+/// W × r (2D: ω ŷ × r; 3D: the cross product), contact_kernel.hpp
+template <int D>
+DEM_SIMD_INLINE void cross_spin(const typename S::V* w, const typename S::V* r, typename S::V* out) {
+  if constexpr (D == 2) {
+    out[0] = w[0] * r[1];
+    out[1] = -w[0] * r[0];
+  } else {
+    out[0] = w[1] * r[2] - w[2] * r[1];
+    out[1] = w[2] * r[0] - w[0] * r[2];
+    out[2] = w[0] * r[1] - w[1] * r[0];
+  }
+}
+
+/// F^t × r (2D: (a × b)·ŷ; 3D: the cross product)
+template <int D>
+DEM_SIMD_INLINE void cross_force(const typename S::V* a, const typename S::V* b, typename S::V* out) {
+  if constexpr (D == 2) {
+    out[0] = a[1] * b[0] - a[0] * b[1];
+  } else {
+    out[0] = a[1] * b[2] - a[2] * b[1];
+    out[1] = a[2] * b[0] - a[0] * b[2];
+    out[2] = a[0] * b[1] - a[1] * b[0];
+  }
+}
+
+template <int D>
+DEM_SIMD_INLINE void add_other(const OtherSlotResult<D>& o, double* f, double* t) {
+  constexpr int kS = OtherSlotResult<D>::kS;
+  if (o.i >= 0) {
+    const std::ptrdiff_t i = o.i;
+    for (int c = 0; c < D; ++c) f[D * i + c] += o.f[c];
+    for (int c = 0; c < kS; ++c) t[kS * i + c] += o.t_i[c];
+  }
+  if (o.j >= 0) {
+    const std::ptrdiff_t j = o.j;
+    for (int c = 0; c < D; ++c) f[D * j + c] -= o.f[c];
+    for (int c = 0; c < kS; ++c) t[kS * j + c] += o.t_j[c];
+  }
+}
+
+template <int D, int kConvention, bool kTangential>
+DEM_SIMD_INLINE void run(const VerletPairArgs<D>& a) {
+  using V = typename S::V;
+  using M = typename S::M;
+  using I = typename S::I;
+  constexpr int W = S::W;
+  constexpr int kS = D == 3 ? 3 : 1;
+  constexpr bool lammps = kConvention == 1;
+  const PairTable<D>& tb = *a.table;
+  const std::size_t n = tb.n;
+  const V zero = S::set1(0.0);
+
+  // A. contact test: the in-contact pairs listed, ζ of the separated ones zeroed (E14)
+  std::int32_t* const list = a.scratch;
+  std::int32_t* const apart_slots = a.scratch + n + PairTable<D>::kPad;
+  std::size_t n_touch = 0, n_apart = 0;
+  const std::int32_t *const ti = tb.i.data(), *const tj = tb.j.data(), *const tslot = tb.slot.data();
+  const double *const sigma2 = tb.sigma2.data(), *const sigma = tb.sigma.data();
+  for (std::size_t p = 0; p < n; p += W) {
+    const I iD = times<D>(S::loadi(ti + p)), jD = times<D>(S::loadi(tj + p));
+    V r[D];
+    for (int c = 0; c < D; ++c)
+      r[c] = (S::gather(a.x + c, iD) - S::gather(a.x + c, jD)) + S::load(tb.shift[c].data() + p);
+    const V r2 = dot<D>(r, r);
+    // slot_geometry(): separated if σ² − r² ≤ 0, else if δ = σ − |r| ≤ 0 (a NaN goes on)
+    const M apart = S::mor(S::le(S::load(sigma2 + p) - r2, zero), S::le(S::load(sigma + p) - S::sqrt(r2), zero));
+    const unsigned valid = n - p >= static_cast<std::size_t>(W) ? (1u << W) - 1 : (1u << (n - p)) - 1;
+    const unsigned b_apart = S::bits(apart) & valid, b_touch = ~S::bits(apart) & valid;
+    const std::int32_t p32 = static_cast<std::int32_t>(p);
+    n_touch += S::compress(list + n_touch, S::addi(S::seti(p32), S::iota()), b_touch);
+    n_apart += S::compress(apart_slots + n_apart, S::loadi(tslot + p), b_apart);
+  }
+  for (std::size_t q = 0; q < n_apart; ++q)
+    for (int c = 0; c < D; ++c) a.zeta[D * apart_slots[q] + c] = 0.0;
+
+  // B and C: the kernel on W listed pairs at a time; forces added in slot order, the other slots' merged in
+  double *const f = a.f, *const t = a.t;
+  const OtherSlotResult<D>* other = a.others;
+  const OtherSlotResult<D>* const others_end = a.others + a.n_others;
+  if (n_touch > 0)
+    for (int l = 0; l < W; ++l) list[n_touch + l] = list[n_touch - 1];  // in-bounds repeats, not added
+  constexpr bool tangential = kTangential;
+  const double k_n = a.k_n, k_t = a.k_t, mu = a.mu, dt = a.dt;
+  const double mu_kn = mu * a.law_k_n, kt2 = k_t * k_t;  // (law.mu · law.k_n, K_t · K_t: as the scalar code groups them)
+  for (std::size_t q = 0; q < n_touch; q += W) {
+    const I pp = S::loadi(list + q);
+    const I ii = S::gatheri(ti, pp), jj = S::gatheri(tj, pp), kk = S::gatheri(tslot, pp);
+    const I iD = times<D>(ii), jD = times<D>(jj);
+    V r[D], n_[D], vij[D], F[D], z[D], Ti[kS], Tj[kS];
+    for (int c = 0; c < D; ++c)
+      r[c] = (S::gather(a.x + c, iD) - S::gather(a.x + c, jD)) + S::gather(tb.shift[c].data(), pp);
+    const V r2 = dot<D>(r, r);
+    const V r_len = S::sqrt(r2);
+    const V delta = S::gather(sigma, pp) - r_len;
+    for (int c = 0; c < D; ++c) n_[c] = r[c] / r_len;
+    for (int c = 0; c < D; ++c) vij[c] = S::gather(a.v + c, iD) - S::gather(a.v + c, jD);
+    // E8, E9: f_n = (0 + Kδ) − c v_n (δ > 0, so 0 + Kδ = Kδ exactly)
+    const V v_n = dot<D>(vij, n_);
+    const V f_n = k_n * delta + (-S::gather(tb.dashpot.data(), pp)) * v_n;
+    for (int c = 0; c < D; ++c) F[c] = f_n * n_[c];
+    if constexpr (tangential) {
+      const I kD = times<D>(kk), iS = times<kS>(ii), jS = times<kS>(jj);
+      for (int c = 0; c < D; ++c) z[c] = S::gather(a.zeta + c, kD);
+      V zt[D];
+      const V zn = dot<D>(z, n_);
+      for (int c = 0; c < D; ++c) zt[c] = z[c] - zn * n_[c];
+      const V a_i = S::gather(tb.a_i.data(), pp), a_j = S::gather(tb.a_j.data(), pp);
+      V w_ij[kS];
+      if constexpr (lammps) {
+        const V inv_r = 1.0 / r_len;
+        for (int c = 0; c < kS; ++c)
+          w_ij[c] = (a_i * S::gather(a.w + c, iS) + a_j * S::gather(a.w + c, jS)) * inv_r;
+      } else {
+        const V s = S::gather(sigma, pp);
+        for (int c = 0; c < kS; ++c) w_ij[c] = (a_i * S::gather(a.w + c, iS) + a_j * S::gather(a.w + c, jS)) / s;
+      }
+      // E12: u = v_ij − v_n n − W × r − (ζ_t·v_ij/|r|) n; ζ ← ζ + dt u, projected ⟂ n
+      const V turn = dot<D>(zt, vij) / r_len;
+      V wr[D];
+      cross_spin<D>(w_ij, r, wr);
+      for (int c = 0; c < D; ++c) z[c] = z[c] + dt * (((vij[c] - v_n * n_[c]) - wr[c]) - turn * n_[c]);
+      const V zn2 = dot<D>(z, n_);
+      for (int c = 0; c < D; ++c) z[c] = z[c] - zn2 * n_[c];
+      // E13a: clip to ρ = μKδ/K_t (LAMMPS: μ|F_n|/K_t); then E11 with the bound μKδ (LAMMPS: μ|F_n|)
+      V f_max;
+      if constexpr (lammps) f_max = mu * S::sel(S::ge(f_n, zero), f_n, -f_n);
+      else f_max = mu_kn * delta;
+      const V rho = lammps ? V(f_max / k_t) : V(mu_kn * delta / k_t);
+      const V zz = dot<D>(z, z);
+      const M clip = S::gt(zz, rho * rho);
+      const V scale = rho / S::sqrt(zz);
+      for (int c = 0; c < D; ++c) z[c] = S::sel(clip, z[c] * scale, z[c]);
+      const V zz2 = dot<D>(z, z);
+      const M stick = S::le(kt2 * zz2, f_max * f_max);
+      const V slip = -(f_max / S::sqrt(zz2));
+      V ft[D];
+      for (int c = 0; c < D; ++c) ft[c] = S::sel(stick, -k_t * z[c], slip * z[c]);
+      for (int c = 0; c < D; ++c) F[c] = F[c] + ft[c];
+      // E15–E16
+      V lever[kS];
+      cross_force<D>(ft, r, lever);
+      if constexpr (lammps) {
+        const V inv_r = 1.0 / r_len;
+        for (int c = 0; c < kS; ++c) lever[c] = lever[c] * inv_r;
+        for (int c = 0; c < kS; ++c) Ti[c] = a_i * lever[c], Tj[c] = a_j * lever[c];
+      } else {
+        const V arm_i = S::gather(tb.arm_i.data(), pp), arm_j = S::gather(tb.arm_j.data(), pp);
+        for (int c = 0; c < kS; ++c) Ti[c] = arm_i * lever[c], Tj[c] = arm_j * lever[c];
+      }
+    } else {
+      for (int c = 0; c < kS; ++c) Ti[c] = zero, Tj[c] = zero;
+    }
+    // C. the lanes in slot order
+    alignas(64) double fb[D][W], zb[D][W], tib[kS][W], tjb[kS][W];
+    alignas(64) std::int32_t ib[W], jb[W], kb[W];
+    for (int c = 0; c < D; ++c) S::store(fb[c], F[c]);
+    if constexpr (tangential)
+      for (int c = 0; c < D; ++c) S::store(zb[c], z[c]);
+    for (int c = 0; c < kS; ++c) S::store(tib[c], Ti[c]), S::store(tjb[c], Tj[c]);
+    S::storei(ib, ii), S::storei(jb, jj), S::storei(kb, kk);
+    const int lanes = n_touch - q >= static_cast<std::size_t>(W) ? W : static_cast<int>(n_touch - q);
+    for (int l = 0; l < lanes; ++l) {
+      const std::int32_t k = kb[l];
+      while (other != others_end && other->slot < k) add_other<D>(*other++, f, t);
+      const std::ptrdiff_t i = ib[l], j = jb[l];
+      if constexpr (tangential) {
+        double* const zk = a.zeta + D * static_cast<std::ptrdiff_t>(k);
+        for (int c = 0; c < D; ++c) zk[c] = zb[c][l];
+      }
+      double *const fi = f + D * i, *const fj = f + D * j, *const ti_ = t + kS * i, *const tj_ = t + kS * j;
+      for (int c = 0; c < D; ++c) fi[c] += fb[c][l];
+      for (int c = 0; c < kS; ++c) ti_[c] += tib[c][l];
+      for (int c = 0; c < D; ++c) fj[c] -= fb[c][l];
+      for (int c = 0; c < kS; ++c) tj_[c] += tjb[c][l];
+    }
+  }
+  while (other != others_end) add_other<D>(*other++, f, t);
+}
+
+template <int D, int kConvention>
+DEM_SIMD_INLINE void run(const VerletPairArgs<D>& a) {
+  if (a.mu > 0.0) run<D, kConvention, true>(a);
+  else run<D, kConvention, false>(a);
+}
