@@ -1,7 +1,7 @@
 // bench_verlet.cpp — Verlet throughput on a saved bed, in ns per grain-step (one thread).
 //
 //   bench_verlet STATE.h5 [--steps N] [--repeats R] [--method verlet|verlet_continuous] [--set key=value]...
-//                [--zero-history] [--output FINAL.h5]
+//                [--zero-history] [--output FINAL.h5] [--vector-width 8|4|0]
 // Each repeat restarts from the saved state and advances N steps of dt = t_c,ss/50 (SPEC §11) with the
 // scene's own physics (from the file's /config, after the --set overrides, e.g. fluid.viscosity=0 or
 // contact.convention=lammps). --zero-history starts every contact from ζ = 0 (as LAMMPS does from a data file,
@@ -12,6 +12,7 @@
 #include <chrono>
 #include <cstdio>
 
+#include "contact_simd.hpp"
 #include "dem_model.hpp"
 #include "errors.hpp"
 #include "float_env.hpp"
@@ -28,6 +29,7 @@ int main(int argc, char** argv) {
   std::vector<std::string> overrides;
   bool zero_history = false;
   std::string output;
+  int vector_width = 8;
   app.add_option("state", path, "HDF5 state file (a settled bed)")->required()->check(CLI::ExistingFile);
   app.add_option("--steps", steps, "steps per repeat");
   app.add_option("--repeats", repeats, "repeats (median reported)");
@@ -35,7 +37,10 @@ int main(int argc, char** argv) {
   app.add_option("--set", overrides, "config override key=value (TOML value), applied to the file's /config");
   app.add_flag("--zero-history", zero_history, "start every contact from zeta = 0");
   app.add_option("--output", output, "write the state after the last repeat to this HDF5 file");
+  app.add_option("--vector-width", vector_width,
+                 "widest SIMD kernel of the Verlet contact pass: 8 (AVX-512, default), 4 (AVX2), 0 (the scalar loop)");
   CLI11_PARSE(app, argc, argv);
+  dem::models::simd::set_max_vector_width(vector_width);
   try {
     dem::StateFileMeta meta;
     dem::Bed bed = dem::read_state_file(path, &meta);
@@ -69,6 +74,7 @@ int main(int argc, char** argv) {
     }
     std::vector<double> sorted = ns_per_grain_step;
     std::sort(sorted.begin(), sorted.end());
+    std::printf("contact kernel: %d lanes\n", dem::models::simd::vector_width());
     std::printf("%s: %dD, %lld mobile grains, %lld contacts (incl. plate) in %lld slots, skin %g, mu = %g, "
                 "dt = %.5g, %ld steps x %d, rebuilds/repeat %lld\n",
                 method.c_str(), bed.dim, static_cast<long long>(bed.n_mobile()), contacts, slots, config.neighbor.skin,

@@ -38,8 +38,10 @@ template struct PairTable<3>;
 namespace {
 
 int cpu_width() {
-  // (AVX-512: F for the lanes and masks; AVX2 kernels also use only AVX2 and AVX)
-  if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("popcnt")) return 4;
+  // the instruction sets each kernel is compiled for (contact_simd_avx2.cpp, contact_simd_avx512.cpp)
+  if (!__builtin_cpu_supports("avx2") || !__builtin_cpu_supports("popcnt")) return 0;
+  if (__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl")) return 8;
+  return 4;
   return 0;
 }
 
@@ -59,7 +61,8 @@ void set_max_vector_width(int width) { max_width.store(width, std::memory_order_
 
 template <int D, int kConvention>
 void verlet_pairs(const VerletPairArgs<D>& args) {
-  verlet_pairs_avx2<D, kConvention>(args);
+  if (vector_width() == 8) verlet_pairs_avx512<D, kConvention>(args);
+  else verlet_pairs_avx2<D, kConvention>(args);
 }
 
 template void verlet_pairs<2, 0>(const VerletPairArgs<2>&);

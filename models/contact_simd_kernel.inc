@@ -4,7 +4,8 @@
 //   W lanes; V (W doubles, GCC vector operators + − * / and unary −), M (mask), I (W int32);
 //   set1, load, gather(base, I), loadi, seti, iota (0, 1, …), gatheri(base, I), addi, storei, sqrt, le/ge/gt
 //   (ordered: false on NaN), mor, sel(m, a, b) = m ? a : b, bits(M) (lane l → bit l), store, compress(dst, I, bits)
-//   (stores the lanes whose bit is set, in order, to dst, which has room for W; returns their number).
+//   (stores the lanes whose bit is set, in order, to dst, which has room for W; returns their number),
+//   store_lanes<R>(rows, out) (R = 2, 3 rows of W lanes → out[l][0..R) = lane l of each row: a transpose).
 // Nothing here may call a function with external linkage compiled for the baseline (Eigen, the standard library):
 // it would be compiled with this file's instruction set (an ODR hazard). Only intrinsics and builtins.
 //
@@ -50,6 +51,24 @@ DEM_SIMD_INLINE void cross_force(const typename S::V* a, const typename S::V* b,
   }
 }
 
+// Per lane, a D-vector stored at src (16-byte aligned, from S::store_lanes): dst += src, dst −= src, dst = src;
+// as the scalar code does it per component (SSE2 pairs and a scalar)
+template <int R>
+DEM_SIMD_INLINE void add_to(double* dst, const double* src) {
+  _mm_storeu_pd(dst, _mm_add_pd(_mm_loadu_pd(dst), _mm_load_pd(src)));
+  if constexpr (R == 3) dst[2] += src[2];
+}
+template <int R>
+DEM_SIMD_INLINE void sub_from(double* dst, const double* src) {
+  _mm_storeu_pd(dst, _mm_sub_pd(_mm_loadu_pd(dst), _mm_load_pd(src)));
+  if constexpr (R == 3) dst[2] -= src[2];
+}
+template <int R>
+DEM_SIMD_INLINE void copy_to(double* dst, const double* src) {
+  _mm_storeu_pd(dst, _mm_load_pd(src));
+  if constexpr (R == 3) dst[2] = src[2];
+}
+
 template <int D>
 DEM_SIMD_INLINE void add_other(const OtherSlotResult<D>& o, double* f, double* t) {
   constexpr int kS = OtherSlotResult<D>::kS;
@@ -89,8 +108,9 @@ DEM_SIMD_INLINE void run(const VerletPairArgs<D>& a) {
     for (int c = 0; c < D; ++c)
       r[c] = (S::gather(a.x + c, iD) - S::gather(a.x + c, jD)) + S::load(tb.shift[c].data() + p);
     const V r2 = dot<D>(r, r);
-    // slot_geometry(): separated if σ² − r² ≤ 0, else if δ = σ − |r| ≤ 0 (a NaN goes on)
-    const M apart = S::mor(S::le(S::load(sigma2 + p) - r2, zero), S::le(S::load(sigma + p) - S::sqrt(r2), zero));
+    // slot_geometry(): separated if σ² − r² ≤ 0 (a NaN goes on); the second test, δ = σ − |r| ≤ 0 (rounding
+    // can make it true when σ² − r² > 0), is pass B's, which has |r|: no square root here
+    const M apart = S::le(S::load(sigma2 + p) - r2, zero);
     const unsigned valid = n - p >= static_cast<std::size_t>(W) ? (1u << W) - 1 : (1u << (n - p)) - 1;
     const unsigned b_apart = S::bits(apart) & valid, b_touch = ~S::bits(apart) & valid;
     const std::int32_t p32 = static_cast<std::int32_t>(p);
@@ -119,6 +139,8 @@ DEM_SIMD_INLINE void run(const VerletPairArgs<D>& a) {
     const V r2 = dot<D>(r, r);
     const V r_len = S::sqrt(r2);
     const V delta = S::gather(sigma, pp) - r_len;
+    // slot_geometry()'s second test: δ ≤ 0 is out of contact (ζ zeroed below, nothing added)
+    const unsigned b_out = S::bits(S::le(delta, zero));
     for (int c = 0; c < D; ++c) n_[c] = r[c] / r_len;
     for (int c = 0; c < D; ++c) vij[c] = S::gather(a.v + c, iD) - S::gather(a.v + c, jD);
     // E8, E9: f_n = (0 + Kδ) − c v_n (δ > 0, so 0 + Kδ = Kδ exactly)
@@ -153,15 +175,23 @@ DEM_SIMD_INLINE void run(const VerletPairArgs<D>& a) {
       if constexpr (lammps) f_max = mu * S::sel(S::ge(f_n, zero), f_n, -f_n);
       else f_max = mu_kn * delta;
       const V rho = lammps ? V(f_max / k_t) : V(mu_kn * delta / k_t);
+      // (the square roots and divisions of the clip and of the slip branch only when some lane takes them: the
+      // divider is the kernel's bottleneck, and most contacts stick)
       const V zz = dot<D>(z, z);
       const M clip = S::gt(zz, rho * rho);
-      const V scale = rho / S::sqrt(zz);
-      for (int c = 0; c < D; ++c) z[c] = S::sel(clip, z[c] * scale, z[c]);
-      const V zz2 = dot<D>(z, z);
+      V zz2 = zz;
+      if (S::bits(clip) != 0) {
+        const V scale = rho / S::sqrt(zz);
+        for (int c = 0; c < D; ++c) z[c] = S::sel(clip, z[c] * scale, z[c]);
+        zz2 = dot<D>(z, z);
+      }
       const M stick = S::le(kt2 * zz2, f_max * f_max);
-      const V slip = -(f_max / S::sqrt(zz2));
       V ft[D];
-      for (int c = 0; c < D; ++c) ft[c] = S::sel(stick, -k_t * z[c], slip * z[c]);
+      for (int c = 0; c < D; ++c) ft[c] = -k_t * z[c];
+      if (S::bits(stick) != (1u << W) - 1) {
+        const V slip = -(f_max / S::sqrt(zz2));
+        for (int c = 0; c < D; ++c) ft[c] = S::sel(stick, ft[c], slip * z[c]);
+      }
       for (int c = 0; c < D; ++c) F[c] = F[c] + ft[c];
       // E15–E16
       V lever[kS];
@@ -177,28 +207,31 @@ DEM_SIMD_INLINE void run(const VerletPairArgs<D>& a) {
     } else {
       for (int c = 0; c < kS; ++c) Ti[c] = zero, Tj[c] = zero;
     }
-    // C. the lanes in slot order
-    alignas(64) double fb[D][W], zb[D][W], tib[kS][W], tjb[kS][W];
+    // C. the lanes in slot order: each lane's vectors side by side (S::store_lanes), added per grain
+    alignas(64) double fb[W][4], zb[W][4], tib[kS == 3 ? W : 1][4], tjb[kS == 3 ? W : 1][4];
+    alignas(64) double tib1[W], tjb1[W];  // 2D: the torque (one component) per lane
     alignas(64) std::int32_t ib[W], jb[W], kb[W];
-    for (int c = 0; c < D; ++c) S::store(fb[c], F[c]);
-    if constexpr (tangential)
-      for (int c = 0; c < D; ++c) S::store(zb[c], z[c]);
-    for (int c = 0; c < kS; ++c) S::store(tib[c], Ti[c]), S::store(tjb[c], Tj[c]);
+    S::template store_lanes<D>(F, fb);
+    if constexpr (tangential) S::template store_lanes<D>(z, zb);
+    if constexpr (kS == 3) S::template store_lanes<3>(Ti, tib), S::template store_lanes<3>(Tj, tjb);
+    else S::store(tib1, Ti[0]), S::store(tjb1, Tj[0]);
     S::storei(ib, ii), S::storei(jb, jj), S::storei(kb, kk);
     const int lanes = n_touch - q >= static_cast<std::size_t>(W) ? W : static_cast<int>(n_touch - q);
     for (int l = 0; l < lanes; ++l) {
       const std::int32_t k = kb[l];
+      if (b_out >> l & 1u) {  // (rare) separated after all: E14
+        for (int c = 0; c < D; ++c) a.zeta[D * static_cast<std::ptrdiff_t>(k) + c] = 0.0;
+        continue;
+      }
       while (other != others_end && other->slot < k) add_other<D>(*other++, f, t);
       const std::ptrdiff_t i = ib[l], j = jb[l];
-      if constexpr (tangential) {
-        double* const zk = a.zeta + D * static_cast<std::ptrdiff_t>(k);
-        for (int c = 0; c < D; ++c) zk[c] = zb[c][l];
-      }
-      double *const fi = f + D * i, *const fj = f + D * j, *const ti_ = t + kS * i, *const tj_ = t + kS * j;
-      for (int c = 0; c < D; ++c) fi[c] += fb[c][l];
-      for (int c = 0; c < kS; ++c) ti_[c] += tib[c][l];
-      for (int c = 0; c < D; ++c) fj[c] -= fb[c][l];
-      for (int c = 0; c < kS; ++c) tj_[c] += tjb[c][l];
+      if constexpr (tangential) copy_to<D>(a.zeta + D * static_cast<std::ptrdiff_t>(k), zb[l]);
+      add_to<D>(f + D * i, fb[l]);
+      if constexpr (kS == 3) add_to<3>(t + 3 * i, tib[l]);
+      else t[i] += tib1[l];
+      sub_from<D>(f + D * j, fb[l]);
+      if constexpr (kS == 3) add_to<3>(t + 3 * j, tjb[l]);
+      else t[j] += tjb1[l];
     }
   }
   while (other != others_end) add_other<D>(*other++, f, t);
