@@ -35,6 +35,25 @@ int DemSystem<D>::contact_pass(double t, const double* y, double* ydot, TermMask
   // Verlet update; always so in the Verlet pass with friction and the default options), are compile-time
   // constants of the loop, so that no variant pays for another's branches
   const bool usual = ctx.spring && ctx.dashpot && ctx.tangential && ctx.sweep && ctx.weighted && (!kVerlet || discrete);
+  if constexpr (kVerlet) {
+    // the usual Verlet pass: the pairs of mobile grains in SIMD lanes (contact_simd.hpp: the same numbers), after
+    // the other slots in the scalar code; the scalar loop below if the CPU has no AVX2
+    if (usual && models::simd::vector_width() > 0) {
+      if (ctx.lammps) contact_loop<true, 1, true, true>(ctx, y, ydot, dt, discrete, xi_out, false);
+      else contact_loop<true, 0, true, true>(ctx, y, ydot, dt, discrete, xi_out, false);
+      models::simd::VerletPairArgs<D> a;
+      a.table = &pair_table_;
+      a.x = y + layout_.x.offset, a.v = y + layout_.v.offset, a.w = y + layout_.w.offset, a.zeta = xi_out;
+      a.f = ydot + layout_.v.offset, a.t = ydot + layout_.w.offset;
+      a.k_n = ctx.k_n, a.dt = dt;
+      a.law_k_n = grain_law_.k_n, a.k_t = grain_law_.k_t, a.mu = grain_law_.mu;
+      a.scratch = pair_scratch_.data();
+      a.others = other_results_.data(), a.n_others = other_results_.size();
+      if (ctx.lammps) models::simd::verlet_pairs<D, 1>(a);
+      else models::simd::verlet_pairs<D, 0>(a);
+      return kRhsOk;  // (the Verlet pass does not check overlaps)
+    }
+  }
   if (ctx.lammps)
     return usual ? contact_loop<kVerlet, 1, true>(ctx, y, ydot, dt, discrete, xi_out, check_overlap)
                  : contact_loop<kVerlet, 1, false>(ctx, y, ydot, dt, discrete, xi_out, check_overlap);
@@ -43,7 +62,7 @@ int DemSystem<D>::contact_pass(double t, const double* y, double* ydot, TermMask
 }
 
 template <int D>
-template <bool kVerlet, int kConvention, bool kUsual>
+template <bool kVerlet, int kConvention, bool kUsual, bool kOthers>
 DEM_FLATTEN int DemSystem<D>::contact_loop(const models::ContactContext<D>& context, const double* y, double* ydot,
                                            double dt, bool discrete, double* xi_out, bool check_overlap) {
   // Everything the loop reads from *this is copied to locals first: the stores through ydot would otherwise make
@@ -122,25 +141,15 @@ DEM_FLATTEN int DemSystem<D>::contact_loop(const models::ContactContext<D>& cont
     }
     return true;
   };
-  if constexpr (kVerlet && kUsual) {
-    // the pairs of mobile grains in SIMD lanes (contact_simd.hpp: the same numbers); the other slots here first
-    if (models::simd::vector_width() > 0) {
-      other_results_.clear();
-      for (const std::int32_t k : pair_table_.others) {
-        const Slot& s = slots[k];
-        if (s.plate) slot(std::integral_constant<int, kPlate>(), k, s, std::true_type());
-        else slot(std::integral_constant<int, kFixed>(), k, s, std::true_type());
-      }
-      models::simd::VerletPairArgs<D> a;
-      a.table = &pair_table_;
-      a.x = xs, a.v = vs, a.w = ws, a.zeta = xi_out, a.f = fs, a.t = ts;
-      a.k_n = ctx.k_n, a.dt = dt;
-      a.law_k_n = grain_law.k_n, a.k_t = grain_law.k_t, a.mu = grain_law.mu;
-      a.scratch = pair_scratch_.data();
-      a.others = other_results_.data(), a.n_others = other_results_.size();
-      models::simd::verlet_pairs<D, kConvention>(a);
-      return kRhsOk;
+  if constexpr (kOthers) {
+    // the vector kernel's other slots (plate, fixed grain), their results kept for it (contact_simd.hpp)
+    other_results_.clear();
+    for (const std::int32_t k : pair_table_.others) {
+      const Slot& s = slots[k];
+      if (s.plate) slot(std::integral_constant<int, kPlate>(), k, s, std::true_type());
+      else slot(std::integral_constant<int, kFixed>(), k, s, std::true_type());
     }
+    return kRhsOk;
   }
   for (std::size_t k = 0; k < n_slots; ++k) {
     const Slot& s = slots[k];

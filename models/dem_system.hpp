@@ -128,8 +128,9 @@ class DemSystem final : public DemModel, public SecondOrderSystem {
   template <bool kVerlet>
   int contact_pass(double t, const double* y, double* ydot, TermMask mask, double dt, bool discrete, double* xi,
                    bool check_overlap);
-  /// contact_pass() with contact.convention fixed (0 spec, 1 lammps) and, if kUsual, the usual model (dem_rhs.cpp)
-  template <bool kVerlet, int kConvention, bool kUsual>
+  /// contact_pass() with contact.convention fixed (0 spec, 1 lammps) and, if kUsual, the usual model (dem_rhs.cpp);
+  /// kOthers: only the slots that are not pairs of mobile grains, into other_results_ (for the vector kernel)
+  template <bool kVerlet, int kConvention, bool kUsual, bool kOthers = false>
   int contact_loop(const models::ContactContext<D>& ctx, const double* y, double* ydot, double dt, bool discrete,
                    double* xi, bool check_overlap);
   void motion_extremes(double t, const double* y, BedDiagnostics& d);
