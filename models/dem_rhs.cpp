@@ -35,6 +35,25 @@ int DemSystem<D>::contact_pass(double t, const double* y, double* ydot, TermMask
   // Verlet update; always so in the Verlet pass with friction and the default options), are compile-time
   // constants of the loop, so that no variant pays for another's branches
   const bool usual = ctx.spring && ctx.dashpot && ctx.tangential && ctx.sweep && ctx.weighted && (!kVerlet || discrete);
+  if constexpr (kVerlet) {
+    // the usual Verlet pass: the pairs of mobile grains in SIMD lanes (contact_simd.hpp: the same numbers), after
+    // the other slots in the scalar code; the scalar loop below if the CPU has no AVX2
+    if (usual && models::simd::vector_width() > 0) {
+      if (ctx.lammps) contact_loop<true, 1, true, true>(ctx, y, ydot, dt, discrete, xi_out, false);
+      else contact_loop<true, 0, true, true>(ctx, y, ydot, dt, discrete, xi_out, false);
+      models::simd::VerletPairArgs<D> a;
+      a.table = &pair_table_;
+      a.x = y + layout_.x.offset, a.v = y + layout_.v.offset, a.w = y + layout_.w.offset, a.zeta = xi_out;
+      a.f = ydot + layout_.v.offset, a.t = ydot + layout_.w.offset;
+      a.k_n = ctx.k_n, a.dt = dt;
+      a.law_k_n = grain_law_.k_n, a.k_t = grain_law_.k_t, a.mu = grain_law_.mu;
+      a.scratch = pair_scratch_.data();
+      a.others = other_results_.data(), a.n_others = other_results_.size();
+      if (ctx.lammps) models::simd::verlet_pairs<D, 1>(a);
+      else models::simd::verlet_pairs<D, 0>(a);
+      return kRhsOk;  // (the Verlet pass does not check overlaps)
+    }
+  }
   if (ctx.lammps)
     return usual ? contact_loop<kVerlet, 1, true>(ctx, y, ydot, dt, discrete, xi_out, check_overlap)
                  : contact_loop<kVerlet, 1, false>(ctx, y, ydot, dt, discrete, xi_out, check_overlap);
@@ -43,7 +62,7 @@ int DemSystem<D>::contact_pass(double t, const double* y, double* ydot, TermMask
 }
 
 template <int D>
-template <bool kVerlet, int kConvention, bool kUsual>
+template <bool kVerlet, int kConvention, bool kUsual, bool kOthers>
 DEM_FLATTEN int DemSystem<D>::contact_loop(const models::ContactContext<D>& context, const double* y, double* ydot,
                                            double dt, bool discrete, double* xi_out, bool check_overlap) {
   // Everything the loop reads from *this is copied to locals first: the stores through ydot would otherwise make
@@ -80,8 +99,10 @@ DEM_FLATTEN int DemSystem<D>::contact_loop(const models::ContactContext<D>& cont
   // grains, kPlate: a mobile i and the plate, kFixed: a fixed grain among i, j), so that the common path carries
   // none of the other kinds' branches. Slots stay in their order, and so do the sums into every grain.
   enum : int { kPair, kPlate, kFixed };
-  auto slot = [&](auto kind_tag, std::size_t k, const Slot& s) {
+  // kDefer: the forces and torques go to other_results_ (added by the vector kernel at their place), not to ydot
+  auto slot = [&](auto kind_tag, std::size_t k, const Slot& s, auto defer_tag) {
     constexpr int kKind = decltype(kind_tag)::value;
+    constexpr bool kDefer = decltype(defer_tag)::value;
     constexpr bool plate = kKind == kPlate;
     const bool mobile_i = kKind != kFixed || s.i >= 0, mobile_j = kKind == kPair || (kKind == kFixed && s.j >= 0);
     // the indices widened once: offsets in 64 bits fold into the addressing, and stay in registers across the stores
@@ -103,6 +124,13 @@ DEM_FLATTEN int DemSystem<D>::contact_loop(const models::ContactContext<D>& cont
       if (kVerlet) Eigen::Map<Vec>(xi_out + D * k) = zeta;
       else Eigen::Map<Vec>(zdot + D * k) = out.zeta_rate;
     }
+    if constexpr (kDefer) {
+      models::simd::OtherSlotResult<D>& o = other_results_.emplace_back();
+      o.slot = static_cast<std::int32_t>(k), o.i = mobile_i ? s.i : -1, o.j = mobile_j ? s.j : -1;
+      Eigen::Map<Vec>(o.f) = out.force;
+      Eigen::Map<Spin>(o.t_i) = out.torque_i, Eigen::Map<Spin>(o.t_j) = out.torque_j;
+      return true;
+    }
     if (mobile_i) {
       Eigen::Map<Vec>(fs + D * i) += out.force;
       if (friction) Eigen::Map<Spin>(ts + kS * i) += out.torque_i;
@@ -113,11 +141,22 @@ DEM_FLATTEN int DemSystem<D>::contact_loop(const models::ContactContext<D>& cont
     }
     return true;
   };
+  if constexpr (kOthers) {
+    // the vector kernel's other slots (plate, fixed grain), their results kept for it (contact_simd.hpp)
+    other_results_.clear();
+    for (const std::int32_t k : pair_table_.others) {
+      const Slot& s = slots[k];
+      if (s.plate) slot(std::integral_constant<int, kPlate>(), k, s, std::true_type());
+      else slot(std::integral_constant<int, kFixed>(), k, s, std::true_type());
+    }
+    return kRhsOk;
+  }
   for (std::size_t k = 0; k < n_slots; ++k) {
     const Slot& s = slots[k];
-    const bool ok = s.plate                   ? slot(std::integral_constant<int, kPlate>(), k, s)
-                    : (s.i >= 0 && s.j >= 0) ? slot(std::integral_constant<int, kPair>(), k, s)
-                                             : slot(std::integral_constant<int, kFixed>(), k, s);
+    const std::false_type now;
+    const bool ok = s.plate                   ? slot(std::integral_constant<int, kPlate>(), k, s, now)
+                    : (s.i >= 0 && s.j >= 0) ? slot(std::integral_constant<int, kPair>(), k, s, now)
+                                             : slot(std::integral_constant<int, kFixed>(), k, s, now);
     if (!ok) return kRhsRecoverable;
   }
   return kRhsOk;
