@@ -42,7 +42,6 @@ int cpu_width() {
   if (!__builtin_cpu_supports("avx2") || !__builtin_cpu_supports("popcnt")) return 0;
   if (__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl")) return 8;
   return 4;
-  return 0;
 }
 
 std::atomic<int> max_width{8};

@@ -209,6 +209,7 @@ void check_vector_kernel(const PhysicsParams& p, const Bed& bed, const std::stri
     models::simd::set_max_vector_width(8);
     const std::vector<double> lanes = final_state(width);
     BOOST_TEST_MESSAGE(D << "D " << what << ": vector kernel of " << used << " lanes (0: none on this CPU)");
+    BOOST_WARN_MESSAGE(used > 0, "this CPU has no AVX2: the vector kernel was not compared (scalar against scalar)");
     BOOST_TEST_REQUIRE(lanes.size() == scalar.size());
     BOOST_TEST(std::memcmp(lanes.data(), scalar.data(), scalar.size() * sizeof(double)) == 0);
   }
