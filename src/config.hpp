@@ -70,6 +70,7 @@ struct IntegratorSettings {
   /// with handover_method and the ARKODE settings above (None: Verlet to the end)
   HandoverMethod handover_method = HandoverMethod::None;
   double handover_speed = 1e-5;    ///< [velocity]
+  double handover_hold = 0.0;      ///< [time] the speed test must hold at every check for this long (0: first check)
 };
 
 /// The settings the run continues with after the hand-over: these, with method = handover_method.

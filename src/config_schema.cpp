@@ -240,6 +240,10 @@ std::vector<ConfigKey> make_schema() {
           "the hand-over threshold on the largest grain speed (falling grains move at ~1e-4, a creeping bed at "
           "1e-8–1e-6; a 3D bed that rearranges in bursts can dip below 1e-5 early, README \"Long settles\")",
           DEM_FIELD(integrator.handover_speed)),
+      key("integrator.handover_hold", "time", kNonNegative, "",
+          "hand over only once |v|max < `handover_speed` has held at every check for this long (0 = at the first "
+          "such check); guards against a bed that dips below the threshold between bursts of rearrangement (3D)",
+          DEM_FIELD(integrator.handover_hold)),
       // [neighbor]
       key("neighbor.skin", "σ_s", kPositive, "", "neighbour-list skin; slots cover pairs within cut-off + skin",
           DEM_FIELD(neighbor.skin)),

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <csignal>
 #include <cstdio>
 #include <filesystem>
@@ -190,6 +191,7 @@ int run_scene(SceneConfig config, const RunOptions& options) {
   if (handover) check_integrator_settings(handed_over);
   const bool resumed_after_handover = handover && !options.resume.empty() && file_meta.stats.has("handover_time");
   bool handover_pending = handover && !resumed_after_handover;
+  double slow_since = std::numeric_limits<double>::quiet_NaN();  // first check of the current run of slow checks
   std::unique_ptr<Integrator> integrator =
       make_integrator(*model, resumed_after_handover ? handed_over : config.integrator, config.neighbor, bed.time,
                       model->initial_state());
@@ -313,13 +315,18 @@ int run_scene(SceneConfig config, const RunOptions& options) {
         return 128 + static_cast<int>(g_stop_signal);
       }
       if (at_rest && config.run.stop_at_rest) break;
-      if (handover_pending && !plate.active(t) && max_grain_speed(*model, y) < config.integrator.handover_speed) {
+      // hand over once |v|max < handover_speed (plate at rest) has held at every check for handover_hold
+      const bool slow =
+          handover_pending && !plate.active(t) && max_grain_speed(*model, y) < config.integrator.handover_speed;
+      if (!slow) slow_since = std::numeric_limits<double>::quiet_NaN();
+      else if (std::isnan(slow_since)) slow_since = t;
+      if (slow && t - slow_since >= config.integrator.handover_hold) {
         for (const auto& [name, value] : run_stats().counters) carried.set("verlet_" + name, value);
         carried.set("handover_time", t);
         if (!options.quiet)
-          std::fprintf(stderr, "demark: t = %.6g: |v|max = %.3g < integrator.handover_speed = %.3g: Verlet hands "
-                               "over to %s\n", t, max_grain_speed(*model, y), config.integrator.handover_speed,
-                       method_name(handed_over.method));
+          std::fprintf(stderr, "demark: t = %.6g: |v|max = %.3g < integrator.handover_speed = %.3g since t = %.6g: "
+                               "Verlet hands over to %s\n", t, max_grain_speed(*model, y),
+                       config.integrator.handover_speed, slow_since, method_name(handed_over.method));
         integrator = make_integrator(*model, handed_over, config.neighbor, t, integrator->state());
         handover_pending = false;
       }

@@ -315,6 +315,27 @@ BOOST_AUTO_TEST_CASE(verlet_hands_over_to_arkode) {
   BOOST_TEST(before > 30);  // the hand-over came after the bed had collapsed (measured: t_h = 4500)
   BOOST_TEST(at == 1);
 
+  // integrator.handover_hold: the hand-over waits until every check over the hold was slow
+  const std::string held = dir.file("held.h5");
+  BOOST_REQUIRE(demark(dir, settle + handover + "--set integrator.handover_hold=300 --set run.t_end=1e5 "
+                                "--set run.history_interval=100 " + output_to(held)).status == 0);
+  dem::StateFileMeta mheld;
+  const dem::Bed bheld = dem::read_state_file(held, &mheld);
+  BOOST_REQUIRE(mheld.stats.has("handover_time"));
+  const double t_held = mheld.stats.get("handover_time");
+  BOOST_TEST(t_held >= t_h + 300 - 1e-6);  // measured: t_h = 4500, rest at 5279
+  BOOST_TEST((bheld.x - bv.x).cwiseAbs().maxCoeff() < 1e-6);
+  std::istringstream held_csv(read_text(held + ".history.csv"));
+  std::getline(held_csv, line);
+  int slow_in_hold = 0;
+  while (std::getline(held_csv, line)) {
+    std::vector<double> cols;
+    std::istringstream ls(line);
+    for (std::string c; std::getline(ls, c, ',');) cols.push_back(std::stod(c));
+    if (cols.at(0) >= t_held - 300 - 1e-3 && cols.at(0) <= t_held + 1e-3) slow_in_hold += cols.at(5) < 1e-5 ? 1 : -1000;
+  }
+  BOOST_TEST(slow_in_hold >= 4);  // every check of the hold window (every 100) was below the threshold
+
   // stop just after the hand-over, resume: ARKODE from the start, the Verlet counters carried over
   const std::string part = dir.file("part.h5"), rest = dir.file("rest.h5");
   BOOST_REQUIRE(demark(dir, settle + handover + "--set run.t_end=" + std::to_string(t_h + 50) + " " +
