@@ -34,13 +34,14 @@ std::string read_config_file(const std::string& path) {
   return ss.str();
 }
 
-/// What a bed read from a state file (bed.source) supplies when the user set neither in a config file nor with
-/// --set: its dimension and its size ratio σ_l/σ_s (the box length comes from the file in resolve_box_length).
-/// So a 3D bed runs as 3D without --set scene.dim=3. Returns the overrides to apply.
-std::vector<std::string> bed_file_defaults(const dem::SceneConfig& config, const std::string& user_text,
-                                           const std::string& user_origin,
-                                           const std::vector<std::string>& overrides) {
-  if (config.bed.source == "lattice") return {};
+/// What a state file supplies when the user set neither in a config file nor with --set: its dimension and its
+/// size ratio σ_l/σ_s (the box length comes from the file in resolve_box_length). The file is bed.source for a
+/// new run, and the resumed state for --resume (its /parameters hold what the first run used, defaults applied).
+/// So a 3D bed runs as 3D without --set scene.dim=3, and resumes so. Returns the overrides to apply.
+std::vector<std::string> state_file_defaults(const std::string& source, const dem::SceneConfig& config,
+                                             const std::string& user_text, const std::string& user_origin,
+                                             const std::vector<std::string>& overrides) {
+  if (source == "lattice") return {};
   auto user_sets = [&](const std::string& key) {
     for (const std::string& o : overrides) {
       std::string k = o.substr(0, o.find('='));
@@ -51,7 +52,7 @@ std::vector<std::string> bed_file_defaults(const dem::SceneConfig& config, const
     return !user_text.empty() && dem::config_sets(user_text, key, user_origin);
   };
   dem::StateFileMeta meta;
-  const dem::Bed bed = dem::read_state_file(config.bed.source, &meta);
+  const dem::Bed bed = dem::read_state_file(source, &meta);
   std::vector<std::string> defaults;
   if (!user_sets("scene.dim") && bed.dim != config.physics.dim)
     defaults.push_back("scene.dim=" + std::to_string(bed.dim));
@@ -113,10 +114,9 @@ int main(int argc, char** argv) {
       const std::string user_text = config_path.empty() ? std::string() : text;
       if (!overrides.empty()) text = dem::apply_overrides(text, overrides, origin);
       dem::SceneConfig config = dem::parse_config(text, origin);
-      if (run_options.resume.empty()) {  // a resumed run keeps the config it was started with
-        const std::vector<std::string> defaults = bed_file_defaults(config, user_text, origin, overrides);
-        if (!defaults.empty()) config = dem::parse_config(dem::apply_overrides(text, defaults, origin), origin);
-      }
+      const std::string source = run_options.resume.empty() ? config.bed.source : run_options.resume;
+      const std::vector<std::string> defaults = state_file_defaults(source, config, user_text, origin, overrides);
+      if (!defaults.empty()) config = dem::parse_config(dem::apply_overrides(text, defaults, origin), origin);
       return dem::run_scene(std::move(config), run_options);
     }
     if (*inspect) return dem::inspect_state(state_path);

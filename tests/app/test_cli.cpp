@@ -217,6 +217,15 @@ BOOST_AUTO_TEST_CASE(bed_file_supplies_dimension_and_size_ratio) {
   BOOST_TEST(ratio == 1.1);
   expect_error(demark(dir, from_file + "--set scene.dim=2 " + output_to(dir.file("never.h5"))),
                {"'scene.dim' = 2", bed3, "3D"});
+  // a resumed run takes them from the state it resumes: no --set scene.dim or grains.size_ratio needed
+  const std::string resumed = dir.file("resumed.h5");
+  BOOST_REQUIRE(demark(dir, "run --quiet --resume '" + next + "' --set run.t_end=40 " + output_to(resumed)).status == 0);
+  BOOST_TEST(field(demark(dir, "inspect '" + resumed + "'").out, "dimension") == "3");
+  BOOST_TEST(field(demark(dir, "inspect '" + resumed + "'").out, "time") == "40");
+  // ... but a value the user sets is the user's, and other physics is refused
+  expect_error(demark(dir, "run --quiet --resume '" + next + "' --set grains.size_ratio=1.3 --set run.t_end=40 " +
+                               output_to(dir.file("never.h5"))),
+               {"'grains.size_ratio' = 1.3", next});
 }
 
 // /parameters records every config key at the value the run used, under its key name: numbers as doubles,
