@@ -38,7 +38,7 @@ std::string read_config_file(const std::string& path) {
 /// size ratio σ_l/σ_s (the box length comes from the file in resolve_box_length). The file is bed.source for a
 /// new run, and the resumed state for --resume (its /parameters hold what the first run used, defaults applied).
 /// So a 3D bed runs as 3D without --set scene.dim=3, and resumes so. Returns the overrides to apply.
-std::vector<std::string> state_file_defaults(const std::string& source, const dem::SceneConfig& config,
+std::vector<std::string> state_file_defaults(const std::string& source, bool resume, const dem::SceneConfig& config,
                                              const std::string& user_text, const std::string& user_origin,
                                              const std::vector<std::string>& overrides) {
   if (source == "lattice") return {};
@@ -52,7 +52,19 @@ std::vector<std::string> state_file_defaults(const std::string& source, const de
     return !user_text.empty() && dem::config_sets(user_text, key, user_origin);
   };
   dem::StateFileMeta meta;
-  const dem::Bed bed = dem::read_state_file(source, &meta);
+  dem::Bed bed;
+  if (!resume) {
+    bed = dem::read_state_file(source, &meta);
+  } else {
+    // the state run_scene resumes from (with its fallback to the previous checkpoint); one that cannot be read
+    // supplies nothing here: run_scene reports it
+    std::string used;
+    try {
+      bed = dem::read_resume_state(source, &meta, &used, false);
+    } catch (const dem::FileError&) {
+      return {};
+    }
+  }
   std::vector<std::string> defaults;
   if (!user_sets("scene.dim") && bed.dim != config.physics.dim)
     defaults.push_back("scene.dim=" + std::to_string(bed.dim));
@@ -115,7 +127,8 @@ int main(int argc, char** argv) {
       if (!overrides.empty()) text = dem::apply_overrides(text, overrides, origin);
       dem::SceneConfig config = dem::parse_config(text, origin);
       const std::string source = run_options.resume.empty() ? config.bed.source : run_options.resume;
-      const std::vector<std::string> defaults = state_file_defaults(source, config, user_text, origin, overrides);
+      const std::vector<std::string> defaults =
+          state_file_defaults(source, !run_options.resume.empty(), config, user_text, origin, overrides);
       if (!defaults.empty()) config = dem::parse_config(dem::apply_overrides(text, defaults, origin), origin);
       return dem::run_scene(std::move(config), run_options);
     }

@@ -137,7 +137,7 @@ std::string previous_checkpoint(const std::string& checkpoint) {
   return stem + ".prev.h5";
 }
 
-Bed read_resume_state(const std::string& path, StateFileMeta* meta, std::string* used) {
+Bed read_resume_state(const std::string& path, StateFileMeta* meta, std::string* used, bool warn) {
   *used = path;
   try {
     return read_state_file(path, meta);
@@ -146,8 +146,9 @@ Bed read_resume_state(const std::string& path, StateFileMeta* meta, std::string*
     const std::string prev = previous_checkpoint(path);
     std::error_code ec;
     if (!ends_with(path, ".checkpoint.h5") || !fs::is_regular_file(prev, ec)) throw;
-    std::fprintf(stderr, "demark: warning: %s; resuming from the previous checkpoint '%s'\n", e.what(),
-                 shown_path(prev).c_str());
+    if (warn)
+      std::fprintf(stderr, "demark: warning: %s; resuming from the previous checkpoint '%s'\n", e.what(),
+                   shown_path(prev).c_str());
     *used = prev;
     return read_state_file(prev, meta);
   }

@@ -35,8 +35,8 @@ void check_run_scales(const SceneConfig& config, double t0, const std::string& b
 std::string previous_checkpoint(const std::string& checkpoint);
 
 /// Read the state to resume from. If it is a checkpoint that is missing, truncated or corrupt and the
-/// previous checkpoint exists, warn on stderr and read that one; `used` is the file actually read.
-Bed read_resume_state(const std::string& path, StateFileMeta* meta, std::string* used);
+/// previous checkpoint exists, warn on stderr (unless !warn) and read that one; `used` is the file actually read.
+Bed read_resume_state(const std::string& path, StateFileMeta* meta, std::string* used, bool warn = true);
 
 /// Remove <path>.tmp leftovers of writes killed midway (regular files only).
 void remove_stale_tmp(const std::vector<std::string>& paths);
