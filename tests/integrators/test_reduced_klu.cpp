@@ -134,20 +134,32 @@ void check_solve(int dim, arkode::SolveS how = arkode::SolveS::kKlu) {
   }
 }
 
-void check_trajectory(int dim, double rtol, double horizon, double bound) {
+/// The same pile integrated with two linear solvers over `horizon`: max |Δx|, |Δv| and both runs' counters.
+struct SolverPair {
+  double dx = 0, dv = 0;
+  RunStats a, b;
+};
+SolverPair run_pair(int dim, double rtol, double horizon, const std::string& solver_a, const std::string& solver_b) {
   const Scene sc = compressed_pile(dim, 5);
-  Run full = make_run(sc.physics, sc.bed, imex("klu", rtol));
-  Run red = make_run(sc.physics, sc.bed, imex("klu_reduced", rtol));
-  full.integrator->advance_to(horizon);
-  red.integrator->advance_to(horizon);
-  const Bed bf = full.bed(), br = red.bed();
-  const double dx = (bf.x - br.x).cwiseAbs().maxCoeff(), dv = (bf.v - br.v).cwiseAbs().maxCoeff();
-  const RunStats sf = full.integrator->stats(), sr = red.integrator->stats();
-  BOOST_TEST_MESSAGE(dim << "D: max |dx| " << dx << ", max |dv| " << dv << "; steps " << sf.get("steps") << " / "
-                         << sr.get("steps") << ", nnz(L+U) " << sf.get("lu_nnz_max") << " / "
-                         << sr.get("lu_nnz_max"));
-  BOOST_TEST(dx <= bound);
-  BOOST_TEST(dv <= bound);
+  Run ra = make_run(sc.physics, sc.bed, imex(solver_a, rtol));
+  Run rb = make_run(sc.physics, sc.bed, imex(solver_b, rtol));
+  ra.integrator->advance_to(horizon);
+  rb.integrator->advance_to(horizon);
+  const Bed ba = ra.bed(), bb = rb.bed();
+  SolverPair p{(ba.x - bb.x).cwiseAbs().maxCoeff(), (ba.v - bb.v).cwiseAbs().maxCoeff(), ra.integrator->stats(),
+               rb.integrator->stats()};
+  BOOST_TEST_MESSAGE(dim << "D " << solver_a << " / " << solver_b << ": max |dx| " << p.dx << ", max |dv| " << p.dv
+                         << "; steps " << p.a.get("steps") << " / " << p.b.get("steps") << ", Newton "
+                         << p.a.get("newton_iters") << " / " << p.b.get("newton_iters"));
+  return p;
+}
+
+void check_trajectory(int dim, double rtol, double horizon, double bound) {
+  const SolverPair p = run_pair(dim, rtol, horizon, "klu", "klu_reduced");
+  const RunStats &sf = p.a, &sr = p.b;
+  BOOST_TEST_MESSAGE("nnz(L+U) " << sf.get("lu_nnz_max") << " / " << sr.get("lu_nnz_max"));
+  BOOST_TEST(p.dx <= bound);
+  BOOST_TEST(p.dv <= bound);
   BOOST_TEST(sr.get("klu_solves") == sr.get("newton_iters"));
   BOOST_TEST(sr.get("klu_analyses") + sr.get("klu_refactors") == sr.get("lin_setups"));
   BOOST_TEST(sr.get("klu_analyses") >= 1);
@@ -156,20 +168,12 @@ void check_trajectory(int dim, double rtol, double horizon, double bound) {
 
 /// gmres_reduced against klu_reduced: the same ODE, Newton with an inexact (ARKODE-tolerance) linear solve.
 void check_gmres_trajectory(int dim, double rtol, double horizon, double bound) {
-  const Scene sc = compressed_pile(dim, 5);
-  Run direct = make_run(sc.physics, sc.bed, imex("klu_reduced", rtol));
-  Run krylov = make_run(sc.physics, sc.bed, imex("gmres_reduced", rtol));
-  direct.integrator->advance_to(horizon);
-  krylov.integrator->advance_to(horizon);
-  const Bed bd = direct.bed(), bk = krylov.bed();
-  const double dx = (bd.x - bk.x).cwiseAbs().maxCoeff(), dv = (bd.v - bk.v).cwiseAbs().maxCoeff();
-  const RunStats sd = direct.integrator->stats(), sk = krylov.integrator->stats();
+  const SolverPair p = run_pair(dim, rtol, horizon, "klu_reduced", "gmres_reduced");
+  const RunStats& sk = p.b;
   const double iters_per_solve = sk.get("lin_iters") / std::max(1.0, sk.get("reduced_solves"));
-  BOOST_TEST_MESSAGE(dim << "D gmres: max |dx| " << dx << ", max |dv| " << dv << "; steps " << sd.get("steps")
-                         << " / " << sk.get("steps") << ", Newton " << sd.get("newton_iters") << " / "
-                         << sk.get("newton_iters") << ", GMRES iterations per solve " << iters_per_solve);
-  BOOST_TEST(dx <= bound);
-  BOOST_TEST(dv <= bound);
+  BOOST_TEST_MESSAGE("GMRES iterations per solve " << iters_per_solve);
+  BOOST_TEST(p.dx <= bound);
+  BOOST_TEST(p.dv <= bound);
   BOOST_TEST(sk.get("gmres_failures") == 0);
   BOOST_TEST(sk.get("reduced_solves") <= sk.get("newton_iters"));  // ARKODE skips solves with a tiny residual
   BOOST_TEST(sk.get("reduced_solves") >= 0.5 * sk.get("newton_iters"));
