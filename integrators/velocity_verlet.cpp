@@ -69,30 +69,26 @@ class VelocityVerlet final : public Integrator {
   void step(double h, double t_new) {
     const StateLayout& l = system_.layout();
     double* y = y_.data();
-    const double* a = a_.data();
     const Eigen::Index v0 = l.v.offset, w_end = l.w.end(), nx = l.x.size;
     // finiteness rides on loops that run anyway: a sum is NaN/inf iff some term is (or it overflows ~1e308).
     // Four partial sums (k mod 4) instead of one: a single running sum is a chain of dependent additions, one
     // add latency per state component; the sums only feed the isfinite() test, never the state.
-    double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
-    auto sum4 = [&](Eigen::Index n, auto&& term) {  // s0..s3 += term(k) for k = 0..n−1, k mod 4
-      Eigen::Index k = 0;
-      for (; k + 4 <= n; k += 4) s0 += term(k), s1 += term(k + 1), s2 += term(k + 2), s3 += term(k + 3);
-      for (; k < n; ++k) s0 += term(k);
-    };
-    for (Eigen::Index k = v0; k < w_end; ++k) y[k] += 0.5 * h * a[k];          // 1. kick
+    double s[4] = {0.0, 0.0, 0.0, 0.0};
+    const double c = 0.5 * h;
+    double* const a = a_.data();
+    // 1. kick; the forces block is cleared as it is read (advance_history_and_forces wants it zero, ode_system.hpp)
+    for (Eigen::Index k = v0; k < w_end; ++k) y[k] += c * a[k], a[k] = 0.0;
     double* x = y + l.x.offset;
     const double* v = y + v0;
-    sum4(nx, [&](Eigen::Index k) { return x[k] += h * v[k]; });                // 2. drift
+    sum4(nx, s, [&](Eigen::Index k) { return x[k] += h * v[k]; });            // 2. drift
     t_ = t_new;
     forces(h);                                                                 // 3–4.
-    a = a_.data();
     double* vw = y + v0;
     const double* avw = a + v0;
-    sum4(w_end - v0, [&](Eigen::Index k) { return avw[k] + (vw[k] += 0.5 * h * avw[k]); });  // 5. kick
+    sum4(w_end - v0, s, [&](Eigen::Index k) { return avw[k] + (vw[k] += c * avw[k]); });  // 5. kick
     stats_.add("steps", 1);
     ++n_steps_;
-    if (!std::isfinite((s0 + s1) + (s2 + s3))) fail_non_finite(l);
+    if (!std::isfinite((s[0] + s[1]) + (s[2] + s[3]))) fail_non_finite(l);
     // ζ is not in the sum: it only enters through the forces, which are (a non-finite ζ of a slot out of
     // contact is zeroed by the step itself); the xi block is checked with the snapshot below
     if (n_steps_ % 1000 == 0) snapshot(l);
@@ -103,6 +99,16 @@ class VelocityVerlet final : public Integrator {
       a_.resize(y_.size());  // the v and w blocks keep their place; the forces stay valid
       snapshot(l);           // good_y_ must have the new layout
     }
+  }
+
+  // s[k mod 4] += term(k) for k = 0..n−1 (the tail into s[0]); the sums in locals, so that they stay in registers
+  template <class Term>
+  static void sum4(Eigen::Index n, double* s, const Term& term) {
+    double s0 = s[0], s1 = s[1], s2 = s[2], s3 = s[3];
+    Eigen::Index k = 0;
+    for (; k + 4 <= n; k += 4) s0 += term(k), s1 += term(k + 1), s2 += term(k + 2), s3 += term(k + 3);
+    for (; k < n; ++k) s0 += term(k);
+    s[0] = s0, s[1] = s1, s[2] = s2, s[3] = s3;
   }
 
   // steps 3–4 at (t_, y_) with step h (0: project only); a failed evaluation ends the run at the last healthy state

@@ -274,8 +274,7 @@ int DemSystem<D>::root_functions(double t, const double* y, double* g) {
 
 template <int D>
 int DemSystem<D>::advance_history_and_forces(double t, double dt, double* y, double* ydot, bool discrete) {
-  // Verlet reads only the v and w blocks of ydot (the kicks): skip zeroing and filling the others
-  std::fill(ydot + layout_.v.offset, ydot + layout_.w.end(), 0.0);
+  // Verlet reads only the v and w blocks of ydot (the kicks), and passes them zeroed (ode_system.hpp)
   const TermMask mask = kTermAll & ~kTermKinematics;
   const int status = contact_pass<true>(t, y, ydot, mask, dt, discrete, y + layout_.xi.offset, false);
   if (status != kRhsOk) return status;

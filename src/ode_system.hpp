@@ -118,8 +118,9 @@ class SecondOrderSystem {
   /// SPEC §11 steps 3–4 in one pass over the contacts, at y = (x_{n+1}, v_{n+½}, ω_{n+½}, ζ_n):
   /// ζ ← ζ + dt·u(t, y), then the history's projection (DEM: ζ ⟂ n, the E13a clip if discrete, E14 deletion
   /// of separated pairs; with discrete = false the rate u already follows E13b), and the v and w blocks of
-  /// ydot = f(t, y) at the updated history (the x and xi blocks of ydot are not written). Modifies the xi
-  /// block of y. dt = 0 only projects. Returns an RhsStatus (ode_system.hpp protocol 2).
+  /// ydot = f(t, y) at the updated history, added to those blocks, which the caller passes zeroed (Verlet clears
+  /// them in its first kick, which reads them anyway: no separate pass); the x and xi blocks of ydot are not
+  /// written. Modifies the xi block of y. dt = 0 only projects. Returns an RhsStatus (ode_system.hpp protocol 2).
   virtual int advance_history_and_forces(double t, double dt, double* y, double* ydot, bool discrete) = 0;
 };
 
