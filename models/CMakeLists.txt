@@ -7,9 +7,10 @@ add_library(dem_models
   contact_simd.cpp     # the Verlet pair kernel in SIMD lanes: pair table, choice of kernel
   contact_simd_avx2.cpp  # ... in AVX2 (4 lanes)
   contact_simd_avx512.cpp  # ... in AVX-512 (8 lanes)
+  body_simd_avx2.cpp   # body forces (the usual case) in AVX2 lanes
 )
 target_include_directories(dem_models PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(dem_models PUBLIC dem_core PRIVATE dem_warnings)
 # The lanes kernels perform the scalar kernel's operations exactly (contact_simd.hpp): no a·b + c fused into one
 # rounding, which GCC does by default once the target has FMA (AVX-512 implies it)
-set_source_files_properties(contact_simd_avx2.cpp contact_simd_avx512.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
+set_source_files_properties(contact_simd_avx2.cpp contact_simd_avx512.cpp body_simd_avx2.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)

@@ -5,10 +5,18 @@
 #include <cmath>
 #include <type_traits>
 
+#include "body_simd.hpp"
+#include "contact_simd.hpp"
 #include "dem_system.hpp"
 #include "fluid_drag.hpp"
 
 namespace dem {
+
+namespace {
+#define DEM_BODY_INLINE inline
+#include "body_terms.inc"
+#undef DEM_BODY_INLINE
+}  // namespace
 
 template <int D>
 models::ContactContext<D> DemSystem<D>::contact_context(double t, TermMask mask) const {
@@ -199,43 +207,40 @@ void DemSystem<D>::body_forces(double /*t*/, const double* y, double* ydot, Term
   // E20: F_f = B1 w + B2|w|w with w = v_f − v, split into −B1 v, B1 v_f and B2|w|w; v_f = v_f0 f(φ) r̂_f under flow,
   // 0 in fluid at rest (w = −v exactly). The flags are bool or std::bool_constant: the usual case (fluid at rest,
   // gravity and drag on; the quadratic drag is 3D only) has no branches in the loop.
-  auto grains = [&](auto with_gravity, auto with_linear, auto with_quadratic, auto with_moving_fluid) {
-    for (Eigen::Index k = 0; k < nm; ++k) {
-      double fk[D];
-      for (int a = 0; a < D; ++a) fk[a] = f[D * k + a];
-      const Eigen::Map<const Vec> v_k(v + D * k);
-      if (with_gravity) fk[kUp] -= mass[k] * g;
-      if (with_linear)
-        for (int a = 0; a < D; ++a) fk[a] -= b1[k] * v_k[a];
-      Vec fluid;  // v_f, set and read only with a moving fluid
+  auto grains = [&](Eigen::Index k0, auto with_gravity, auto with_linear, auto with_quadratic, auto with_moving_fluid) {
+    for (Eigen::Index k = k0; k < nm; ++k) {
+      double fluid[D];  // v_f, set and read only with a moving fluid
       if (with_moving_fluid) {
-        fluid = flow_speed_ * models::flow_profile(D, physics_.fluid, phi_[k]) * flow_dir_;
-        if (forcing)
-          for (int a = 0; a < D; ++a) fk[a] += b1[k] * fluid[a];
+        const Vec v_f = flow_speed_ * models::flow_profile(D, physics_.fluid, phi_[k]) * flow_dir_;
+        for (int a = 0; a < D; ++a) fluid[a] = v_f[a];
       }
-      if (with_quadratic) {
-        const Vec w = with_moving_fluid ? Vec(fluid - v_k) : Vec(-v_k);
-        const double b2w = b2[k] * w.norm();
-        for (int a = 0; a < D; ++a) fk[a] += b2w * w[a];
-      }
-      for (int a = 0; a < D; ++a) f[D * k + a] = fk[a] * inv_mass[k];
+      translational_terms<D, double>(f + D * k, v + D * k, mass[k], b1[k], b2[k], inv_mass[k], g, fluid, forcing,
+                                     with_gravity, with_linear, with_quadratic, with_moving_fluid,
+                                     [](double a) { return std::sqrt(a); });
     }
   };
+  double* const torque = friction_ ? ydot + ow : nullptr;
+  const double* const w = y + ow;
+  const double *const b3 = drag_b3_.data(), *const inv_inertia = inv_inertia_.data();
   const std::true_type on;
-  if (gravity && linear && quadratic == (D == 3) && !moving_fluid)
-    grains(on, on, std::bool_constant<D == 3>(), std::false_type());
-  else grains(gravity, linear, quadratic, moving_fluid);
-  if (friction_) {
-    double* const torque = ydot + ow;
-    const double* const w = y + ow;
-    const double *const b3 = drag_b3_.data(), *const inv_inertia = inv_inertia_.data();
+  const bool usual = gravity && linear && quadratic == (D == 3) && !moving_fluid;
+  Eigen::Index k0 = 0;  // grains done in SIMD lanes (body_simd.hpp: the usual case, the same terms)
+  if (usual) {
+    if (models::simd::vector_width() >= 4) {
+      models::simd::BodyArgs<D> a;
+      a.n = nm, a.f = f, a.v = v, a.mass = mass, a.b1 = b1, a.b2 = b2, a.inv_mass = inv_mass, a.g = g;
+      a.torque = torque, a.w = w, a.b3 = b3, a.inv_inertia = inv_inertia, a.rotational = rotational;
+      k0 = models::simd::body_forces_avx2<D>(a);
+    }
+    grains(k0, on, on, std::bool_constant<D == 3>(), std::false_type());
+  } else {
+    grains(0, gravity, linear, quadratic, moving_fluid);
+  }
+  if (torque) {
     auto spins = [&](auto with_rotational) {
-      for (Eigen::Index k = 0; k < nm; ++k)
-        for (int a = 0; a < kS; ++a) {
-          double tk = torque[kS * k + a];
-          if (with_rotational) tk -= b3[k] * w[kS * k + a];  // E20b
-          torque[kS * k + a] = tk * inv_inertia[k];
-        }
+      for (Eigen::Index k = k0; k < nm; ++k)
+        for (int a = 0; a < kS; ++a)
+          torque[kS * k + a] = spin_terms(torque[kS * k + a], w[kS * k + a], b3[k], inv_inertia[k], with_rotational);
     };
     if (rotational) spins(std::true_type());
     else spins(false);

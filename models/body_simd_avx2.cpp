@@ -1,0 +1,95 @@
+// body_simd_avx2.cpp — body_simd.hpp in AVX2 lanes (4 grains). As contact_simd_avx2.cpp: the pragma comes after
+// every include, only this file's own functions carry the target, called only when the CPU has AVX2.
+#include <immintrin.h>
+
+#include <cstddef>
+#include <type_traits>
+
+#include "body_simd.hpp"
+
+#pragma GCC push_options
+#pragma GCC target("avx2")
+#define DEM_BODY_INLINE inline __attribute__((always_inline))
+
+namespace dem::models::simd {
+namespace {
+
+#include "body_terms.inc"
+
+using V = __m256d;
+
+struct Sqrt {  // (a member function, not a lambda: GCC gives lambdas no target of the pragma)
+  DEM_BODY_INLINE V operator()(V x) const { return _mm256_sqrt_pd(x); }
+};
+
+// (the masked form with every lane on: the same instruction, without GCC 12's -Wmaybe-uninitialized)
+DEM_BODY_INLINE V gather(const double* base, __m128i idx) {
+  return _mm256_mask_i32gather_pd(_mm256_setzero_pd(), base, idx, _mm256_castsi256_pd(_mm256_set1_epi64x(-1)), 8);
+}
+
+// the 3D spin block of 4 grains is 12 contiguous doubles (3 vectors): a per-grain value b (lane l = grain l)
+// widened to them, (b0 b0 b0 b1), (b1 b1 b2 b2), (b2 b3 b3 b3)
+DEM_BODY_INLINE void widen3(V b, V* out) {
+  out[0] = _mm256_permute4x64_pd(b, 0x40), out[1] = _mm256_permute4x64_pd(b, 0xA5);
+  out[2] = _mm256_permute4x64_pd(b, 0xFE);
+}
+
+template <int D>
+std::ptrdiff_t run(const BodyArgs<D>& a) {
+  constexpr int kS = D == 3 ? 3 : 1;
+  const std::true_type on;
+  const std::bool_constant<D == 3> quadratic;
+  const V g = _mm256_set1_pd(a.g);
+  const __m128i lanes = _mm_setr_epi32(0, D, 2 * D, 3 * D);  // component c of 4 grains: f + D·k + c + these
+  const std::ptrdiff_t n4 = a.n - a.n % 4;
+  for (std::ptrdiff_t k = 0; k < n4; k += 4) {
+    V f[D], v[D];
+    for (int c = 0; c < D; ++c) {
+      f[c] = gather(a.f + D * k + c, lanes);
+      v[c] = gather(a.v + D * k + c, lanes);
+    }
+    translational_terms<D, V>(f, v, _mm256_loadu_pd(a.mass + k), _mm256_loadu_pd(a.b1 + k),
+                              _mm256_loadu_pd(a.b2 + k), _mm256_loadu_pd(a.inv_mass + k), g, nullptr, false, on,
+                              on, quadratic, std::false_type(), Sqrt());
+    alignas(32) double out[D][4];
+    for (int c = 0; c < D; ++c) _mm256_store_pd(out[c], f[c]);
+    for (int l = 0; l < 4; ++l)
+      for (int c = 0; c < D; ++c) a.f[D * (k + l) + c] = out[c][l];
+  }
+  if (a.torque) {
+    auto spins = [&](auto with_rotational) {
+      for (std::ptrdiff_t k = 0; k < n4; k += 4) {
+        const V b3 = _mm256_loadu_pd(a.b3 + k), inv_i = _mm256_loadu_pd(a.inv_inertia + k);
+        double* const t = a.torque + kS * k;
+        const double* const w = a.w + kS * k;
+        if constexpr (kS == 1) {
+          _mm256_storeu_pd(t, spin_terms(_mm256_loadu_pd(t), _mm256_loadu_pd(w), b3, inv_i, with_rotational));
+        } else {
+          V b3s[3], inv_is[3];
+          widen3(b3, b3s), widen3(inv_i, inv_is);
+          for (int q = 0; q < 3; ++q)
+            _mm256_storeu_pd(t + 4 * q, spin_terms(_mm256_loadu_pd(t + 4 * q), _mm256_loadu_pd(w + 4 * q), b3s[q],
+                                                   inv_is[q], with_rotational));
+        }
+      }
+    };
+    if (a.rotational) spins(on);
+    else spins(std::false_type());
+  }
+  return n4;
+}
+
+}  // namespace
+
+template <int D>
+std::ptrdiff_t body_forces_avx2(const BodyArgs<D>& a) {
+  return run<D>(a);
+}
+
+template std::ptrdiff_t body_forces_avx2<2>(const BodyArgs<2>&);
+template std::ptrdiff_t body_forces_avx2<3>(const BodyArgs<3>&);
+
+}  // namespace dem::models::simd
+
+#undef DEM_BODY_INLINE
+#pragma GCC pop_options
