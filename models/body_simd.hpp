@@ -1,6 +1,8 @@
-// body_simd.hpp — DemSystem::body_forces (dem_rhs.cpp) for W grains at a time in SIMD lanes, the usual case only
-// (gravity, linear drag, quadratic drag in 3D, fluid at rest); the terms are body_terms.inc's, so the numbers are
-// the scalar loop's, bit for bit. Run when contact_simd.hpp's vector_width() ≥ 4 (AVX2: body_simd_avx2.cpp).
+// body_simd.hpp — per-grain loops of DemSystem in SIMD lanes (AVX2, 4 grains: body_simd_avx2.cpp), run when
+// contact_simd.hpp's vector_width() ≥ 4, the same numbers as the scalar loops, bit for bit:
+//   body_forces (dem_rhs.cpp), the usual case only (gravity, linear drag, quadratic drag in 3D, fluid at rest);
+//   the terms are body_terms.inc's;
+//   the rebuild test's largest squared displacement (dem_system.cpp).
 #pragma once
 
 #include <cstddef>
@@ -23,5 +25,10 @@ struct BodyArgs {
 /// The first n − n mod 4 grains (returned); the caller's scalar loop does the rest.
 template <int D>
 std::ptrdiff_t body_forces_avx2(const BodyArgs<D>& a);
+
+/// max(0, max_k |x_k − x0_k|²) over n grains (D × n, column-major), NaNs ignored (as std::max(m, d²) does): a
+/// maximum does not round, so the order of the comparisons does not matter.
+template <int D>
+double max_displacement2_avx2(const double* x, const double* x0, std::ptrdiff_t n);
 
 }  // namespace dem::models::simd

@@ -82,6 +82,35 @@ std::ptrdiff_t run(const BodyArgs<D>& a) {
 }  // namespace
 
 template <int D>
+double max_displacement2_avx2(const double* x, const double* x0, std::ptrdiff_t n) {
+  const __m128i lanes = _mm_setr_epi32(0, D, 2 * D, 3 * D);
+  V m = _mm256_setzero_pd();
+  std::ptrdiff_t k = 0;
+  for (; k + 4 <= n; k += 4) {
+    V d[D];
+    for (int c = 0; c < D; ++c) d[c] = gather(x + D * k + c, lanes) - gather(x0 + D * k + c, lanes);
+    V d2 = d[0] * d[0] + d[1] * d[1];  // (d0² + d1²) + d2², as Eigen's squaredNorm()
+    if constexpr (D == 3) d2 = d2 + d[2] * d[2];
+    m = _mm256_max_pd(d2, m);  // (the second operand where either is NaN: m)
+  }
+  alignas(32) double lane[4];
+  _mm256_store_pd(lane, m);
+  double out = 0.0;
+  for (const double a : lane) out = out < a ? a : out;
+  for (; k < n; ++k) {
+    double d[D];
+    for (int c = 0; c < D; ++c) d[c] = x[D * k + c] - x0[D * k + c];
+    double d2 = d[0] * d[0] + d[1] * d[1];
+    if constexpr (D == 3) d2 = d2 + d[2] * d[2];
+    out = out < d2 ? d2 : out;
+  }
+  return out;
+}
+
+template double max_displacement2_avx2<2>(const double*, const double*, std::ptrdiff_t);
+template double max_displacement2_avx2<3>(const double*, const double*, std::ptrdiff_t);
+
+template <int D>
 std::ptrdiff_t body_forces_avx2(const BodyArgs<D>& a) {
   return run<D>(a);
 }

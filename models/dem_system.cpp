@@ -6,6 +6,8 @@
 #include <cmath>
 #include <sstream>
 
+#include "body_simd.hpp"
+#include "contact_simd.hpp"
 #include "errors.hpp"
 #include "neighbor_list.hpp"
 
@@ -167,8 +169,11 @@ RebuildResult DemSystem<D>::rebuild(double t, std::vector<double>& y, bool force
   result.new_size = layout_.size();
   const double* yx = y.data() + layout_.x.offset;
   double max_d2 = 0.0;
-  for (Eigen::Index k = 0; k < layout_.n_mobile; ++k)
-    max_d2 = std::max(max_d2, (Eigen::Map<const Vec>(yx + D * k) - x_at_build_.col(k)).squaredNorm());
+  if (models::simd::vector_width() >= 4)  // (body_simd.hpp: the same maximum)
+    max_d2 = models::simd::max_displacement2_avx2<D>(yx, x_at_build_.data(), layout_.n_mobile);
+  else
+    for (Eigen::Index k = 0; k < layout_.n_mobile; ++k)
+      max_d2 = std::max(max_d2, (Eigen::Map<const Vec>(yx + D * k) - x_at_build_.col(k)).squaredNorm());
   const double trigger = kRebuildFraction * options_.skin;  // < skin/2, the stage limit (ode_system.hpp)
   if (!force && max_d2 <= trigger * trigger) return result;
 
