@@ -1,6 +1,7 @@
 # dem_integrators: velocity Verlet and the SUNDIALS ARKODE adapters. Sees models only through OdeSystem.
 add_library(dem_integrators
   velocity_verlet.cpp
+  verlet_kicks_avx2.cpp     # its loops over the state in AVX2 lanes
   arkode_integrator.cpp     # ARKODE adapter: set-up and the step loop (class in arkode_integrator_impl.hpp)
   arkode_tables.cpp         # tables by name, method choice, the FSAL workaround
   arkode_linear_solver.cpp  # KLU / SPGMR and the preconditioner
@@ -10,6 +11,8 @@ add_library(dem_integrators
   schur_gmres.cpp           # ILU(0)-preconditioned GMRES on the same S (linear_solver = "gmres_reduced")
   integrator_factory.cpp
 )
+# the lanes perform the scalar loops' operations exactly: no a·b + c fused into one rounding
+set_source_files_properties(verlet_kicks_avx2.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 target_include_directories(dem_integrators PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 # SUNDIALS::sunlinsolklu_shared brings SUNDIALS::KLU (libklu, amd, colamd, btf, suitesparseconfig)
 target_link_libraries(dem_integrators

@@ -14,6 +14,8 @@
 #include <cmath>
 
 #include "errors.hpp"
+#include "simd_width.hpp"
+#include "verlet_kicks.hpp"
 
 namespace dem {
 
@@ -76,16 +78,22 @@ class VelocityVerlet final : public Integrator {
     double s[4] = {0.0, 0.0, 0.0, 0.0};
     const double c = 0.5 * h;
     double* const a = a_.data();
+    // (the loops in AVX2 lanes if the CPU has it, verlet_kicks.hpp: the same numbers)
+    const bool lanes = simd_width() >= 4;
     // 1. kick; the forces block is cleared as it is read (advance_history_and_forces wants it zero, ode_system.hpp)
-    for (Eigen::Index k = v0; k < w_end; ++k) y[k] += c * a[k], a[k] = 0.0;
+    if (lanes) verlet_avx2::kick_clear(y + v0, a + v0, c, w_end - v0);
+    else
+      for (Eigen::Index k = v0; k < w_end; ++k) y[k] += c * a[k], a[k] = 0.0;
     double* x = y + l.x.offset;
     const double* v = y + v0;
-    sum4(nx, s, [&](Eigen::Index k) { return x[k] += h * v[k]; });            // 2. drift
+    if (lanes) verlet_avx2::drift(x, v, h, nx, s);                            // 2. drift
+    else sum4(nx, s, [&](Eigen::Index k) { return x[k] += h * v[k]; });
     t_ = t_new;
     forces(h);                                                                 // 3–4.
     double* vw = y + v0;
     const double* avw = a + v0;
-    sum4(w_end - v0, s, [&](Eigen::Index k) { return avw[k] + (vw[k] += c * avw[k]); });  // 5. kick
+    if (lanes) verlet_avx2::kick(vw, avw, c, w_end - v0, s);                  // 5. kick
+    else sum4(w_end - v0, s, [&](Eigen::Index k) { return avw[k] + (vw[k] += c * avw[k]); });
     stats_.add("steps", 1);
     ++n_steps_;
     if (!std::isfinite((s[0] + s[1]) + (s[2] + s[3]))) fail_non_finite(l);

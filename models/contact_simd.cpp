@@ -1,7 +1,7 @@
 // contact_simd.cpp — the pair table and the choice of kernel (contact_simd.hpp).
 #include "contact_simd.hpp"
 
-#include <atomic>
+#include "simd_width.hpp"
 
 namespace dem::models::simd {
 
@@ -35,28 +35,9 @@ void PairTable<D>::pad() {
 template struct PairTable<2>;
 template struct PairTable<3>;
 
-namespace {
+int vector_width() { return simd_width(); }
 
-int cpu_width() {
-  // the instruction sets each kernel is compiled for (contact_simd_avx2.cpp, contact_simd_avx512.cpp)
-  if (!__builtin_cpu_supports("avx2") || !__builtin_cpu_supports("popcnt")) return 0;
-  if (__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl")) return 8;
-  return 4;
-}
-
-std::atomic<int> max_width{8};
-
-}  // namespace
-
-int vector_width() {
-  static const int cpu = cpu_width();
-  const int limit = max_width.load(std::memory_order_relaxed);
-  int width = cpu;
-  while (width > limit) width = width == 8 ? 4 : 0;
-  return width;
-}
-
-void set_max_vector_width(int width) { max_width.store(width, std::memory_order_relaxed); }
+void set_max_vector_width(int width) { set_max_simd_width(width); }
 
 template <int D, int kConvention>
 void verlet_pairs(const VerletPairArgs<D>& args) {

@@ -63,9 +63,9 @@ struct VerletPairArgs {
   std::size_t n_others = 0;
 };
 
-/// Which kernel runs: 0 none (the scalar loop), 4 AVX2, 8 AVX-512 (what the CPU supports, unless limited).
+/// Which kernel runs: 0 none (the scalar loop), 4 AVX2, 8 AVX-512 (simd_width.hpp's choice, for every hot loop).
 int vector_width();
-/// Limit the vector kernel (tests and benchmarks): 0 = scalar loop only, 4 = at most AVX2, 8 = any (default).
+/// Limit the vector kernels (tests and benchmarks): 0 = scalar loops only, 4 = at most AVX2, 8 = any (default).
 void set_max_vector_width(int width);
 
 /// The three passes above with the widest kernel available (vector_width() > 0 required).

@@ -1,6 +1,7 @@
 # dem_core: infrastructure (layout, contact store, neighbour list, config, HDF5 state files). No SUNDIALS.
 add_library(dem_core
   contact_store.cpp
+  simd_width.cpp       # which SIMD lanes the hot loops use (run-time choice)
   neighbor_list.cpp
   config.cpp
   config_schema.cpp

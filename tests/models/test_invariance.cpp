@@ -192,7 +192,8 @@ void check_history_matters(const std::string& method) {
   BOOST_TEST(d_lost > 100.0 * std::max(d_kept, kTolerance));
 }
 
-/// (e): the final state of kSteps Verlet steps with the vector kernel limited to each width, against the scalar loop
+/// (e): the final state of kSteps Verlet steps with the vector kernels (contact pass, body forces, rebuild test,
+/// kicks: simd_width.hpp) limited to each width, against the scalar loops
 template <int D>
 void check_vector_kernel(const PhysicsParams& p, const Bed& bed, const std::string& what) {
   auto final_state = [&](int width) {
@@ -232,6 +233,13 @@ void check_vector_kernels() {
   wall_only.contact.friction = 0.0;
   wall_only.contact.wall_friction = 0.5;
   check_vector_kernel<D>(wall_only, bed, "mu = 0, mu_wall = 0.5");
+  // the body forces in lanes only for a fluid at rest with drag (body_simd.hpp); the kicks in lanes always
+  PhysicsParams no_drag = p;
+  no_drag.fluid.viscosity = 0.0;
+  check_vector_kernel<D>(no_drag, bed, "nu = 0");
+  PhysicsParams flow = p;
+  flow.fluid.shields = 0.5;
+  check_vector_kernel<D>(flow, bed, "Shields 0.5");
 }
 
 }  // namespace
