@@ -46,6 +46,7 @@ struct PairTable {
 template <int D>
 struct OtherSlotResult {
   static constexpr int kS = D == 3 ? 3 : 1;
+  OtherSlotResult() {}  // (user-provided: emplace_back() does not zero the arrays, which are all written)
   std::int32_t slot = 0, i = -1, j = -1;  ///< i, j: state index, −1 if not mobile
   double f[D], t_i[kS], t_j[kS];
 };
