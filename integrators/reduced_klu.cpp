@@ -95,6 +95,7 @@ int ReducedKlu::plan(const std::int64_t* cp, const std::int64_t* ri) {
   auto is_xi = [&](std::int64_t i) { return i >= l_.xi.offset; };
   auto bad = [&](std::int64_t row, std::int64_t col, const char* why) {
     message_ = error_message("ReducedKlu: entry (", row, ", ", col, ") of I - gamma J ", why);
+    a_ptr_.clear();  // no half-made plan is reused
     return -1;
   };
   a_ptr_.assign(cp, cp + n_ + 1);
