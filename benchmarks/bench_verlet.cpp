@@ -12,12 +12,12 @@
 #include <chrono>
 #include <cstdio>
 
-#include "contact_simd.hpp"
 #include "dem_model.hpp"
 #include "errors.hpp"
 #include "float_env.hpp"
 #include "integrator.hpp"
 #include "scene.hpp"
+#include "simd_width.hpp"
 #include "state_file.hpp"
 
 int main(int argc, char** argv) {
@@ -40,7 +40,7 @@ int main(int argc, char** argv) {
   app.add_option("--vector-width", vector_width,
                  "widest SIMD kernel of the Verlet contact pass: 8 (AVX-512, default), 4 (AVX2), 0 (the scalar loop)");
   CLI11_PARSE(app, argc, argv);
-  dem::models::simd::set_max_vector_width(vector_width);
+  dem::set_max_simd_width(vector_width);
   try {
     dem::StateFileMeta meta;
     dem::Bed bed = dem::read_state_file(path, &meta);
@@ -74,7 +74,7 @@ int main(int argc, char** argv) {
     }
     std::vector<double> sorted = ns_per_grain_step;
     std::sort(sorted.begin(), sorted.end());
-    std::printf("contact kernel: %d lanes\n", dem::models::simd::vector_width());
+    std::printf("contact kernel: %d lanes\n", dem::simd_width());
     std::printf("%s: %dD, %lld mobile grains, %lld contacts (incl. plate) in %lld slots, skin %g, mu = %g, "
                 "dt = %.5g, %ld steps x %d, rebuilds/repeat %lld\n",
                 method.c_str(), bed.dim, static_cast<long long>(bed.n_mobile()), contacts, slots, config.neighbor.skin,

@@ -1,5 +1,5 @@
 // body_simd.hpp — per-grain loops of DemSystem in SIMD lanes (AVX2, 4 grains: body_simd_avx2.cpp), run when
-// contact_simd.hpp's vector_width() ≥ 4, the same numbers as the scalar loops, bit for bit:
+// simd_width() ≥ 4 (simd_width.hpp), the same numbers as the scalar loops, bit for bit:
 //   body_forces (dem_rhs.cpp), the usual case only (gravity, linear drag, quadratic drag in 3D, fluid at rest);
 //   the terms are body_terms.inc's;
 //   the rebuild test's largest squared displacement (dem_system.cpp).

@@ -35,13 +35,9 @@ void PairTable<D>::pad() {
 template struct PairTable<2>;
 template struct PairTable<3>;
 
-int vector_width() { return simd_width(); }
-
-void set_max_vector_width(int width) { set_max_simd_width(width); }
-
 template <int D, int kConvention>
 void verlet_pairs(const VerletPairArgs<D>& args) {
-  if (vector_width() == 8) verlet_pairs_avx512<D, kConvention>(args);
+  if (simd_width() == 8) verlet_pairs_avx512<D, kConvention>(args);
   else verlet_pairs_avx2<D, kConvention>(args);
 }
 

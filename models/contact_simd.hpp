@@ -64,12 +64,8 @@ struct VerletPairArgs {
   std::size_t n_others = 0;
 };
 
-/// Which kernel runs: 0 none (the scalar loop), 4 AVX2, 8 AVX-512 (simd_width.hpp's choice, for every hot loop).
-int vector_width();
-/// Limit the vector kernels (tests and benchmarks): 0 = scalar loops only, 4 = at most AVX2, 8 = any (default).
-void set_max_vector_width(int width);
 
-/// The three passes above with the widest kernel available (vector_width() > 0 required).
+/// The three passes above with the widest kernel available (simd_width() > 0 required, simd_width.hpp).
 /// kConvention: 0 SPEC forms, 1 LAMMPS forms (contact_kernel.hpp).
 template <int D, int kConvention>
 void verlet_pairs(const VerletPairArgs<D>& args);

@@ -33,6 +33,8 @@ struct CompressTable {
 };
 constexpr CompressTable kCompress;
 
+#include "contact_simd_transpose.inc"
+
 struct S {
   static constexpr int W = 4;
   using V = __m256d;
@@ -67,19 +69,7 @@ struct S {
   static DEM_SIMD_INLINE unsigned bits(M m) { return static_cast<unsigned>(_mm256_movemask_pd(m)); }
   static DEM_SIMD_INLINE void store(double* p, V a) { _mm256_storeu_pd(p, a); }
   template <int R>
-  static DEM_SIMD_INLINE void store_lanes(const V* r, double (*out)[4]) {
-    const __m256d t0 = _mm256_unpacklo_pd(r[0], r[1]), t1 = _mm256_unpackhi_pd(r[0], r[1]);  // r0[0] r1[0] r0[2] r1[2]
-    if constexpr (R == 2) {
-      _mm_store_pd(out[0], _mm256_castpd256_pd128(t0)), _mm_store_pd(out[1], _mm256_castpd256_pd128(t1));
-      _mm_store_pd(out[2], _mm256_extractf128_pd(t0, 1)), _mm_store_pd(out[3], _mm256_extractf128_pd(t1, 1));
-    } else {
-      const __m256d t2 = _mm256_unpacklo_pd(r[2], r[2]), t3 = _mm256_unpackhi_pd(r[2], r[2]);
-      _mm256_store_pd(out[0], _mm256_permute2f128_pd(t0, t2, 0x20));
-      _mm256_store_pd(out[1], _mm256_permute2f128_pd(t1, t3, 0x20));
-      _mm256_store_pd(out[2], _mm256_permute2f128_pd(t0, t2, 0x31));
-      _mm256_store_pd(out[3], _mm256_permute2f128_pd(t1, t3, 0x31));
-    }
-  }
+  static DEM_SIMD_INLINE void store_lanes(const V* r, double (*out)[4]) { store_lanes4<R>(r, out); }
 };
 
 #include "contact_simd_kernel.inc"

@@ -15,6 +15,8 @@
 namespace dem::models::simd {
 namespace {
 
+#include "contact_simd_transpose.inc"
+
 struct S {
   static constexpr int W = 8;
   using V = __m512d;
@@ -50,19 +52,9 @@ struct S {
   static DEM_SIMD_INLINE void store_lanes(const V* r, double (*out)[4]) {
     for (int half = 0; half < 2; ++half) {
       __m256d h[3];
-      for (int c = 0; c < R; ++c) h[c] = half == 0 ? _mm512_maskz_extractf64x4_pd(0xF, r[c], 0) : _mm512_maskz_extractf64x4_pd(0xF, r[c], 1);  // (maskz: see sqrt)
-      double(*o)[4] = out + 4 * half;
-      const __m256d t0 = _mm256_unpacklo_pd(h[0], h[1]), t1 = _mm256_unpackhi_pd(h[0], h[1]);
-      if constexpr (R == 2) {
-        _mm_store_pd(o[0], _mm256_castpd256_pd128(t0)), _mm_store_pd(o[1], _mm256_castpd256_pd128(t1));
-        _mm_store_pd(o[2], _mm256_extractf128_pd(t0, 1)), _mm_store_pd(o[3], _mm256_extractf128_pd(t1, 1));
-      } else {
-        const __m256d t2 = _mm256_unpacklo_pd(h[2], h[2]), t3 = _mm256_unpackhi_pd(h[2], h[2]);
-        _mm256_store_pd(o[0], _mm256_permute2f128_pd(t0, t2, 0x20));
-        _mm256_store_pd(o[1], _mm256_permute2f128_pd(t1, t3, 0x20));
-        _mm256_store_pd(o[2], _mm256_permute2f128_pd(t0, t2, 0x31));
-        _mm256_store_pd(o[3], _mm256_permute2f128_pd(t1, t3, 0x31));
-      }
+      for (int c = 0; c < R; ++c)  // (maskz: see sqrt)
+        h[c] = half == 0 ? _mm512_maskz_extractf64x4_pd(0xF, r[c], 0) : _mm512_maskz_extractf64x4_pd(0xF, r[c], 1);
+      store_lanes4<R>(h, out + 4 * half);
     }
   }
 };

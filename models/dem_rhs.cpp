@@ -9,6 +9,7 @@
 #include "contact_simd.hpp"
 #include "dem_system.hpp"
 #include "fluid_drag.hpp"
+#include "simd_width.hpp"
 
 namespace dem {
 
@@ -46,7 +47,7 @@ int DemSystem<D>::contact_pass(double t, const double* y, double* ydot, TermMask
   if constexpr (kVerlet) {
     // the usual Verlet pass: the pairs of mobile grains in SIMD lanes (contact_simd.hpp: the same numbers), after
     // the other slots in the scalar code; the scalar loop below if the CPU has no AVX2
-    if (usual && models::simd::vector_width() > 0) {
+    if (usual && simd_width() > 0) {
       if (ctx.lammps) contact_loop<true, 1, true, true>(ctx, y, ydot, dt, discrete, xi_out, false);
       else contact_loop<true, 0, true, true>(ctx, y, ydot, dt, discrete, xi_out, false);
       models::simd::VerletPairArgs<D> a;
@@ -226,7 +227,7 @@ void DemSystem<D>::body_forces(double /*t*/, const double* y, double* ydot, Term
   const bool usual = gravity && linear && quadratic == (D == 3) && !moving_fluid;
   Eigen::Index k0 = 0;  // grains done in SIMD lanes (body_simd.hpp: the usual case, the same terms)
   if (usual) {
-    if (models::simd::vector_width() >= 4) {
+    if (simd_width() >= 4) {
       models::simd::BodyArgs<D> a;
       a.n = nm, a.f = f, a.v = v, a.mass = mass, a.b1 = b1, a.b2 = b2, a.inv_mass = inv_mass, a.g = g;
       a.torque = torque, a.w = w, a.b3 = b3, a.inv_inertia = inv_inertia, a.rotational = rotational;

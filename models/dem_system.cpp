@@ -10,6 +10,7 @@
 #include "contact_simd.hpp"
 #include "errors.hpp"
 #include "neighbor_list.hpp"
+#include "simd_width.hpp"
 
 
 namespace dem {
@@ -169,7 +170,7 @@ RebuildResult DemSystem<D>::rebuild(double t, std::vector<double>& y, bool force
   result.new_size = layout_.size();
   const double* yx = y.data() + layout_.x.offset;
   double max_d2 = 0.0;
-  if (models::simd::vector_width() >= 4)  // (body_simd.hpp: the same maximum)
+  if (simd_width() >= 4)  // (body_simd.hpp: the same maximum)
     max_d2 = models::simd::max_displacement2_avx2<D>(yx, x_at_build_.data(), layout_.n_mobile);
   else
     for (Eigen::Index k = 0; k < layout_.n_mobile; ++k)

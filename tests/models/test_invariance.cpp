@@ -30,6 +30,7 @@
 #include <random>
 
 #include "dem_system.hpp"
+#include "simd_width.hpp"
 #include "test_support.hpp"
 
 using namespace dem;
@@ -197,17 +198,17 @@ void check_history_matters(const std::string& method) {
 template <int D>
 void check_vector_kernel(const PhysicsParams& p, const Bed& bed, const std::string& what) {
   auto final_state = [&](int width) {
-    models::simd::set_max_vector_width(width);
+    set_max_simd_width(width);
     Run r = make_run(p, bed, verlet(verlet_dt()));
     r.integrator->advance_to(bed.time + kSteps * verlet_dt());
-    models::simd::set_max_vector_width(8);
+    set_max_simd_width(8);
     return r.integrator->state();
   };
   const std::vector<double> scalar = final_state(0);
   for (const int width : {4, 8}) {
-    models::simd::set_max_vector_width(width);
-    const int used = models::simd::vector_width();
-    models::simd::set_max_vector_width(8);
+    set_max_simd_width(width);
+    const int used = simd_width();
+    set_max_simd_width(8);
     const std::vector<double> lanes = final_state(width);
     BOOST_TEST_MESSAGE(D << "D " << what << ": vector kernel of " << used << " lanes (0: none on this CPU)");
     BOOST_WARN_MESSAGE(used > 0, "this CPU has no AVX2: the vector kernel was not compared (scalar against scalar)");
