@@ -38,23 +38,28 @@ RunStats ArkodeIntegrator::stats() const {
   for (const Counter& c : counters_)
     s.set(c.name, c.pending ? c.banked : c.banked + static_cast<double>(c.read(mem()) - c.base));
   if (choice_.method != Method::kErk) s.add("jac_evals", prec_jac_evals_);  // spgmr: J for the preconditioner
-  if (choice_.linear_solver == LinearSolverKind::kGmresReduced && reduced_) {
+  if (reduced_) {  // klu_reduced or gmres_reduced: totals over the solvers of every rebuild, sizes of the last
     const ReducedKluStats& r = reduced_->stats();
-    s.set("reduced_solves", static_cast<double>(reduced_banked_.solves + r.solves));
+    ReducedKluStats total = reduced_banked_;
+    total.add_counts(r);
+    const bool gmres = choice_.linear_solver == LinearSolverKind::kGmresReduced;
+    if (gmres) {
+      s.set("reduced_solves", static_cast<double>(total.solves));
+    } else {
+      s.set("klu_analyses", static_cast<double>(total.analyses));
+      s.set("klu_factors", static_cast<double>(total.factors));
+      s.set("klu_refactors", static_cast<double>(total.refactors));
+      s.set("klu_solves", static_cast<double>(total.solves));
+    }
     s.set("reduced_size", static_cast<double>(r.n_reduced));
     s.set("reduced_nnz", static_cast<double>(r.nnz_reduced));
-    s.set("gmres_failures", static_cast<double>(reduced_banked_.gmres_failures + r.gmres_failures));
-  } else if (choice_.linear_solver == LinearSolverKind::kKluReduced && reduced_) {
-    const ReducedKluStats& r = reduced_->stats();
-    s.set("klu_analyses", static_cast<double>(reduced_banked_.analyses + r.analyses));
-    s.set("klu_factors", static_cast<double>(reduced_banked_.factors + r.factors));
-    s.set("klu_refactors", static_cast<double>(reduced_banked_.refactors + r.refactors));
-    s.set("klu_solves", static_cast<double>(reduced_banked_.solves + r.solves));
-    s.set("reduced_size", static_cast<double>(r.n_reduced));
-    s.set("reduced_nnz", static_cast<double>(r.nnz_reduced));
-    s.set("reduced_nnz_analysed", static_cast<double>(r.nnz_analysed));
-    s.set("lu_nnz", static_cast<double>(r.nnz_lu));
-    s.set("lu_nnz_max", static_cast<double>(std::max(reduced_banked_.nnz_lu_max, r.nnz_lu_max)));
+    if (gmres) {
+      s.set("gmres_failures", static_cast<double>(total.gmres_failures));
+    } else {
+      s.set("reduced_nnz_analysed", static_cast<double>(r.nnz_analysed));
+      s.set("lu_nnz", static_cast<double>(r.nnz_lu));
+      s.set("lu_nnz_max", static_cast<double>(total.nnz_lu_max));
+    }
   } else if (choice_.linear_solver == LinearSolverKind::kKlu && choice_.method != Method::kErk) {
     note_klu_fill();
     s.set("lu_nnz_max", static_cast<double>(klu_lu_nnz_max_));

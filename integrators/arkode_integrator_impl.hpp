@@ -167,7 +167,7 @@ class ArkodeIntegrator final : public Integrator {
   sun::Matrix jac_matrix_;   ///< klu: CSC matrix with the current pattern
   sun::LinearSolver linear_solver_;
   sun::NonlinearSolver nonlinear_solver_;  ///< klu_reduced with reused matrices: Newton with a restarted test
-  std::unique_ptr<ReducedKlu> reduced_;  ///< klu_reduced: the solver behind linear_solver_ (made per rebuild)
+  std::unique_ptr<ReducedKlu> reduced_;  ///< klu_reduced, gmres_reduced: the solver behind linear_solver_ (per rebuild)
   sun::ErkStepMem erk_mem_;
   sun::ArkStepMem ark_mem_;
 
@@ -189,7 +189,7 @@ class ArkodeIntegrator final : public Integrator {
 
   // statistics
   std::vector<Counter> counters_;
-  ReducedKluStats reduced_banked_;  ///< klu_reduced: sums over the solvers of earlier rebuilds
+  ReducedKluStats reduced_banked_;  ///< klu_reduced, gmres_reduced: the counts of the solvers of earlier rebuilds
   mutable long klu_lu_nnz_max_ = 0;         ///< klu: largest nnz(L + U) seen (SUNLinSol_KLUGetNumeric)
   double history_resets_ = 0;  ///< restarts after deleting the ζ of separated pairs (E14)
   double resizes_ = 0, root_events_ = 0, rhs_retries_ = 0, prec_jac_evals_ = 0, wall_time_s_ = 0;

@@ -177,17 +177,7 @@ void ArkodeIntegrator::setup_reduced_klu() {
   // the old solver, matrix and ReducedKlu are released only after ARKODE let go of them
   linear_solver_ = std::move(ls);
   jac_matrix_ = std::move(a);
-  if (reduced_) {
-    const ReducedKluStats& o = reduced_->stats();
-    reduced_banked_.setups += o.setups;
-    reduced_banked_.analyses += o.analyses;
-    reduced_banked_.factors += o.factors;
-    reduced_banked_.refactors += o.refactors;
-    reduced_banked_.solves += o.solves;
-    reduced_banked_.nnz_lu_max = std::max(reduced_banked_.nnz_lu_max, o.nnz_lu_max);
-    reduced_banked_.gmres_iters += o.gmres_iters;
-    reduced_banked_.gmres_failures += o.gmres_failures;
-  }
+  if (reduced_) reduced_banked_.add_counts(reduced_->stats());
   reduced_ = std::move(solver);
   sun::check(ARKStepSetJacFn(mem(), jac_fn), "ARKStepSetJacFn");
   // integrator.lsetup_frequency: 1 = workaround b as for klu; > 1 reuses I − γJ, with the restarted test

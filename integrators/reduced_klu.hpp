@@ -53,6 +53,12 @@ struct ReducedKluStats {
   long ilu_nnz = 0;           ///< gmres: nnz of the ILU(0) factor (= nnz(S))
   long gmres_iters = 0;       ///< gmres: Krylov iterations, all solves
   long gmres_failures = 0;    ///< gmres: solves that did not reach the tolerance
+  /// the counts of an earlier solver (of an earlier rebuild) added: counters summed, nnz_lu_max the larger
+  void add_counts(const ReducedKluStats& o) {
+    setups += o.setups, analyses += o.analyses, factors += o.factors, refactors += o.refactors;
+    solves += o.solves, gmres_iters += o.gmres_iters, gmres_failures += o.gmres_failures;
+    nnz_lu_max = nnz_lu_max > o.nnz_lu_max ? nnz_lu_max : o.nnz_lu_max;
+  }
 };
 
 /// How S is solved.
