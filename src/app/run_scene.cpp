@@ -316,8 +316,9 @@ int run_scene(SceneConfig config, const RunOptions& options) {
       }
       if (at_rest && config.run.stop_at_rest) break;
       // hand over once |v|max < handover_speed (plate at rest) has held at every check for handover_hold
-      const bool slow =
-          handover_pending && !plate.active(t) && max_grain_speed(*model, y) < config.integrator.handover_speed;
+      const double speed = handover_pending && !plate.active(t) ? max_grain_speed(*model, y)
+                                                                  : std::numeric_limits<double>::infinity();
+      const bool slow = speed < config.integrator.handover_speed;
       if (!slow) slow_since = std::numeric_limits<double>::quiet_NaN();
       else if (std::isnan(slow_since)) slow_since = t;
       if (slow && t - slow_since >= config.integrator.handover_hold) {
@@ -325,8 +326,8 @@ int run_scene(SceneConfig config, const RunOptions& options) {
         carried.set("handover_time", t);
         if (!options.quiet)
           std::fprintf(stderr, "demark: t = %.6g: |v|max = %.3g < integrator.handover_speed = %.3g since t = %.6g: "
-                               "Verlet hands over to %s\n", t, max_grain_speed(*model, y),
-                       config.integrator.handover_speed, slow_since, method_name(handed_over.method));
+                               "Verlet hands over to %s\n", t, speed, config.integrator.handover_speed, slow_since,
+                       method_name(handed_over.method));
         integrator = make_integrator(*model, handed_over, config.neighbor, t, integrator->state());
         handover_pending = false;
       }
