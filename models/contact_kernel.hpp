@@ -113,7 +113,7 @@ template <int D, class T>
 struct SlotGeometry {
   bool contact = false;
   double delta_value = 0.0;
-  T delta, r_len;
+  T delta, r_len, inv_r;  ///< inv_r = 1/|r|: n, the E12 turn term and the LAMMPS lever arms multiply by it
   VecOf<D, T> n, r;
 };
 
@@ -130,6 +130,7 @@ DEM_ALWAYS_INLINE void slot_geometry(const ContactSlot<D>& s, const ContactConte
     g.n[kUp] = T(1.0);
     g.r = g.n;
     g.r_len = T(0.0);
+    g.inv_r = T(0.0);
     g.delta = s.a_i - (x_i[kUp] - c.z_b);  // half-space: defined at any height (E18)
   } else {
     g.r = x_i - x_j + s.shift.template cast<T>();
@@ -141,7 +142,8 @@ DEM_ALWAYS_INLINE void slot_geometry(const ContactSlot<D>& s, const ContactConte
     }
     g.r_len = sqrt(r2);
     g.delta = s.sigma - g.r_len;
-    g.n = g.r / g.r_len;
+    g.inv_r = T(1.0) / g.r_len;  // (one division per contact, not one per component)
+    g.n = g.r * g.inv_r;
   }
   g.delta_value = value_of(g.delta);
   g.contact = !(g.delta_value <= 0.0);
@@ -208,12 +210,12 @@ DEM_ALWAYS_INLINE void slot_forces(const ContactSlot<D>& s, const ContactContext
     const Spin aw = s.a_i * w_i;
     u = v_ij - v_n * n - cross(aw, n);
   } else {
+    // SPEC: W = (a_iω_i + a_jω_j)/σ = (a_i/σ)ω_i + (a_j/σ)ω_j, with the factors of E15 (no division here).
     // LAMMPS convention (iii): W = (a_iω_i + a_jω_j)/|r|, so W × r = (a_iω_i + a_jω_j) × n (lever arms a_i, a_j)
-    // (times 1/|r|, as LAMMPS computes it: one division per contact instead of one per component)
-    const Spin w_ij = lammps     ? Spin((s.a_i * w_i + s.a_j * w_j) * T(1.0 / g.r_len))
-                      : weighted ? Spin((s.a_i * w_i + s.a_j * w_j) / s.sigma)
+    const Spin w_ij = lammps     ? Spin((s.a_i * w_i + s.a_j * w_j) * g.inv_r)
+                      : weighted ? Spin(s.arm_i * w_i + s.arm_j * w_j)
                                  : Spin(0.5 * (w_i + w_j));
-    const T turn = zeta_t.dot(v_ij) / g.r_len;  // ζ turns with n
+    const T turn = zeta_t.dot(v_ij) * g.inv_r;  // ζ turns with n
     u = v_ij - v_n * n - cross(w_ij, r) - turn * n;
   }
   if (sweep && (!kVerlet || !e13a)) {  // E13b
@@ -224,7 +226,7 @@ DEM_ALWAYS_INLINE void slot_forces(const ContactSlot<D>& s, const ContactContext
     zeta += dt * u;
     zeta -= zeta.dot(n) * n;
     if (e13a) {  // E13a
-      if (lammps) law.truncate_to(value_of(f_max) / law.k_t, zeta);
+      if (lammps) law.truncate_to(value_of(f_max) * (1.0 / law.k_t), zeta);
       else law.truncate(g.delta_value, zeta);
     }
     zeta_t = zeta;
@@ -238,7 +240,7 @@ DEM_ALWAYS_INLINE void slot_forces(const ContactSlot<D>& s, const ContactContext
   if (plate) {
     out.torque_i = s.a_i * cross(f_t, n);
   } else if (lammps) {
-    const Spin lever = cross(f_t, r) * T(1.0 / g.r_len);
+    const Spin lever = cross(f_t, r) * g.inv_r;
     out.torque_i = s.a_i * lever;
     out.torque_j = s.a_j * lever;
   } else {

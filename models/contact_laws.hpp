@@ -40,7 +40,7 @@ struct TangentialCundallStrack {
   /// Coulomb cap on |ζ|: ρ = μKδ/K_t (E13). T is double or an Eigen::AutoDiffScalar (contact_kernel.hpp).
   template <class T>
   T cap(const T& delta) const {
-    return T(mu * k_n * delta / k_t);
+    return T((mu * k_n / k_t) * delta);
   }
 
   /// E11: F^t = −K_t ζ_t if K_t|ζ_t| ≤ μKδ, else −μKδ ζ̂_t. zeta_t must already be ⟂ n. The branch is chosen

@@ -68,6 +68,12 @@ struct S {
   static DEM_SIMD_INLINE V sel(M m, V a, V b) { return _mm256_blendv_pd(b, a, m); }
   static DEM_SIMD_INLINE unsigned bits(M m) { return static_cast<unsigned>(_mm256_movemask_pd(m)); }
   static DEM_SIMD_INLINE void store(double* p, V a) { _mm256_storeu_pd(p, a); }
+  static DEM_SIMD_INLINE void scatter(double* base, I idx, V a) {  // (AVX2 has no scatter: lane by lane)
+    alignas(32) double v[4];
+    alignas(16) std::int32_t k[4];
+    store(v, a), storei(k, idx);
+    for (int l = 0; l < 4; ++l) base[k[l]] = v[l];
+  }
   template <int R>
   static DEM_SIMD_INLINE void store_lanes(const V* r, double (*out)[4]) { store_lanes4<R>(r, out); }
 };

@@ -47,6 +47,7 @@ struct S {
   static DEM_SIMD_INLINE V sel(M m, V a, V b) { return _mm512_mask_blend_pd(m, b, a); }
   static DEM_SIMD_INLINE unsigned bits(M m) { return static_cast<unsigned>(m); }
   static DEM_SIMD_INLINE void store(double* p, V a) { _mm512_storeu_pd(p, a); }
+  static DEM_SIMD_INLINE void scatter(double* base, I idx, V a) { _mm512_i32scatter_pd(base, idx, a, 8); }
   // out[l][0..R) = lane l of r[0..R): the 4-lane transpose on each half
   template <int R>
   static DEM_SIMD_INLINE void store_lanes(const V* r, double (*out)[4]) {

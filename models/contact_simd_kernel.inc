@@ -3,7 +3,8 @@
 // with S defined there:
 //   W lanes; V (W doubles, GCC vector operators + − * / and unary −), M (mask), I (W int32);
 //   set1, load, gather(base, I), loadi, seti, iota (0, 1, …), gatheri(base, I), addi, storei, sqrt, le/ge/gt
-//   (ordered: false on NaN), mor, sel(m, a, b) = m ? a : b, bits(M) (lane l → bit l), store, compress(dst, I, bits)
+//   (ordered: false on NaN), mor, sel(m, a, b) = m ? a : b, bits(M) (lane l → bit l), store, scatter(base, I, V)
+//   (base[idx_l] = lane l; equal indices only with equal values), compress(dst, I, bits)
 //   (stores the lanes whose bit is set, in order, to dst, which has room for W; returns their number),
 //   store_lanes<R>(rows, out) (R = 2, 3 rows of W lanes → out[l][0..R) = lane l of each row: a transpose).
 // Nothing here may call a function with external linkage compiled for the baseline (Eigen, the standard library):
@@ -51,7 +52,7 @@ DEM_SIMD_INLINE void cross_force(const typename S::V* a, const typename S::V* b,
   }
 }
 
-// Per lane, a D-vector stored at src (16-byte aligned, from S::store_lanes): dst += src, dst −= src, dst = src;
+// Per lane, a D-vector stored at src (16-byte aligned, from S::store_lanes): dst += src, dst −= src;
 // as the scalar code does it per component (SSE2 pairs and a scalar)
 template <int R>
 DEM_SIMD_INLINE void add_to(double* dst, const double* src) {
@@ -63,10 +64,11 @@ DEM_SIMD_INLINE void sub_from(double* dst, const double* src) {
   _mm_storeu_pd(dst, _mm_sub_pd(_mm_loadu_pd(dst), _mm_load_pd(src)));
   if constexpr (R == 3) dst[2] -= src[2];
 }
-template <int R>
-DEM_SIMD_INLINE void copy_to(double* dst, const double* src) {
-  _mm_storeu_pd(dst, _mm_load_pd(src));
-  if constexpr (R == 3) dst[2] = src[2];
+
+// dst[0..3) += c · src[0..3) per component (the scalar code's torque T = c lever, then t += T)
+DEM_SIMD_INLINE void add_scaled3(double* dst, double c, const double* src) {
+  _mm_storeu_pd(dst, _mm_add_pd(_mm_loadu_pd(dst), _mm_mul_pd(_mm_set1_pd(c), _mm_load_pd(src))));
+  dst[2] += c * src[2];
 }
 
 template <int D>
@@ -128,12 +130,14 @@ DEM_SIMD_INLINE void run(const VerletPairArgs<D>& a) {
     for (int l = 0; l < W; ++l) list[n_touch + l] = list[n_touch - 1];  // in-bounds repeats, not added
   constexpr bool tangential = kTangential;
   const double k_n = a.k_n, k_t = a.k_t, mu = a.mu, dt = a.dt;
-  const double mu_kn = mu * a.law_k_n, kt2 = k_t * k_t;  // (law.mu · law.k_n, K_t · K_t: as the scalar code groups them)
+  // (law.mu · law.k_n, K_t · K_t, the cap's μK/K_t and 1/K_t: as the scalar code groups them)
+  const double mu_kn = mu * a.law_k_n, kt2 = k_t * k_t, cap_per_delta = mu * a.law_k_n / k_t, inv_kt = 1.0 / k_t;
   for (std::size_t q = 0; q < n_touch; q += W) {
     const I pp = S::loadi(list + q);
     const I ii = S::gatheri(ti, pp), jj = S::gatheri(tj, pp), kk = S::gatheri(tslot, pp);
     const I iD = times<D>(ii), jD = times<D>(jj);
-    V r[D], n_[D], vij[D], F[D], z[D], Ti[kS], Tj[kS];
+    V r[D], n_[D], vij[D], F[D], z[D], lever[kS];
+    alignas(64) double cib[W], cjb[W];  // the torque factors per lane
     for (int c = 0; c < D; ++c)
       r[c] = (S::gather(a.x + c, iD) - S::gather(a.x + c, jD)) + S::gather(tb.shift[c].data(), pp);
     const V r2 = dot<D>(r, r);
@@ -141,7 +145,8 @@ DEM_SIMD_INLINE void run(const VerletPairArgs<D>& a) {
     const V delta = S::gather(sigma, pp) - r_len;
     // slot_geometry()'s second test: δ ≤ 0 is out of contact (ζ zeroed below, nothing added)
     const unsigned b_out = S::bits(S::le(delta, zero));
-    for (int c = 0; c < D; ++c) n_[c] = r[c] / r_len;
+    const V inv_r = 1.0 / r_len;
+    for (int c = 0; c < D; ++c) n_[c] = r[c] * inv_r;
     for (int c = 0; c < D; ++c) vij[c] = S::gather(a.v + c, iD) - S::gather(a.v + c, jD);
     // E8, E9: f_n = (0 + Kδ) − c v_n (δ > 0, so 0 + Kδ = Kδ exactly)
     const V v_n = dot<D>(vij, n_);
@@ -153,28 +158,25 @@ DEM_SIMD_INLINE void run(const VerletPairArgs<D>& a) {
       V zt[D];
       const V zn = dot<D>(z, n_);
       for (int c = 0; c < D; ++c) zt[c] = z[c] - zn * n_[c];
-      const V a_i = S::gather(tb.a_i.data(), pp), a_j = S::gather(tb.a_j.data(), pp);
+      // the torque factors of E15 (SPEC: a_i/σ, a_j/σ, which also weight W) or the LAMMPS lever arms a_i, a_j
+      const V c_i = lammps ? S::gather(tb.a_i.data(), pp) : S::gather(tb.arm_i.data(), pp);
+      const V c_j = lammps ? S::gather(tb.a_j.data(), pp) : S::gather(tb.arm_j.data(), pp);
       V w_ij[kS];
-      if constexpr (lammps) {
-        const V inv_r = 1.0 / r_len;
-        for (int c = 0; c < kS; ++c)
-          w_ij[c] = (a_i * S::gather(a.w + c, iS) + a_j * S::gather(a.w + c, jS)) * inv_r;
-      } else {
-        const V s = S::gather(sigma, pp);
-        for (int c = 0; c < kS; ++c) w_ij[c] = (a_i * S::gather(a.w + c, iS) + a_j * S::gather(a.w + c, jS)) / s;
-      }
+      for (int c = 0; c < kS; ++c) w_ij[c] = c_i * S::gather(a.w + c, iS) + c_j * S::gather(a.w + c, jS);
+      if constexpr (lammps)
+        for (int c = 0; c < kS; ++c) w_ij[c] = w_ij[c] * inv_r;
       // E12: u = v_ij − v_n n − W × r − (ζ_t·v_ij/|r|) n; ζ ← ζ + dt u, projected ⟂ n
-      const V turn = dot<D>(zt, vij) / r_len;
+      const V turn = dot<D>(zt, vij) * inv_r;
       V wr[D];
       cross_spin<D>(w_ij, r, wr);
       for (int c = 0; c < D; ++c) z[c] = z[c] + dt * (((vij[c] - v_n * n_[c]) - wr[c]) - turn * n_[c]);
       const V zn2 = dot<D>(z, n_);
       for (int c = 0; c < D; ++c) z[c] = z[c] - zn2 * n_[c];
-      // E13a: clip to ρ = μKδ/K_t (LAMMPS: μ|F_n|/K_t); then E11 with the bound μKδ (LAMMPS: μ|F_n|)
+      // E13a: clip to ρ = (μK/K_t)δ (LAMMPS: μ|F_n|·(1/K_t)); then E11 with the bound μKδ (LAMMPS: μ|F_n|)
       V f_max;
       if constexpr (lammps) f_max = mu * S::sel(S::ge(f_n, zero), f_n, -f_n);
       else f_max = mu_kn * delta;
-      const V rho = lammps ? V(f_max / k_t) : V(mu_kn * delta / k_t);
+      const V rho = lammps ? V(f_max * inv_kt) : V(cap_per_delta * delta);
       // (the square roots and divisions of the clip and of the slip branch only when some lane takes them: the
       // divider is the kernel's bottleneck, and most contacts stick)
       const V zz = dot<D>(z, z);
@@ -193,45 +195,36 @@ DEM_SIMD_INLINE void run(const VerletPairArgs<D>& a) {
         for (int c = 0; c < D; ++c) ft[c] = S::sel(stick, ft[c], slip * z[c]);
       }
       for (int c = 0; c < D; ++c) F[c] = F[c] + ft[c];
-      // E15–E16
-      V lever[kS];
+      // E15–E16: T_i = c_i (F^t × r), T_j = c_j (F^t × r) (LAMMPS: (F^t × r)/|r|), the products per lane in C
       cross_force<D>(ft, r, lever);
-      if constexpr (lammps) {
-        const V inv_r = 1.0 / r_len;
+      if constexpr (lammps)
         for (int c = 0; c < kS; ++c) lever[c] = lever[c] * inv_r;
-        for (int c = 0; c < kS; ++c) Ti[c] = a_i * lever[c], Tj[c] = a_j * lever[c];
-      } else {
-        const V arm_i = S::gather(tb.arm_i.data(), pp), arm_j = S::gather(tb.arm_j.data(), pp);
-        for (int c = 0; c < kS; ++c) Ti[c] = arm_i * lever[c], Tj[c] = arm_j * lever[c];
-      }
+      S::store(cib, c_i), S::store(cjb, c_j);
+      // ζ written back; zero for a lane out of contact after all (E14)
+      const M out = S::le(delta, zero);
+      for (int c = 0; c < D; ++c) S::scatter(a.zeta + c, kD, S::sel(out, zero, z[c]));
     } else {
-      for (int c = 0; c < kS; ++c) Ti[c] = zero, Tj[c] = zero;
+      for (int c = 0; c < kS; ++c) lever[c] = zero;  // (t += 0 · 0, as the scalar code adds its zero torques)
+      S::store(cib, zero), S::store(cjb, zero);
     }
     // C. the lanes in slot order: each lane's vectors side by side (S::store_lanes), added per grain
-    alignas(64) double fb[W][4], zb[W][4], tib[kS == 3 ? W : 1][4], tjb[kS == 3 ? W : 1][4];
-    alignas(64) double tib1[W], tjb1[W];  // 2D: the torque (one component) per lane
+    alignas(64) double fb[W][4], lb[kS == 3 ? W : 1][4];
+    alignas(64) double lb1[W];  // 2D: the lever (one component) per lane
     alignas(64) std::int32_t ib[W], jb[W], kb[W];
     S::template store_lanes<D>(F, fb);
-    if constexpr (tangential) S::template store_lanes<D>(z, zb);
-    if constexpr (kS == 3) S::template store_lanes<3>(Ti, tib), S::template store_lanes<3>(Tj, tjb);
-    else S::store(tib1, Ti[0]), S::store(tjb1, Tj[0]);
+    if constexpr (kS == 3) S::template store_lanes<3>(lever, lb);
+    else S::store(lb1, lever[0]);
     S::storei(ib, ii), S::storei(jb, jj), S::storei(kb, kk);
     const int lanes = n_touch - q >= static_cast<std::size_t>(W) ? W : static_cast<int>(n_touch - q);
     for (int l = 0; l < lanes; ++l) {
       const std::int32_t k = kb[l];
-      if (b_out >> l & 1u) {  // (rare) separated after all: E14
-        for (int c = 0; c < D; ++c) a.zeta[D * static_cast<std::ptrdiff_t>(k) + c] = 0.0;
-        continue;
-      }
+      if (b_out >> l & 1u) continue;  // (rare) separated after all: nothing added (ζ zeroed above, E14)
       while (other != others_end && other->slot < k) add_other<D>(*other++, f, t);
       const std::ptrdiff_t i = ib[l], j = jb[l];
-      if constexpr (tangential) copy_to<D>(a.zeta + D * static_cast<std::ptrdiff_t>(k), zb[l]);
       add_to<D>(f + D * i, fb[l]);
-      if constexpr (kS == 3) add_to<3>(t + 3 * i, tib[l]);
-      else t[i] += tib1[l];
       sub_from<D>(f + D * j, fb[l]);
-      if constexpr (kS == 3) add_to<3>(t + 3 * j, tjb[l]);
-      else t[j] += tjb1[l];
+      if constexpr (kS == 3) add_scaled3(t + 3 * i, cib[l], lb[l]), add_scaled3(t + 3 * j, cjb[l], lb[l]);
+      else t[i] += cib[l] * lb1[l], t[j] += cjb[l] * lb1[l];
     }
   }
   while (other != others_end) add_other<D>(*other++, f, t);
