@@ -32,6 +32,17 @@ void PairTable<D>::pad() {
   n = n_pairs;
 }
 
+template <int D>
+void TouchingPairs<D>::reset(std::size_t capacity) {
+  for (auto* a : {&entry, &slot, &i, &j}) a->assign(capacity, 0);
+  for (auto* a : {&sigma, &dashpot, &c_i, &c_j}) a->assign(capacity, 0.0);
+  for (auto& a : shift) a.assign(capacity, 0.0);
+  n = 0;
+  convention = -1;
+}
+
+template struct TouchingPairs<2>;
+template struct TouchingPairs<3>;
 template struct PairTable<2>;
 template struct PairTable<3>;
 

@@ -12,7 +12,8 @@
 // Three passes over the pair table (the pair slots in slot order, structure of arrays, built at every rebuild):
 //   A. the contact test on |r|² and δ for every pair (the squared distance and the data it reads contiguous);
 //      ζ of the separated pairs is zeroed (E14), the in-contact ones listed;
-//   B. the kernel for the listed pairs, W at a time (gathers), ζ written back;
+//   B. the kernel for the listed pairs, W at a time (their table data from TouchingPairs, the grains' by
+//      gathers), ζ written back;
 //   C. (fused with B) the forces and torques added per grain in slot order.
 #pragma once
 
@@ -41,6 +42,20 @@ struct PairTable {
   void pad();  ///< after the last add(): the kPad padding entries
 };
 
+/// The in-contact pairs of the last Verlet pass (pass A's list of table entries) with what pass B reads of the
+/// pair table copied contiguous, so that pass B loads where it would gather. The kernel refills it only when the
+/// list changes (contacts formed or broke) or after reset(); it allocates nothing: reset() gives every array room
+/// for the table's size + kPad entries.
+template <int D>
+struct TouchingPairs {
+  std::vector<std::int32_t> entry, slot, i, j;       ///< table entry, its slot and state indices
+  std::vector<double> shift[D], sigma, dashpot;      ///< as in the table
+  std::vector<double> c_i, c_j;                      ///< torque factors: a/σ (SPEC forms) or the arms a (LAMMPS)
+  std::size_t n = 0;                                 ///< entries held (a last partial group repeated after them)
+  int convention = -1;                               ///< whose c_i, c_j are held; −1: nothing (after reset())
+  void reset(std::size_t capacity);
+};
+
 /// The scalar code's result for a slot that is not a pair of mobile grains, in contact: added into the grains
 /// at its place in slot order.
 template <int D>
@@ -60,6 +75,7 @@ struct VerletPairArgs {
   double k_n = 1, dt = 0;                                  ///< K (E8), the step
   double law_k_n = 1, k_t = 1, mu = 0;                     ///< the grain law's K, K_t, μ (E11, E13)
   std::int32_t* scratch = nullptr;                         ///< 2·(table size + kPad) entries
+  TouchingPairs<D>* touching = nullptr;                    ///< reset() at every rebuild
   const OtherSlotResult<D>* others = nullptr;              ///< in slot order
   std::size_t n_others = 0;
 };

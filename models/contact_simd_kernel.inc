@@ -2,13 +2,14 @@
 // contact_simd_avx2.cpp and contact_simd_avx512.cpp after their `#pragma GCC target`, inside an anonymous namespace,
 // with S defined there:
 //   W lanes; V (W doubles, GCC vector operators + − * / and unary −), M (mask), I (W int32);
-//   set1, load, gather(base, I), loadi, seti, iota (0, 1, …), gatheri(base, I), addi, storei, sqrt, le/ge/gt
+//   set1, load, gather(base, I), loadi, seti, iota (0, 1, …), addi, storei, sqrt, le/ge/gt
 //   (ordered: false on NaN), mor, sel(m, a, b) = m ? a : b, bits(M) (lane l → bit l), store, scatter(base, I, V)
 //   (base[idx_l] = lane l; equal indices only with equal values), compress(dst, I, bits)
 //   (stores the lanes whose bit is set, in order, to dst, which has room for W; returns their number),
 //   store_lanes<R>(rows, out) (R = 2, 3 rows of W lanes → out[l][0..R) = lane l of each row: a transpose).
 // Nothing here may call a function with external linkage compiled for the baseline (Eigen, the standard library):
-// it would be compiled with this file's instruction set (an ODR hazard). Only intrinsics and builtins.
+// it would be compiled with this file's instruction set (an ODR hazard). Only intrinsics and builtins (libc's
+// memcmp, which is not compiled here, is fine).
 //
 // Every floating-point operation is the scalar kernel's (contact_kernel.hpp: slot_geometry, slot_forces with
 // kVerlet, kUsual, a pair of mobile grains; contact_laws.hpp: truncate, force, force_bounded), in its order:
@@ -132,17 +133,34 @@ DEM_SIMD_INLINE void run(const VerletPairArgs<D>& a) {
   const double k_n = a.k_n, k_t = a.k_t, mu = a.mu, dt = a.dt;
   // (law.mu · law.k_n, K_t · K_t, the cap's μK/K_t and 1/K_t: as the scalar code groups them)
   const double mu_kn = mu * a.law_k_n, kt2 = k_t * k_t, cap_per_delta = mu * a.law_k_n / k_t, inv_kt = 1.0 / k_t;
+  // the listed pairs' table data, contiguous: copied again only when the list has changed since the last pass
+  TouchingPairs<D>& tp = *a.touching;
+  const std::size_t n_listed = n_touch > 0 ? n_touch + W : 0;  // (with the repeats)
+  // (libc's memcmp: an external function, not compiled here)
+  const bool same = tp.convention == kConvention && tp.n == n_listed &&
+                    __builtin_memcmp(tp.entry.data(), list, n_listed * sizeof(std::int32_t)) == 0;
+  if (!same) {
+    const double *const c_i = lammps ? tb.a_i.data() : tb.arm_i.data(), *const c_j = lammps ? tb.a_j.data() : tb.arm_j.data();
+    for (std::size_t q = 0; q < n_listed; ++q) {
+      const std::int32_t p = list[q];
+      tp.entry.data()[q] = p, tp.slot.data()[q] = tslot[p], tp.i.data()[q] = ti[p], tp.j.data()[q] = tj[p];
+      for (int c = 0; c < D; ++c) tp.shift[c].data()[q] = tb.shift[c].data()[p];
+      tp.sigma.data()[q] = sigma[p], tp.dashpot.data()[q] = tb.dashpot.data()[p];
+      tp.c_i.data()[q] = c_i[p], tp.c_j.data()[q] = c_j[p];
+    }
+    tp.n = n_listed;
+    tp.convention = kConvention;
+  }
   for (std::size_t q = 0; q < n_touch; q += W) {
-    const I pp = S::loadi(list + q);
-    const I ii = S::gatheri(ti, pp), jj = S::gatheri(tj, pp), kk = S::gatheri(tslot, pp);
+    const I ii = S::loadi(tp.i.data() + q), jj = S::loadi(tp.j.data() + q), kk = S::loadi(tp.slot.data() + q);
     const I iD = times<D>(ii), jD = times<D>(jj);
     V r[D], n_[D], vij[D], F[D], z[D], lever[kS];
     alignas(64) double cib[W], cjb[W];  // the torque factors per lane
     for (int c = 0; c < D; ++c)
-      r[c] = (S::gather(a.x + c, iD) - S::gather(a.x + c, jD)) + S::gather(tb.shift[c].data(), pp);
+      r[c] = (S::gather(a.x + c, iD) - S::gather(a.x + c, jD)) + S::load(tp.shift[c].data() + q);
     const V r2 = dot<D>(r, r);
     const V r_len = S::sqrt(r2);
-    const V delta = S::gather(sigma, pp) - r_len;
+    const V delta = S::load(tp.sigma.data() + q) - r_len;
     // slot_geometry()'s second test: δ ≤ 0 is out of contact (ζ zeroed below, nothing added)
     const unsigned b_out = S::bits(S::le(delta, zero));
     const V inv_r = 1.0 / r_len;
@@ -150,7 +168,7 @@ DEM_SIMD_INLINE void run(const VerletPairArgs<D>& a) {
     for (int c = 0; c < D; ++c) vij[c] = S::gather(a.v + c, iD) - S::gather(a.v + c, jD);
     // E8, E9: f_n = (0 + Kδ) − c v_n (δ > 0, so 0 + Kδ = Kδ exactly)
     const V v_n = dot<D>(vij, n_);
-    const V f_n = k_n * delta + (-S::gather(tb.dashpot.data(), pp)) * v_n;
+    const V f_n = k_n * delta + (-S::load(tp.dashpot.data() + q)) * v_n;
     for (int c = 0; c < D; ++c) F[c] = f_n * n_[c];
     if constexpr (tangential) {
       const I kD = times<D>(kk), iS = times<kS>(ii), jS = times<kS>(jj);
@@ -159,8 +177,7 @@ DEM_SIMD_INLINE void run(const VerletPairArgs<D>& a) {
       const V zn = dot<D>(z, n_);
       for (int c = 0; c < D; ++c) zt[c] = z[c] - zn * n_[c];
       // the torque factors of E15 (SPEC: a_i/σ, a_j/σ, which also weight W) or the LAMMPS lever arms a_i, a_j
-      const V c_i = lammps ? S::gather(tb.a_i.data(), pp) : S::gather(tb.arm_i.data(), pp);
-      const V c_j = lammps ? S::gather(tb.a_j.data(), pp) : S::gather(tb.arm_j.data(), pp);
+      const V c_i = S::load(tp.c_i.data() + q), c_j = S::load(tp.c_j.data() + q);
       V w_ij[kS];
       for (int c = 0; c < kS; ++c) w_ij[c] = c_i * S::gather(a.w + c, iS) + c_j * S::gather(a.w + c, jS);
       if constexpr (lammps)

@@ -57,6 +57,7 @@ int DemSystem<D>::contact_pass(double t, const double* y, double* ydot, TermMask
       a.k_n = ctx.k_n, a.dt = dt;
       a.law_k_n = grain_law_.k_n, a.k_t = grain_law_.k_t, a.mu = grain_law_.mu;
       a.scratch = pair_scratch_.data();
+      a.touching = &touching_pairs_;
       a.others = other_results_.data(), a.n_others = other_results_.size();
       if (ctx.lammps) models::simd::verlet_pairs<D, 1>(a);
       else models::simd::verlet_pairs<D, 0>(a);

@@ -154,6 +154,7 @@ void DemSystem<D>::build_slots(const Eigen::MatrixXd& x_all) {
   }
   pair_table_.pad();
   pair_scratch_.assign(2 * (pair_table_.size() + models::simd::PairTable<D>::kPad), 0);
+  touching_pairs_.reset(pair_table_.size() + models::simd::PairTable<D>::kPad);
   other_results_.reserve(pair_table_.others.size());
 
   layout_ = StateLayout::make(D, static_cast<Eigen::Index>(mobile_grain_.size()),

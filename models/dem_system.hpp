@@ -173,6 +173,7 @@ class DemSystem final : public DemModel, public SecondOrderSystem {
   std::vector<double> phi_;                   ///< φ_i per mobile grain
   std::vector<double> scratch_;               ///< ydot for at_rest()/diagnostics
   std::vector<std::int32_t> pair_scratch_;    ///< the vector kernel's lists (contact_simd.hpp)
+  models::simd::TouchingPairs<D> touching_pairs_;  ///< its in-contact pairs' table data, contiguous
   std::vector<models::simd::OtherSlotResult<D>> other_results_;  ///< its other slots' results
   /// One per mask asked for, dropped when topology_version_ changes. Held by pointer so that a pattern reference
   /// handed out stays valid until the next rebuild, whatever other masks are asked for meanwhile.
