@@ -222,18 +222,21 @@ DEM_ALWAYS_INLINE void slot_forces(const ContactSlot<D>& s, const ContactContext
     out.swept = lammps ? law.sweep_bounded(zeta_t, T(f_max / law.k_t), T(f_max_rate / law.k_t), u)
                          : law.sweep(zeta_t, delta, v_n, u);
   }
+  bool clipped = false;
   if constexpr (kVerlet) {
     zeta += dt * u;
     zeta -= zeta.dot(n) * n;
-    if (e13a) {  // E13a
-      if (lammps) law.truncate_to(value_of(f_max) * (1.0 / law.k_t), zeta);
-      else law.truncate(g.delta_value, zeta);
-    }
+    if (e13a)  // E13a
+      clipped = lammps ? law.truncate_to(value_of(f_max) * (1.0 / law.k_t), zeta) : law.truncate(g.delta_value, zeta);
     zeta_t = zeta;
   } else {
     out.zeta_rate = u;
   }
-  const Vec f_t = lammps ? law.force_bounded(zeta_t, f_max, &out.slip) : law.force(zeta_t, delta, &out.slip);
+  // E11. After the E13a clip K_t|ζ| ≤ K_t ρ = F_max, so E11's stick branch −K_t ζ holds (its slip branch −F_max ζ̂
+  // equals it at |ζ| = ρ): no Coulomb test, and "slip" is the clip
+  Vec f_t;
+  if (kVerlet && e13a) f_t = -law.k_t * zeta_t, out.slip = clipped;
+  else f_t = lammps ? law.force_bounded(zeta_t, f_max, &out.slip) : law.force(zeta_t, delta, &out.slip);
   out.force += f_t;
   // E15–E16: T = (a/σ_ij) F^t × r_ij on both grains (for the plate, a_i F^t × ẑ); LAMMPS convention (iii):
   // T = (a/|r|) F^t × r_ij = a F^t × n

@@ -93,12 +93,14 @@ struct TangentialCundallStrack {
     return true;
   }
 
-  /// E13a: clip the stored elongation to the cap after a step.
-  void truncate(double delta, Vec& zeta) const { truncate_to(cap(delta), zeta); }
+  /// E13a: clip the stored elongation to the cap after a step. Returns whether it clipped.
+  bool truncate(double delta, Vec& zeta) const { return truncate_to(cap(delta), zeta); }
   /// E13a with the cap ρ given.
-  static void truncate_to(double rho, Vec& zeta) {
+  static bool truncate_to(double rho, Vec& zeta) {
     const double z2 = zeta.squaredNorm();
-    if (z2 > rho * rho) zeta *= rho / std::sqrt(z2);
+    if (!(z2 > rho * rho)) return false;
+    zeta *= rho / std::sqrt(z2);
+    return true;
   }
 };
 

@@ -48,6 +48,9 @@ struct S {
     return _mm256_mask_i32gather_pd(_mm256_setzero_pd(), base, idx, all, 8);
   }
   static DEM_SIMD_INLINE I loadi(const std::int32_t* p) { return _mm_loadu_si128(reinterpret_cast<const __m128i*>(p)); }
+  static DEM_SIMD_INLINE I gatheri(const std::int32_t* base, I idx) {
+    return _mm_mask_i32gather_epi32(_mm_setzero_si128(), reinterpret_cast<const int*>(base), idx, _mm_set1_epi32(-1), 4);
+  }
   static DEM_SIMD_INLINE I addi(I a, I b) { return _mm_add_epi32(a, b); }
   static DEM_SIMD_INLINE I seti(std::int32_t a) { return _mm_set1_epi32(a); }
   static DEM_SIMD_INLINE I iota() { return _mm_setr_epi32(0, 1, 2, 3); }

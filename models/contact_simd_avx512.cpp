@@ -28,6 +28,9 @@ struct S {
     return _mm512_mask_i32gather_pd(_mm512_setzero_pd(), 0xFF, idx, base, 8);
   }
   static DEM_SIMD_INLINE I loadi(const std::int32_t* p) { return _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p)); }
+  static DEM_SIMD_INLINE I gatheri(const std::int32_t* base, I idx) {
+    return _mm256_mmask_i32gather_epi32(_mm256_setzero_si256(), 0xFF, idx, base, 4);
+  }
   static DEM_SIMD_INLINE I addi(I a, I b) { return _mm256_add_epi32(a, b); }
   static DEM_SIMD_INLINE I seti(std::int32_t a) { return _mm256_set1_epi32(a); }
   static DEM_SIMD_INLINE I iota() { return _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7); }

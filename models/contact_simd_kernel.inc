@@ -2,7 +2,7 @@
 // contact_simd_avx2.cpp and contact_simd_avx512.cpp after their `#pragma GCC target`, inside an anonymous namespace,
 // with S defined there:
 //   W lanes; V (W doubles, GCC vector operators + − * / and unary −), M (mask), I (W int32);
-//   set1, load, gather(base, I), loadi, seti, iota (0, 1, …), addi, storei, sqrt, le/ge/gt
+//   set1, load, gather(base, I), loadi, seti, iota (0, 1, …), gatheri(base, I), addi, storei, sqrt, le/ge/gt
 //   (ordered: false on NaN), mor, sel(m, a, b) = m ? a : b, bits(M) (lane l → bit l), store, scatter(base, I, V)
 //   (base[idx_l] = lane l; equal indices only with equal values), compress(dst, I, bits)
 //   (stores the lanes whose bit is set, in order, to dst, which has room for W; returns their number),
@@ -131,22 +131,24 @@ DEM_SIMD_INLINE void run(const VerletPairArgs<D>& a) {
     for (int l = 0; l < W; ++l) list[n_touch + l] = list[n_touch - 1];  // in-bounds repeats, not added
   constexpr bool tangential = kTangential;
   const double k_n = a.k_n, k_t = a.k_t, mu = a.mu, dt = a.dt;
-  // (law.mu · law.k_n, K_t · K_t, the cap's μK/K_t and 1/K_t: as the scalar code groups them)
-  const double mu_kn = mu * a.law_k_n, kt2 = k_t * k_t, cap_per_delta = mu * a.law_k_n / k_t, inv_kt = 1.0 / k_t;
+  // (the cap's μK/K_t and 1/K_t: as the scalar code groups them)
+  const double cap_per_delta = mu * a.law_k_n / k_t, inv_kt = 1.0 / k_t;
   // the listed pairs' table data, contiguous: copied again only when the list has changed since the last pass
   TouchingPairs<D>& tp = *a.touching;
-  const std::size_t n_listed = n_touch > 0 ? n_touch + W : 0;  // (with the repeats)
+  const std::size_t n_listed = (n_touch + W - 1) / W * W;  // whole groups (the last one with repeats)
   // (libc's memcmp: an external function, not compiled here)
   const bool same = tp.convention == kConvention && tp.n == n_listed &&
                     __builtin_memcmp(tp.entry.data(), list, n_listed * sizeof(std::int32_t)) == 0;
   if (!same) {
     const double *const c_i = lammps ? tb.a_i.data() : tb.arm_i.data(), *const c_j = lammps ? tb.a_j.data() : tb.arm_j.data();
-    for (std::size_t q = 0; q < n_listed; ++q) {
-      const std::int32_t p = list[q];
-      tp.entry.data()[q] = p, tp.slot.data()[q] = tslot[p], tp.i.data()[q] = ti[p], tp.j.data()[q] = tj[p];
-      for (int c = 0; c < D; ++c) tp.shift[c].data()[q] = tb.shift[c].data()[p];
-      tp.sigma.data()[q] = sigma[p], tp.dashpot.data()[q] = tb.dashpot.data()[p];
-      tp.c_i.data()[q] = c_i[p], tp.c_j.data()[q] = c_j[p];
+    for (std::size_t q = 0; q < n_listed; q += W) {
+      const I pp = S::loadi(list + q);
+      S::storei(tp.entry.data() + q, pp);
+      S::storei(tp.slot.data() + q, S::gatheri(tslot, pp));
+      S::storei(tp.i.data() + q, S::gatheri(ti, pp)), S::storei(tp.j.data() + q, S::gatheri(tj, pp));
+      for (int c = 0; c < D; ++c) S::store(tp.shift[c].data() + q, S::gather(tb.shift[c].data(), pp));
+      S::store(tp.sigma.data() + q, S::gather(sigma, pp)), S::store(tp.dashpot.data() + q, S::gather(tb.dashpot.data(), pp));
+      S::store(tp.c_i.data() + q, S::gather(c_i, pp)), S::store(tp.c_j.data() + q, S::gather(c_j, pp));
     }
     tp.n = n_listed;
     tp.convention = kConvention;
@@ -189,28 +191,20 @@ DEM_SIMD_INLINE void run(const VerletPairArgs<D>& a) {
       for (int c = 0; c < D; ++c) z[c] = z[c] + dt * (((vij[c] - v_n * n_[c]) - wr[c]) - turn * n_[c]);
       const V zn2 = dot<D>(z, n_);
       for (int c = 0; c < D; ++c) z[c] = z[c] - zn2 * n_[c];
-      // E13a: clip to ρ = (μK/K_t)δ (LAMMPS: μ|F_n|·(1/K_t)); then E11 with the bound μKδ (LAMMPS: μ|F_n|)
-      V f_max;
-      if constexpr (lammps) f_max = mu * S::sel(S::ge(f_n, zero), f_n, -f_n);
-      else f_max = mu_kn * delta;
-      const V rho = lammps ? V(f_max * inv_kt) : V(cap_per_delta * delta);
-      // (the square roots and divisions of the clip and of the slip branch only when some lane takes them: the
-      // divider is the kernel's bottleneck, and most contacts stick)
+      // E13a: clip to ρ = (μK/K_t)δ (LAMMPS: μ|F_n|·(1/K_t)), then E11
+      V rho;
+      if constexpr (lammps) rho = (mu * S::sel(S::ge(f_n, zero), f_n, -f_n)) * inv_kt;  // F_max = μ|F_n|
+      else rho = cap_per_delta * delta;
+      // (the clip's square root and division only when some lane takes it: most contacts stick)
       const V zz = dot<D>(z, z);
       const M clip = S::gt(zz, rho * rho);
-      V zz2 = zz;
       if (S::bits(clip) != 0) {
         const V scale = rho / S::sqrt(zz);
         for (int c = 0; c < D; ++c) z[c] = S::sel(clip, z[c] * scale, z[c]);
-        zz2 = dot<D>(z, z);
       }
-      const M stick = S::le(kt2 * zz2, f_max * f_max);
+      // E11 after the clip: −K_t ζ (contact_kernel.hpp)
       V ft[D];
       for (int c = 0; c < D; ++c) ft[c] = -k_t * z[c];
-      if (S::bits(stick) != (1u << W) - 1) {
-        const V slip = -(f_max / S::sqrt(zz2));
-        for (int c = 0; c < D; ++c) ft[c] = S::sel(stick, ft[c], slip * z[c]);
-      }
       for (int c = 0; c < D; ++c) F[c] = F[c] + ft[c];
       // E15–E16: T_i = c_i (F^t × r), T_j = c_j (F^t × r) (LAMMPS: (F^t × r)/|r|), the products per lane in C
       cross_force<D>(ft, r, lever);
