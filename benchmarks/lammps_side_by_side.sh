@@ -16,8 +16,8 @@
 # the bed's many contacts. Everything printed is also written to outdir/side_by_side.txt.
 #
 # Usage: benchmarks/lammps_side_by_side.sh [build] [outdir] [steps] [repeats]
-#   defaults: build, runs/lammps, 20000, 5. Beds: $BED_2D, $BED_3D (default /work/main/runs/rest/unvibrated_{2,3}d.h5,
-#   copied into outdir; never modified). Python with h5py: $PYTHON (default /usr/bin/python3).
+#   defaults: build, runs/lammps, 20000, 5. Beds: $BED_2D, $BED_3D (default data/beds/settled_{2,3}d.h5, the
+#   settled beds of time_to_rest.sh: 2D at t = 1e6, 3D at S(1e-10), t = 729150; copied into outdir; never modified). Python with h5py: $PYTHON (default /usr/bin/python3).
 # Do not time on a machine that is building: the medians of alternated runs are only as good as the machine.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -26,8 +26,8 @@ out=${2:-runs/lammps}
 steps=${3:-20000}
 repeats=${4:-5}
 py=${PYTHON:-/usr/bin/python3}
-bed2=${BED_2D:-/work/main/runs/rest/unvibrated_2d.h5}
-bed3=${BED_3D:-/work/main/runs/rest/unvibrated_3d.h5}
+bed2=${BED_2D:-data/beds/settled_2d.h5}
+bed3=${BED_3D:-data/beds/settled_3d.h5}
 export OMP_NUM_THREADS=1
 
 if ! command -v lmp > /dev/null; then
