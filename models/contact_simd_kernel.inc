@@ -53,13 +53,8 @@ DEM_SIMD_INLINE void cross_force(const typename S::V* a, const typename S::V* b,
   }
 }
 
-// Per lane, a D-vector stored at src (16-byte aligned, from S::store_lanes): dst += src, dst −= src;
+// Per lane, a D-vector stored at src (16-byte aligned, from S::store_lanes): dst −= src;
 // as the scalar code does it per component (SSE2 pairs and a scalar)
-template <int R>
-DEM_SIMD_INLINE void add_to(double* dst, const double* src) {
-  _mm_storeu_pd(dst, _mm_add_pd(_mm_loadu_pd(dst), _mm_load_pd(src)));
-  if constexpr (R == 3) dst[2] += src[2];
-}
 template <int R>
 DEM_SIMD_INLINE void sub_from(double* dst, const double* src) {
   _mm_storeu_pd(dst, _mm_sub_pd(_mm_loadu_pd(dst), _mm_load_pd(src)));
@@ -71,6 +66,34 @@ DEM_SIMD_INLINE void add_scaled3(double* dst, double c, const double* src) {
   _mm_storeu_pd(dst, _mm_add_pd(_mm_loadu_pd(dst), _mm_mul_pd(_mm_set1_pd(c), _mm_load_pd(src))));
   dst[2] += c * src[2];
 }
+
+/// Pass C's running force and torque of one grain, in registers: the same additions, in the same order, as
+/// f += F and add_scaled3() (2D: t += c·lever) into memory, which load() and store() begin and end.
+template <int D>
+struct Running {
+  __m128d f01 = _mm_setzero_pd(), t01 = _mm_setzero_pd();  // f[0..2); 3D: t[0..2)
+  double f2 = 0.0, t2 = 0.0;                                 // 3D: f[2], t[2]; 2D: t2 is the torque
+  DEM_SIMD_INLINE void load(const double* f, const double* t) {
+    f01 = _mm_loadu_pd(f);
+    if constexpr (D == 3) f2 = f[2], t01 = _mm_loadu_pd(t), t2 = t[2];
+    else t2 = t[0];
+  }
+  DEM_SIMD_INLINE void store(double* f, double* t) const {
+    _mm_storeu_pd(f, f01);
+    if constexpr (D == 3) f[2] = f2, _mm_storeu_pd(t, t01), t[2] = t2;
+    else t[0] = t2;
+  }
+  DEM_SIMD_INLINE void add(const double* force, double c, const double* lever) {  // lever: 3D a row, 2D a value
+    f01 = _mm_add_pd(f01, _mm_load_pd(force));
+    if constexpr (D == 3) {
+      f2 += force[2];
+      t01 = _mm_add_pd(t01, _mm_mul_pd(_mm_set1_pd(c), _mm_load_pd(lever)));
+      t2 += c * lever[2];
+    } else {
+      t2 += c * lever[0];
+    }
+  }
+};
 
 template <int D>
 DEM_SIMD_INLINE void add_other(const OtherSlotResult<D>& o, double* f, double* t) {
@@ -125,6 +148,14 @@ DEM_SIMD_INLINE void run(const VerletPairArgs<D>& a) {
 
   // B and C: the kernel on W listed pairs at a time; forces added in slot order, the other slots' merged in
   double *const f = a.f, *const t = a.t;
+  // the slots are sorted by their first grain, so a grain's contributions as i come in a run: summed in registers
+  // (Running), stored when the run ends or before another slot's result is added (it may touch the same grain)
+  Running<D> run_i;
+  std::ptrdiff_t run_grain = -1;
+  auto end_run = [&]() __attribute__((always_inline)) {
+    if (run_grain >= 0) run_i.store(f + D * run_grain, t + kS * run_grain);
+    run_grain = -1;
+  };
   const OtherSlotResult<D>* other = a.others;
   const OtherSlotResult<D>* const others_end = a.others + a.n_others;
   if (n_touch > 0)
@@ -230,14 +261,20 @@ DEM_SIMD_INLINE void run(const VerletPairArgs<D>& a) {
     for (int l = 0; l < lanes; ++l) {
       const std::int32_t k = kb[l];
       if (b_out >> l & 1u) continue;  // (rare) separated after all: nothing added (ζ zeroed above, E14)
-      while (other != others_end && other->slot < k) add_other<D>(*other++, f, t);
-      const std::ptrdiff_t i = ib[l], j = jb[l];
-      add_to<D>(f + D * i, fb[l]);
+      if (other != others_end && other->slot < k) {
+        end_run();
+        while (other != others_end && other->slot < k) add_other<D>(*other++, f, t);
+      }
+      const std::ptrdiff_t i = ib[l], j = jb[l];  // (j ≠ i: the run's grain is never touched through j)
+      if (i != run_grain) end_run(), run_i.load(f + D * i, t + kS * i), run_grain = i;
+      if constexpr (kS == 3) run_i.add(fb[l], cib[l], lb[l]);
+      else run_i.add(fb[l], cib[l], lb1 + l);
       sub_from<D>(f + D * j, fb[l]);
-      if constexpr (kS == 3) add_scaled3(t + 3 * i, cib[l], lb[l]), add_scaled3(t + 3 * j, cjb[l], lb[l]);
-      else t[i] += cib[l] * lb1[l], t[j] += cjb[l] * lb1[l];
+      if constexpr (kS == 3) add_scaled3(t + 3 * j, cjb[l], lb[l]);
+      else t[j] += cjb[l] * lb1[l];
     }
   }
+  end_run();
   while (other != others_end) add_other<D>(*other++, f, t);
 }
 
