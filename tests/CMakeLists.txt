@@ -39,3 +39,8 @@ endforeach()
 # ~30 s (mostly the full KLU and the tight reference on the 3D compressed pile); `ctest -LE slow` skips them
 # (.ci/sanitize with DEM_SANITIZE_FAST=1).
 set_property(TEST test_arkode_dem test_reduced_klu APPEND PROPERTY LABELS slow)
+# ctest -j starts the costliest tests first (without timings of an earlier run, as on a fresh clone, it would start
+# them in number order and the longest, test_reduced_klu, ~6 min under the sanitizers, would run last and alone)
+set_tests_properties(test_reduced_klu PROPERTIES COST 1000)
+set_tests_properties(test_arkode_dem PROPERTIES COST 500)
+set_tests_properties(test_check_interval PROPERTIES COST 200)
