@@ -37,10 +37,12 @@ struct TangentialCundallStrack {
   double k_n = 1.0;      ///< K (the cap uses the spring part Kδ only, SPEC E11)
   double mu = 0.0;
 
+  /// dρ/dδ = μK/K_t: the cap is ρ = (μK/K_t)δ and its rate ρ̇ = −(μK/K_t) v_n (E13)
+  double cap_slope() const { return mu * k_n / k_t; }
   /// Coulomb cap on |ζ|: ρ = μKδ/K_t (E13). T is double or an Eigen::AutoDiffScalar (contact_kernel.hpp).
   template <class T>
   T cap(const T& delta) const {
-    return T((mu * k_n / k_t) * delta);
+    return T(cap_slope() * delta);
   }
 
   /// E11: F^t = −K_t ζ_t if K_t|ζ_t| ≤ μKδ, else −μKδ ζ̂_t. zeta_t must already be ⟂ n. The branch is chosen
@@ -73,7 +75,7 @@ struct TangentialCundallStrack {
   bool sweep(const V& zeta_t, const typename V::Scalar& delta, const typename V::Scalar& v_n, V& u) const {
     using T = typename V::Scalar;
     const T rho = cap(delta);
-    const T rho_dot = -(mu * k_n / k_t) * v_n;
+    const T rho_dot = -cap_slope() * v_n;
     return sweep_bounded(zeta_t, rho, rho_dot, u);
   }
 

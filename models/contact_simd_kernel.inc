@@ -61,10 +61,16 @@ DEM_SIMD_INLINE void sub_from(double* dst, const double* src) {
   if constexpr (R == 3) dst[2] -= src[2];
 }
 
-// dst[0..3) += c · src[0..3) per component (the scalar code's torque T = c lever, then t += T)
+// (acc01, acc2) += c · src[0..3) per component (the scalar code's torque T = c lever, then t += T), in registers
+DEM_SIMD_INLINE void add_scaled3(__m128d& acc01, double& acc2, double c, const double* src) {
+  acc01 = _mm_add_pd(acc01, _mm_mul_pd(_mm_set1_pd(c), _mm_load_pd(src)));
+  acc2 += c * src[2];
+}
+// the same into dst[0..3)
 DEM_SIMD_INLINE void add_scaled3(double* dst, double c, const double* src) {
-  _mm_storeu_pd(dst, _mm_add_pd(_mm_loadu_pd(dst), _mm_mul_pd(_mm_set1_pd(c), _mm_load_pd(src))));
-  dst[2] += c * src[2];
+  __m128d acc01 = _mm_loadu_pd(dst);
+  add_scaled3(acc01, dst[2], c, src);
+  _mm_storeu_pd(dst, acc01);
 }
 
 /// Pass C's running force and torque of one grain, in registers: the same additions, in the same order, as
@@ -85,13 +91,8 @@ struct Running {
   }
   DEM_SIMD_INLINE void add(const double* force, double c, const double* lever) {  // lever: 3D a row, 2D a value
     f01 = _mm_add_pd(f01, _mm_load_pd(force));
-    if constexpr (D == 3) {
-      f2 += force[2];
-      t01 = _mm_add_pd(t01, _mm_mul_pd(_mm_set1_pd(c), _mm_load_pd(lever)));
-      t2 += c * lever[2];
-    } else {
-      t2 += c * lever[0];
-    }
+    if constexpr (D == 3) f2 += force[2], add_scaled3(t01, t2, c, lever);
+    else t2 += c * lever[0];
   }
 };
 
