@@ -235,6 +235,9 @@ void DemSystem<D>::body_forces(double /*t*/, const double* y, double* ydot, Term
       k0 = models::simd::body_forces_avx2<D>(a);
     }
     grains(k0, on, on, std::bool_constant<D == 3>(), std::false_type());
+  } else if (gravity && !drag_) {  // no fluid (ν = 0, e.g. the LAMMPS side by side): gravity alone, no branches
+    const std::false_type off;
+    grains(0, on, off, off, off);
   } else {
     grains(0, gravity, linear, quadratic, moving_fluid);
   }
@@ -245,7 +248,7 @@ void DemSystem<D>::body_forces(double /*t*/, const double* y, double* ydot, Term
           torque[kS * k + a] = spin_terms(torque[kS * k + a], w[kS * k + a], b3[k], inv_inertia[k], with_rotational);
     };
     if (rotational) spins(std::true_type());
-    else spins(false);
+    else spins(std::false_type());
   }
 }
 

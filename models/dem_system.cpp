@@ -141,9 +141,14 @@ void DemSystem<D>::build_slots(const Eigen::MatrixXd& x_all) {
   auto key_of = [&](const Slot& s) {
     return s.plate ? make_plate_key(bed_.grain_id[s.gi]) : make_grain_pair_key(bed_.grain_id[s.gi], bed_.grain_id[s.gj]);
   };
-  std::sort(slots_.begin(), slots_.end(), [&](const Slot& a, const Slot& b) { return key_of(a) < key_of(b); });
+  // sorted by key (keys are unique): the keys computed once, an index sorted, the slots permuted
+  std::vector<std::pair<PairKey, std::int32_t>> by_key(slots_.size());
+  for (std::size_t k = 0; k < slots_.size(); ++k) by_key[k] = {key_of(slots_[k]), static_cast<std::int32_t>(k)};
+  std::sort(by_key.begin(), by_key.end());
+  std::vector<Slot> sorted(slots_.size());
   slot_keys_.resize(slots_.size());
-  for (std::size_t k = 0; k < slots_.size(); ++k) slot_keys_[k] = key_of(slots_[k]);
+  for (std::size_t k = 0; k < slots_.size(); ++k) sorted[k] = slots_[by_key[k].second], slot_keys_[k] = by_key[k].first;
+  slots_.swap(sorted);
   pair_table_.clear();
   for (std::size_t k = 0; k < slots_.size(); ++k) {
     const Slot& s = slots_[k];

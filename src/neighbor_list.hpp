@@ -4,7 +4,8 @@
 // PairKey), each with the periodic image shift s such that r_ij = x_i − x_j + s is the minimum image. The shift
 // stays valid until the next rebuild: the model rebuilds once a grain moved more than 0.4·skin and refuses stage
 // states beyond skin/2.
-// Cells are hashed by (c_x, c_y, c_z) with c_z unbounded, so grains thrown high by the plate cost nothing.
+// Cells are keyed by (c_x, c_y, c_z) with c_z unbounded (only occupied cells are stored), so grains thrown high
+// by the plate cost nothing.
 #pragma once
 
 #include <cmath>
