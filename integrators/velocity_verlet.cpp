@@ -80,14 +80,21 @@ class VelocityVerlet final : public Integrator {
     double* const a = a_.data();
     // (the loops in AVX2 lanes if the CPU has it, verlet_kicks.hpp: the same numbers)
     const bool lanes = simd_width() >= 4;
-    // 1. kick; the forces block is cleared as it is read (advance_history_and_forces wants it zero, ode_system.hpp)
-    if (lanes) verlet_avx2::kick_clear(y + v0, a + v0, c, w_end - v0);
-    else
-      for (Eigen::Index k = v0; k < w_end; ++k) y[k] += c * a[k], a[k] = 0.0;
+    // 1. kick; the forces block is cleared as it is read (advance_history_and_forces wants it zero, ode_system.hpp);
+    // 2. drift, in the same pass over the translational components (the same operations as two loops)
     double* x = y + l.x.offset;
-    const double* v = y + v0;
-    if (lanes) verlet_avx2::drift(x, v, h, nx, s);                            // 2. drift
-    else sum4(nx, s, [&](Eigen::Index k) { return x[k] += h * v[k]; });
+    double* v = y + v0;
+    const Eigen::Index w0 = l.w.offset;  // (= v0 + nx: the spin block follows the velocities)
+    if (lanes) {
+      verlet_avx2::kick_clear_drift(x, v, a + v0, c, h, nx, s);
+      verlet_avx2::kick_clear(y + w0, a + w0, c, w_end - w0);
+    } else {
+      sum4(nx, s, [&](Eigen::Index k) {
+        v[k] += c * a[v0 + k], a[v0 + k] = 0.0;
+        return x[k] += h * v[k];
+      });
+      for (Eigen::Index k = w0; k < w_end; ++k) y[k] += c * a[k], a[k] = 0.0;
+    }
     t_ = t_new;
     forces(h);                                                                 // 3–4.
     double* vw = y + v0;

@@ -9,8 +9,8 @@ namespace dem::verlet_avx2 {
 
 /// y += c a, then a = 0 (n components)
 void kick_clear(double* y, double* a, double c, std::ptrdiff_t n);
-/// x += h v; s[k mod 4] += the new x (tail: s[0])
-void drift(double* x, const double* v, double h, std::ptrdiff_t n, double* s);
+/// v += c a, a = 0, then x += h v; s[k mod 4] += the new x (tail: s[0]): kick_clear and the drift in one pass
+void kick_clear_drift(double* x, double* v, double* a, double c, double h, std::ptrdiff_t n, double* s);
 /// v += c a; s[k mod 4] += a + the new v (tail: s[0])
 void kick(double* v, const double* a, double c, std::ptrdiff_t n, double* s);
 

@@ -19,17 +19,20 @@ void kick_clear(double* y, double* a, double c, std::ptrdiff_t n) {
   for (; k < n; ++k) y[k] += c * a[k], a[k] = 0.0;
 }
 
-void drift(double* x, const double* v, double h, std::ptrdiff_t n, double* s) {
-  const __m256d hv = _mm256_set1_pd(h);
+void kick_clear_drift(double* x, double* v, double* a, double c, double h, std::ptrdiff_t n, double* s) {
+  const __m256d cv = _mm256_set1_pd(c), hv = _mm256_set1_pd(h), zero = _mm256_setzero_pd();
   __m256d sum = _mm256_loadu_pd(s);
   std::ptrdiff_t k = 0;
   for (; k + 4 <= n; k += 4) {
-    const __m256d x_new = _mm256_add_pd(_mm256_loadu_pd(x + k), _mm256_mul_pd(hv, _mm256_loadu_pd(v + k)));
+    const __m256d v_new = _mm256_add_pd(_mm256_loadu_pd(v + k), _mm256_mul_pd(cv, _mm256_loadu_pd(a + k)));
+    _mm256_storeu_pd(v + k, v_new);
+    _mm256_storeu_pd(a + k, zero);
+    const __m256d x_new = _mm256_add_pd(_mm256_loadu_pd(x + k), _mm256_mul_pd(hv, v_new));
     _mm256_storeu_pd(x + k, x_new);
     sum = _mm256_add_pd(sum, x_new);
   }
   _mm256_storeu_pd(s, sum);
-  for (; k < n; ++k) s[0] += x[k] += h * v[k];
+  for (; k < n; ++k) v[k] += c * a[k], a[k] = 0.0, s[0] += x[k] += h * v[k];
 }
 
 void kick(double* v, const double* a, double c, std::ptrdiff_t n, double* s) {

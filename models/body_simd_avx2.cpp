@@ -27,6 +27,24 @@ DEM_BODY_INLINE V gather(const double* base, __m128i idx) {
   return _mm256_mask_i32gather_pd(_mm256_setzero_pd(), base, idx, _mm256_castsi256_pd(_mm256_set1_epi64x(-1)), 8);
 }
 
+// 4 grains' D-vectors, contiguous in memory (D × 4 doubles), as D lanes vectors: out[c] = component c of the 4
+// grains (2D in the lane order 0 2 1 3, a permutation the callers undo or do not care about). 3D:
+// a = (x0 y0 z0 x1), b = (y1 z1 x2 y2), c = (z2 x3 y3 z3) → (x0 x1 x2 x3), (y0 …), (z0 …): shuffles, not gathers.
+template <int D>
+DEM_BODY_INLINE void load_lanes(const double* p, V* out) {
+  const V a = _mm256_loadu_pd(p), b = _mm256_loadu_pd(p + 4);
+  if constexpr (D == 2) {
+    out[0] = _mm256_unpacklo_pd(a, b), out[1] = _mm256_unpackhi_pd(a, b);
+  } else {
+    const V c = _mm256_loadu_pd(p + 8);
+    const V m1 = _mm256_permute2f128_pd(a, c, 0x21);  // (z0 x1 z2 x3)
+    const V m2 = _mm256_permute2f128_pd(a, c, 0x30);  // (x0 y0 y3 z3)
+    out[0] = _mm256_blend_pd(_mm256_blend_pd(m2, m1, 0xA), b, 0x4);
+    out[1] = _mm256_permute_pd(_mm256_shuffle_pd(m2, b, 0x9), 0x6);  // (y0 y1 y3 y2) → (y0 y1 y2 y3)
+    out[2] = _mm256_blend_pd(_mm256_blend_pd(m1, b, 0x2), m2, 0x8);
+  }
+}
+
 // the 3D spin block of 4 grains is 12 contiguous doubles (3 vectors): a per-grain value b (lane l = grain l)
 // widened to them, (b0 b0 b0 b1), (b1 b1 b2 b2), (b2 b3 b3 b3)
 DEM_BODY_INLINE void widen3(V b, V* out) {
@@ -83,12 +101,12 @@ std::ptrdiff_t run(const BodyArgs<D>& a) {
 
 template <int D>
 double max_displacement2_avx2(const double* x, const double* x0, std::ptrdiff_t n) {
-  const __m128i lanes = _mm_setr_epi32(0, D, 2 * D, 3 * D);
   V m = _mm256_setzero_pd();
   std::ptrdiff_t k = 0;
   for (; k + 4 <= n; k += 4) {
-    V d[D];
-    for (int c = 0; c < D; ++c) d[c] = gather(x + D * k + c, lanes) - gather(x0 + D * k + c, lanes);
+    V d[D], p[D];
+    load_lanes<D>(x + D * k, d), load_lanes<D>(x0 + D * k, p);
+    for (int c = 0; c < D; ++c) d[c] = d[c] - p[c];
     V d2 = d[0] * d[0] + d[1] * d[1];  // (d0² + d1²) + d2², as Eigen's squaredNorm()
     if constexpr (D == 3) d2 = d2 + d[2] * d[2];
     m = _mm256_max_pd(d2, m);  // (the second operand where either is NaN: m)

@@ -10,6 +10,8 @@
 // (e) the Verlet contact pass in SIMD lanes (models/contact_simd.hpp, AVX2 or AVX-512 when the CPU has them) gives
 //     the scalar loop's state bit for bit after 400 steps: SPEC and LAMMPS forms, a fixed grain, and μ = 0
 //     between grains with μ_wall > 0 (the pairs without tangential term); so results do not depend on the CPU.
+//     The rebuild test's largest displacement in lanes equals the scalar one (a wrong one would only show as
+//     missed contacts, after enough motion).
 // Meaningfulness checks (d): rebuilds happened, some contact sat on the Coulomb cap |ζ| = 3μδ (sliding), the
 // pile had many active contacts, and restarting with the history dropped halfway changes the trajectory by far
 // more than the tolerance — so a rebuild that lost ζ would fail (a). Measured: all comparisons (a)–(c) are
@@ -29,6 +31,7 @@
 #include <numeric>
 #include <random>
 
+#include "body_simd.hpp"
 #include "dem_system.hpp"
 #include "simd_width.hpp"
 #include "test_support.hpp"
@@ -244,6 +247,38 @@ void check_vector_kernels() {
 }
 
 }  // namespace
+
+/// max_k |x_k − x0_k|² in lanes (body_simd.hpp) against the scalar loop, the largest in every grain position
+/// (lanes 0–3 of a group and the tail), with a NaN grain (ignored by both)
+template <int D>
+void check_max_displacement() {
+  set_max_simd_width(4);
+  const bool lanes = simd_width() >= 4;
+  set_max_simd_width(8);
+  BOOST_WARN_MESSAGE(lanes, "this CPU has no AVX2: max_displacement2_avx2 not run");
+  if (!lanes) return;
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const int n = 13;
+  for (int big = 0; big < n; ++big)
+    for (int c = 0; c < D; ++c) {
+      std::vector<double> x(D * n), x0(D * n);
+      for (int k = 0; k < D * n; ++k) x0[k] = 10.0 * u(rng), x[k] = x0[k] + 0.1 * u(rng);
+      x[D * big + c] += 0.5;  // the largest, in component c of grain `big`
+      x[D * ((big + 5) % n)] = std::nan("");
+      double expected = 0.0;
+      for (int k = 0; k < n; ++k) {
+        double d2 = 0.0;
+        for (int a = 0; a < D; ++a) d2 += (x[D * k + a] - x0[D * k + a]) * (x[D * k + a] - x0[D * k + a]);
+        expected = std::max(expected, d2);
+      }
+      const double got = models::simd::max_displacement2_avx2<D>(x.data(), x0.data(), n);
+      BOOST_TEST(got == expected, D << "D, largest in grain " << big << ", component " << c);
+    }
+}
+
+BOOST_AUTO_TEST_CASE(max_displacement_lanes_2d) { check_max_displacement<2>(); }
+BOOST_AUTO_TEST_CASE(max_displacement_lanes_3d) { check_max_displacement<3>(); }
 
 BOOST_AUTO_TEST_CASE(vector_kernel_2d) { check_vector_kernels<2>(); }
 BOOST_AUTO_TEST_CASE(vector_kernel_3d) { check_vector_kernels<3>(); }
