@@ -44,8 +44,8 @@ struct PairTable {
 
 /// The in-contact pairs of the last Verlet pass (pass A's list of table entries) with what pass B reads of the
 /// pair table copied contiguous, so that pass B loads where it would gather. The kernel refills it only when the
-/// list changes (contacts formed or broke) or after reset(); it allocates nothing: reset() gives every array room
-/// for the table's size + kPad entries.
+/// list changes (contacts formed or broke), from the first entry that differs on, or whole after reset(); it
+/// allocates nothing: reset() gives every array room for the table's size + kPad entries.
 template <int D>
 struct TouchingPairs {
   std::vector<std::int32_t> entry, slot, i, j;       ///< table entry, its slot and state indices

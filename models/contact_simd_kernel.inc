@@ -165,15 +165,22 @@ DEM_SIMD_INLINE void run(const VerletPairArgs<D>& a) {
   const double k_n = a.k_n, k_t = a.k_t, mu = a.mu, dt = a.dt;
   // (the cap's μK/K_t and 1/K_t: as the scalar code groups them)
   const double cap_per_delta = mu * a.law_k_n / k_t, inv_kt = 1.0 / k_t;
-  // the listed pairs' table data, contiguous: copied again only when the list has changed since the last pass
+  // the listed pairs' table data, contiguous: copied again only when the list has changed since the last pass,
+  // and then from the first group that differs on (a contact formed or broken shifts the entries after it)
   TouchingPairs<D>& tp = *a.touching;
   const std::size_t n_listed = (n_touch + W - 1) / W * W;  // whole groups (the last one with repeats)
   // (libc's memcmp: an external function, not compiled here)
-  const bool same = tp.convention == kConvention && tp.n == n_listed &&
+  const bool valid_copy = tp.convention == kConvention;
+  const bool same = valid_copy && tp.n == n_listed &&
                     __builtin_memcmp(tp.entry.data(), list, n_listed * sizeof(std::int32_t)) == 0;
   if (!same) {
+    std::size_t first = 0;
+    if (valid_copy) {
+      const std::size_t common = tp.n < n_listed ? tp.n : n_listed;
+      while (first < common && tp.entry[first] == list[first]) ++first;
+    }
     const double *const c_i = lammps ? tb.a_i.data() : tb.arm_i.data(), *const c_j = lammps ? tb.a_j.data() : tb.arm_j.data();
-    for (std::size_t q = 0; q < n_listed; q += W) {
+    for (std::size_t q = first / W * W; q < n_listed; q += W) {
       const I pp = S::loadi(list + q);
       S::storei(tp.entry.data() + q, pp);
       S::storei(tp.slot.data() + q, S::gatheri(tslot, pp));
