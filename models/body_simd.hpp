@@ -1,7 +1,7 @@
 // body_simd.hpp — per-grain loops of DemSystem in SIMD lanes (AVX2, 4 grains: body_simd_avx2.cpp), run when
 // simd_width() ≥ 4 (simd_width.hpp), the same numbers as the scalar loops, bit for bit:
-//   body_forces (dem_rhs.cpp), the usual case only (gravity, linear drag, quadratic drag in 3D, fluid at rest);
-//   the terms are body_terms.inc's;
+//   body_forces (dem_rhs.cpp), the usual cases only: gravity with a fluid at rest (linear drag, quadratic drag
+//   in 3D) or without a fluid (ν = 0: gravity alone); the terms are body_terms.inc's;
 //   the rebuild test's largest squared displacement (dem_system.cpp).
 #pragma once
 
@@ -16,6 +16,7 @@ struct BodyArgs {
   const double* v = nullptr;                               ///< velocity block of y
   const double *mass = nullptr, *b1 = nullptr, *b2 = nullptr, *inv_mass = nullptr;
   double g = 0;
+  bool drag = true;                                        ///< E20 (fluid at rest); false: no fluid, gravity alone
   double* torque = nullptr;                                ///< torque block of ydot (null: no spins)
   const double* w = nullptr;                               ///< spin block of y
   const double *b3 = nullptr, *inv_inertia = nullptr;

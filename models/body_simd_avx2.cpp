@@ -22,19 +22,14 @@ struct Sqrt {  // (a member function, not a lambda: GCC gives lambdas no target 
   DEM_BODY_INLINE V operator()(V x) const { return _mm256_sqrt_pd(x); }
 };
 
-// (the masked form with every lane on: the same instruction, without GCC 12's -Wmaybe-uninitialized)
-DEM_BODY_INLINE V gather(const double* base, __m128i idx) {
-  return _mm256_mask_i32gather_pd(_mm256_setzero_pd(), base, idx, _mm256_castsi256_pd(_mm256_set1_epi64x(-1)), 8);
-}
-
-// 4 grains' D-vectors, contiguous in memory (D × 4 doubles), as D lanes vectors: out[c] = component c of the 4
-// grains (2D in the lane order 0 2 1 3, a permutation the callers undo or do not care about). 3D:
-// a = (x0 y0 z0 x1), b = (y1 z1 x2 y2), c = (z2 x3 y3 z3) → (x0 x1 x2 x3), (y0 …), (z0 …): shuffles, not gathers.
+// 4 grains' D-vectors, contiguous in memory (D × 4 doubles), as D lane vectors (out[c] = component c of grains
+// 0–3) and back: shuffles, not gathers. 3D: a = (x0 y0 z0 x1), b = (y1 z1 x2 y2), c = (z2 x3 y3 z3).
 template <int D>
 DEM_BODY_INLINE void load_lanes(const double* p, V* out) {
   const V a = _mm256_loadu_pd(p), b = _mm256_loadu_pd(p + 4);
   if constexpr (D == 2) {
-    out[0] = _mm256_unpacklo_pd(a, b), out[1] = _mm256_unpackhi_pd(a, b);
+    const V lo = _mm256_permute2f128_pd(a, b, 0x20), hi = _mm256_permute2f128_pd(a, b, 0x31);  // (x0 z0 x2 z2), (x1 z1 x3 z3)
+    out[0] = _mm256_unpacklo_pd(lo, hi), out[1] = _mm256_unpackhi_pd(lo, hi);
   } else {
     const V c = _mm256_loadu_pd(p + 8);
     const V m1 = _mm256_permute2f128_pd(a, c, 0x21);  // (z0 x1 z2 x3)
@@ -45,6 +40,22 @@ DEM_BODY_INLINE void load_lanes(const double* p, V* out) {
   }
 }
 
+template <int D>
+DEM_BODY_INLINE void store_lanes(double* p, const V* in) {
+  if constexpr (D == 2) {
+    const V lo = _mm256_unpacklo_pd(in[0], in[1]), hi = _mm256_unpackhi_pd(in[0], in[1]);  // (x0 z0 x2 z2), (x1 z1 x3 z3)
+    _mm256_storeu_pd(p, _mm256_permute2f128_pd(lo, hi, 0x20));
+    _mm256_storeu_pd(p + 4, _mm256_permute2f128_pd(lo, hi, 0x31));
+  } else {
+    const V xy_lo = _mm256_unpacklo_pd(in[0], in[1]);                                  // (x0 y0 x2 y2)
+    const V m1 = _mm256_blend_pd(in[2], in[0], 0xA);                                   // (z0 x1 z2 x3)
+    const V m2 = _mm256_blend_pd(xy_lo, _mm256_shuffle_pd(in[1], in[2], 0xC), 0xC);   // (x0 y0 y3 z3)
+    _mm256_storeu_pd(p, _mm256_permute2f128_pd(m2, m1, 0x20));
+    _mm256_storeu_pd(p + 4, _mm256_blend_pd(_mm256_unpackhi_pd(in[1], in[2]), xy_lo, 0xC));
+    _mm256_storeu_pd(p + 8, _mm256_permute2f128_pd(m1, m2, 0x31));
+  }
+}
+
 // the 3D spin block of 4 grains is 12 contiguous doubles (3 vectors): a per-grain value b (lane l = grain l)
 // widened to them, (b0 b0 b0 b1), (b1 b1 b2 b2), (b2 b3 b3 b3)
 DEM_BODY_INLINE void widen3(V b, V* out) {
@@ -52,27 +63,22 @@ DEM_BODY_INLINE void widen3(V b, V* out) {
   out[2] = _mm256_permute4x64_pd(b, 0xFE);
 }
 
-template <int D>
+template <int D, bool kDrag>
 std::ptrdiff_t run(const BodyArgs<D>& a) {
   constexpr int kS = D == 3 ? 3 : 1;
   const std::true_type on;
-  const std::bool_constant<D == 3> quadratic;
-  const V g = _mm256_set1_pd(a.g);
-  const __m128i lanes = _mm_setr_epi32(0, D, 2 * D, 3 * D);  // component c of 4 grains: f + D·k + c + these
+  const std::bool_constant<kDrag> drag;
+  const std::bool_constant<kDrag && D == 3> quadratic;
+  const V g = _mm256_set1_pd(a.g), zero = _mm256_setzero_pd();
   const std::ptrdiff_t n4 = a.n - a.n % 4;
   for (std::ptrdiff_t k = 0; k < n4; k += 4) {
     V f[D], v[D];
-    for (int c = 0; c < D; ++c) {
-      f[c] = gather(a.f + D * k + c, lanes);
-      v[c] = gather(a.v + D * k + c, lanes);
-    }
-    translational_terms<D, V>(f, v, _mm256_loadu_pd(a.mass + k), _mm256_loadu_pd(a.b1 + k),
-                              _mm256_loadu_pd(a.b2 + k), _mm256_loadu_pd(a.inv_mass + k), g, nullptr, false, on,
-                              on, quadratic, std::false_type(), Sqrt());
-    alignas(32) double out[D][4];
-    for (int c = 0; c < D; ++c) _mm256_store_pd(out[c], f[c]);
-    for (int l = 0; l < 4; ++l)
-      for (int c = 0; c < D; ++c) a.f[D * (k + l) + c] = out[c][l];
+    load_lanes<D>(a.f + D * k, f);
+    if constexpr (kDrag) load_lanes<D>(a.v + D * k, v);
+    const V b1 = kDrag ? _mm256_loadu_pd(a.b1 + k) : zero, b2 = kDrag && D == 3 ? _mm256_loadu_pd(a.b2 + k) : zero;
+    translational_terms<D, V>(f, v, _mm256_loadu_pd(a.mass + k), b1, b2, _mm256_loadu_pd(a.inv_mass + k), g,
+                              nullptr, false, on, drag, quadratic, std::false_type(), Sqrt());
+    store_lanes<D>(a.f + D * k, f);
   }
   if (a.torque) {
     auto spins = [&](auto with_rotational) {
@@ -130,7 +136,7 @@ template double max_displacement2_avx2<3>(const double*, const double*, std::ptr
 
 template <int D>
 std::ptrdiff_t body_forces_avx2(const BodyArgs<D>& a) {
-  return run<D>(a);
+  return a.drag ? run<D, true>(a) : run<D, false>(a);
 }
 
 template std::ptrdiff_t body_forces_avx2<2>(const BodyArgs<2>&);

@@ -225,19 +225,22 @@ void DemSystem<D>::body_forces(double /*t*/, const double* y, double* ydot, Term
   const double* const w = y + ow;
   const double *const b3 = drag_b3_.data(), *const inv_inertia = inv_inertia_.data();
   const std::true_type on;
-  const bool usual = gravity && linear && quadratic == (D == 3) && !moving_fluid;
-  Eigen::Index k0 = 0;  // grains done in SIMD lanes (body_simd.hpp: the usual case, the same terms)
-  if (usual) {
-    if (simd_width() >= 4) {
-      models::simd::BodyArgs<D> a;
-      a.n = nm, a.f = f, a.v = v, a.mass = mass, a.b1 = b1, a.b2 = b2, a.inv_mass = inv_mass, a.g = g;
-      a.torque = torque, a.w = w, a.b3 = b3, a.inv_inertia = inv_inertia, a.rotational = rotational;
-      k0 = models::simd::body_forces_avx2<D>(a);
-    }
-    grains(k0, on, on, std::bool_constant<D == 3>(), std::false_type());
-  } else if (gravity && !drag_) {  // no fluid (ν = 0, e.g. the LAMMPS side by side): gravity alone, no branches
-    const std::false_type off;
-    grains(0, on, off, off, off);
+  // the usual cases: a fluid at rest with drag, or no fluid (ν = 0, e.g. the LAMMPS side by side): gravity alone
+  const bool at_rest = gravity && linear && quadratic == (D == 3) && !moving_fluid;
+  const bool no_fluid = gravity && !drag_;
+  Eigen::Index k0 = 0;  // grains done in SIMD lanes (body_simd.hpp: the usual cases, the same terms)
+  if ((at_rest || no_fluid) && simd_width() >= 4) {
+    models::simd::BodyArgs<D> a;
+    a.n = nm, a.f = f, a.v = v, a.mass = mass, a.b1 = b1, a.b2 = b2, a.inv_mass = inv_mass, a.g = g;
+    a.drag = at_rest;
+    a.torque = torque, a.w = w, a.b3 = b3, a.inv_inertia = inv_inertia, a.rotational = rotational;
+    k0 = models::simd::body_forces_avx2<D>(a);
+  }
+  const std::false_type off;
+  if (at_rest) {
+    grains(k0, on, on, std::bool_constant<D == 3>(), off);
+  } else if (no_fluid) {  // (no branches in the loop)
+    grains(k0, on, off, off, off);
   } else {
     grains(0, gravity, linear, quadratic, moving_fluid);
   }
