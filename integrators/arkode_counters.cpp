@@ -68,6 +68,7 @@ RunStats ArkodeIntegrator::stats() const {
   s.set("history_resets", history_resets_);
   s.set("root_events", root_events_);
   s.set("rhs_retries", rhs_retries_);
+  s.set("failure_retries", failure_retries_);
   s.set("wall_time_s", wall_time_s_);
   return s;
 }

@@ -51,7 +51,11 @@
 //   3. Recoverable RHS failures (return > 0): ARKStep's Newton iteration retries them itself, but in
 //      6.4.1 ERKStep and the explicit part of ARKStep return ARK_UNREC_RHSFUNC_ERR. The adapter then
 //      restarts from the last accepted state with a step 4× smaller (counted as "rhs_retries"; at most
-//      kMaxConsecutiveRetries in a row). In fixed-step mode there is no smaller step: fatal.
+//      kMaxConsecutiveRetries in a row). In fixed-step mode there is no smaller step: fatal. The same for a
+//      step that failed ARKODE's error test 7 times or its Newton iteration 10 times (ARK_ERR_FAILURE,
+//      ARK_CONV_FAILURE; counted as "failure_retries"): a long step followed by a contact change can need
+//      more cuts than ARKODE makes in one step (seen once in a 2e5-unit IMEX settle, after a step of 3423
+//      time units), and a restart also forgets the step-size controller's history.
 //   4. Any other negative flag throws IntegrationError naming the call, the flag, the last accepted and
 //      the ARKODE time, the last and attempted step sizes and ARKODE's own message. state()/time() stay
 //      at the last accepted step (the N_Vector ARKODE writes into is copied to state() only on success).
@@ -322,8 +326,10 @@ void ArkodeIntegrator::advance_past(double t_check, double t_stop) {
     const int flag = api_->evolve(mem(), t_out, y_nv(), &t_ret, ARK_ONE_STEP);
     lazy_resets_done();
 
-    if (flag == ARK_UNREC_RHSFUNC_ERR) {
-      // recoverable RHS failure at a trial stage: restart from the last accepted state with a smaller step
+    // a recoverable RHS failure at a trial stage, or (adaptive) a step whose error test or Newton iteration failed
+    // more often than ARKODE allows in one step: restart from the last accepted state with a smaller step
+    const bool step_failed = !settings_.fixed_step && (flag == ARK_ERR_FAILURE || flag == ARK_CONV_FAILURE);
+    if (flag == ARK_UNREC_RHSFUNC_ERR || step_failed) {
       if (settings_.fixed_step) fail(call("Evolve"), flag, "recoverable RHS failure in fixed-step mode");
       if (consecutive_retries_ >= kMaxConsecutiveRetries)
         fail(call("Evolve"), flag, error_message(consecutive_retries_, " consecutive step-size cuts did not help"));
@@ -334,7 +340,7 @@ void ArkodeIntegrator::advance_past(double t_check, double t_stop) {
       if (!(h > 8 * std::numeric_limits<double>::epsilon() * std::max(1.0, std::fabs(t_))))
         fail(call("Evolve"), flag, error_message("step size cut to ", h, " below round-off"));
       ++consecutive_retries_;
-      ++rhs_retries_;
+      ++(step_failed ? failure_retries_ : rhs_retries_);
       restart_at(t_, h);
       continue;
     }

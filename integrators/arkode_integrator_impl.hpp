@@ -192,7 +192,7 @@ class ArkodeIntegrator final : public Integrator {
   ReducedKluStats reduced_banked_;  ///< klu_reduced, gmres_reduced: the counts of the solvers of earlier rebuilds
   mutable long klu_lu_nnz_max_ = 0;         ///< klu: largest nnz(L + U) seen (SUNLinSol_KLUGetNumeric)
   double history_resets_ = 0;  ///< restarts after deleting the ζ of separated pairs (E14)
-  double resizes_ = 0, root_events_ = 0, rhs_retries_ = 0, prec_jac_evals_ = 0, wall_time_s_ = 0;
+  double resizes_ = 0, root_events_ = 0, rhs_retries_ = 0, failure_retries_ = 0, prec_jac_evals_ = 0, wall_time_s_ = 0;
 
   // messages from the last failed call
   std::string ark_message_;       ///< ARKODE's error text (err_fn)

@@ -362,6 +362,31 @@ class GuardedDecay : public ToyBase {
 };
 
 // ---------------------------------------------------------------------------------------------------------
+// RateJump: x' = 0 before t_jump, 1 after (v' = 0). A first step much longer than the distance to the jump fails
+// the error test until it ends short of the jump: more failures than ARKODE allows in one step (7) when the step
+// is ~1e8 times that distance.
+// ---------------------------------------------------------------------------------------------------------
+class RateJump : public ToyBase {
+ public:
+  explicit RateJump(double t_jump) : t_jump_(t_jump) {
+    layout_ = StateLayout::make(1, 1, 0, false);
+    pattern_.n = 2;
+    pattern_.col_ptr = {0, 0, 0};
+  }
+  int rhs_terms(double t, const double*, double* ydot, TermMask mask) override {
+    ydot[0] = (mask & kTermKinematics) && t > t_jump_ ? 1.0 : 0.0;
+    ydot[1] = 0.0;
+    return kRhsOk;
+  }
+  const CscPattern& jacobian_pattern(TermMask) override { return pattern_; }
+  int jacobian_values(double, const double*, TermMask, double*) override { return kRhsOk; }
+
+ private:
+  double t_jump_;
+  CscPattern pattern_;
+};
+
+// ---------------------------------------------------------------------------------------------------------
 // FallingBall: free fall onto a spring floor, contact δ = −z as a root function
 // ---------------------------------------------------------------------------------------------------------
 class FallingBall : public ToyBase {
@@ -698,6 +723,25 @@ BOOST_AUTO_TEST_CASE(recoverable_rhs_failure_retries_with_smaller_step) {
       BOOST_TEST(max_abs_diff(y, GuardedDecay::exact(3.0)) < 1e-6);
     }
   }
+}
+
+BOOST_AUTO_TEST_CASE(repeated_error_test_failures_restart_with_smaller_step) {
+  // ARK_ERR_FAILURE (the error test failed 7 times in one step) in adaptive mode: the adapter restarts from the
+  // last accepted state with a step 4× smaller (counted as "failure_retries"), and the run goes on
+  RateJump toy(1e-7);
+  IntegratorSettings s = settings_for("erk", 1e-8);
+  s.h_init = 10.0;
+  RunStats st;
+  std::vector<double> y;
+  try {
+    y = run(toy, s, {0.0, 0.0}, 1.0, &st);
+  } catch (const std::exception& e) {
+    BOOST_ERROR("the run failed: " << e.what());
+  }
+  BOOST_TEST_MESSAGE(st.format());
+  BOOST_TEST(st.get("failure_retries") > 0);
+  BOOST_TEST_REQUIRE(y.size() == 2u);
+  BOOST_TEST(std::fabs(y[0] - (1.0 - 1e-7)) < 1e-7);
 }
 
 BOOST_AUTO_TEST_CASE(recoverable_failure_in_fixed_step_mode_is_an_error) {
