@@ -2,6 +2,10 @@
 add_executable(bench_verlet bench_verlet.cpp)
 target_link_libraries(bench_verlet PRIVATE dem_core dem_models dem_integrators CLI11::CLI11 dem_warnings)
 
+# one neighbour search, as every rebuild runs it (issue 10 §3)
+add_executable(bench_neighbors bench_neighbors.cpp)
+target_link_libraries(bench_neighbors PRIVATE dem_core CLI11::CLI11 dem_warnings)
+
 # work-precision points (issue 8); the scenes are shared with tests/regression
 add_executable(bench_accuracy bench_accuracy.cpp)
 target_compile_definitions(bench_accuracy PRIVATE DEM_DATA_DIR="${CMAKE_SOURCE_DIR}/data")
