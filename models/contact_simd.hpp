@@ -73,7 +73,7 @@ struct VerletPairArgs {
   double* zeta = nullptr;                                  ///< ζ block of y: updated in place
   double *f = nullptr, *t = nullptr;                       ///< force and torque blocks of ydot: added to
   double k_n = 1, dt = 0;                                  ///< K (E8), the step
-  double law_k_n = 1, k_t = 1, mu = 0;                     ///< the grain law's K, K_t, μ (E11, E13)
+  double k_t = 1, mu = 0, cap_slope = 0;                   ///< the grain law's K_t, μ and μK/K_t (E11, E13)
   std::int32_t* scratch = nullptr;                         ///< 2·(table size + kPad) entries
   TouchingPairs<D>* touching = nullptr;                    ///< reset() at every rebuild
   const OtherSlotResult<D>* others = nullptr;              ///< in slot order

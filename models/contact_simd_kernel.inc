@@ -163,8 +163,8 @@ DEM_SIMD_INLINE void run(const VerletPairArgs<D>& a) {
     for (int l = 0; l < W; ++l) list[n_touch + l] = list[n_touch - 1];  // in-bounds repeats, not added
   constexpr bool tangential = kTangential;
   const double k_n = a.k_n, k_t = a.k_t, mu = a.mu, dt = a.dt;
-  // (the cap's μK/K_t and 1/K_t: as the scalar code groups them)
-  const double cap_per_delta = mu * a.law_k_n / k_t, inv_kt = 1.0 / k_t;
+  // (the cap's slope μK/K_t from the law, TangentialCundallStrack::cap_slope(); 1/K_t as the scalar code has it)
+  const double cap_per_delta = a.cap_slope, inv_kt = 1.0 / k_t;
   // the listed pairs' table data, contiguous: copied again only when the list has changed since the last pass,
   // and then from the first group that differs on (a contact formed or broken shifts the entries after it)
   TouchingPairs<D>& tp = *a.touching;

@@ -55,7 +55,7 @@ int DemSystem<D>::contact_pass(double t, const double* y, double* ydot, TermMask
       a.x = y + layout_.x.offset, a.v = y + layout_.v.offset, a.w = y + layout_.w.offset, a.zeta = xi_out;
       a.f = ydot + layout_.v.offset, a.t = ydot + layout_.w.offset;
       a.k_n = ctx.k_n, a.dt = dt;
-      a.law_k_n = grain_law_.k_n, a.k_t = grain_law_.k_t, a.mu = grain_law_.mu;
+      a.k_t = grain_law_.k_t, a.mu = grain_law_.mu, a.cap_slope = grain_law_.cap_slope();
       a.scratch = pair_scratch_.data();
       a.touching = &touching_pairs_;
       a.others = other_results_.data(), a.n_others = other_results_.size();
