@@ -92,16 +92,15 @@ std::vector<NeighborPair> find_neighbor_pairs(const NeighborQuery& q, const Eige
     return it != cell_key.end() && *it == key ? static_cast<std::int32_t>(it - cell_key.begin()) : -1;
   };
   // per occupied cell its occupied neighbour cells (3^d offsets, each cell once when a periodic dim has fewer
-  // than 3 cells), in offset order; made on first use
-  std::vector<std::int32_t> around;  // the lists, back to back: cell c's is [list_begin[c], list_end[c])
-  std::vector<std::int32_t> list_begin(cell_key.size(), -1), list_end(cell_key.size(), -1);
-  auto cells_around = [&](Eigen::Index i) {
-    const std::int32_t ci = cell_of_grain[i];
-    if (list_begin[ci] >= 0) return ci;
-    list_begin[ci] = static_cast<std::int32_t>(around.size());
+  // than 3 cells), in offset order, from the coordinates of its first grain; cell c's list is
+  // around[around_start[c], around_start[c + 1])
+  std::vector<std::int32_t> around, around_start;
+  const int r1 = d == 3 ? 1 : 0;
+  for (std::size_t cell_index = 0; cell_index < cell_key.size(); ++cell_index) {
+    around_start.push_back(static_cast<std::int32_t>(around.size()));
+    const std::int32_t i = sorted[cell_start[cell_index]].second;
     std::int64_t seen[27];
     int n_seen = 0;
-    const int r1 = d == 3 ? 1 : 0;
     for (int o0 = -1; o0 <= 1; ++o0)
       for (int o1 = -1; o1 <= 1; ++o1)
         for (int o2 = -r1; o2 <= r1; ++o2) {
@@ -119,12 +118,11 @@ std::vector<NeighborPair> find_neighbor_pairs(const NeighborQuery& q, const Eige
           const std::int32_t found = find_cell(key);
           if (found >= 0) around.push_back(found);
         }
-    list_end[ci] = static_cast<std::int32_t>(around.size());
-    return ci;
-  };
+  }
+  around_start.push_back(static_cast<std::int32_t>(around.size()));
   for (Eigen::Index i = 0; i < n; ++i) {
-    const std::int32_t ci = cells_around(i);
-    for (std::int32_t a = list_begin[ci]; a < list_end[ci]; ++a) {
+    const std::int32_t ci = cell_of_grain[i];
+    for (std::int32_t a = around_start[ci]; a < around_start[ci + 1]; ++a) {
       const std::int32_t c = around[a];
       for (std::int32_t s = cell_start[c]; s < cell_start[c + 1]; ++s) {
         const std::int32_t j = sorted[s].second;
