@@ -17,7 +17,23 @@ function(dem_test source label)
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${HDF5_C_INCLUDE_DIRS})
   target_link_libraries(${name} PRIVATE ${HDF5_C_LIBRARIES})
   add_dependencies(${name} demark)  # tests/app runs the binary
-  add_test(NAME ${name} COMMAND ${name} --log_level=test_suite)
+  if(name STREQUAL "test_reduced_klu")
+    # ~24 s in Release, ~6 min under the sanitizers in one process: three ctest entries over disjoint sets of its
+    # cases, so ctest -j spreads them over the cores. The last entry runs every case the first two do not, so a
+    # new case cannot be left out.
+    set(parts "matrix_reuse" "trajectory" "rest")
+    set(filters_matrix_reuse "--run_test=matrix_reuse*")
+    set(filters_trajectory "--run_test=*trajectory*")
+    set(filters_rest "--run_test=!matrix_reuse*" "--run_test=!*trajectory*")
+    set(tests "")
+    foreach(part ${parts})
+      add_test(NAME ${name}_${part} COMMAND ${name} --log_level=test_suite ${filters_${part}})
+      list(APPEND tests ${name}_${part})
+    endforeach()
+  else()
+    add_test(NAME ${name} COMMAND ${name} --log_level=test_suite)
+    set(tests ${name})
+  endif()
   if(label STREQUAL "regression")
     set(kind regression)
   elseif(name IN_LIST DEM_PROPERTY_TESTS)
@@ -25,7 +41,7 @@ function(dem_test source label)
   else()
     set(kind unit)
   endif()
-  set_tests_properties(${name} PROPERTIES LABELS "${label};${kind}" TIMEOUT 900)
+  set_tests_properties(${tests} PROPERTIES LABELS "${label};${kind}" TIMEOUT 900)
 endfunction()
 
 foreach(folder src models integrators app regression robustness)
@@ -38,9 +54,10 @@ endforeach()
 # The pile-convergence study takes ~40 s in Release and ~2 min under the sanitizers, the reduced-KLU comparison
 # ~30 s (mostly the full KLU and the tight reference on the 3D compressed pile); `ctest -LE slow` skips them
 # (.ci/sanitize with DEM_SANITIZE_FAST=1).
-set_property(TEST test_arkode_dem test_reduced_klu APPEND PROPERTY LABELS slow)
+set(reduced_klu_parts test_reduced_klu_matrix_reuse test_reduced_klu_trajectory test_reduced_klu_rest)
+set_property(TEST test_arkode_dem ${reduced_klu_parts} APPEND PROPERTY LABELS slow)
 # ctest -j starts the costliest tests first (without timings of an earlier run, as on a fresh clone, it would start
-# them in number order and the longest, test_reduced_klu, ~6 min under the sanitizers, would run last and alone)
-set_tests_properties(test_reduced_klu PROPERTIES COST 1000)
+# them in number order and the longest ones, ~2 min each under the sanitizers, would run last and alone)
+set_tests_properties(${reduced_klu_parts} PROPERTIES COST 1000)
 set_tests_properties(test_arkode_dem PROPERTIES COST 500)
 set_tests_properties(test_check_interval PROPERTIES COST 200)

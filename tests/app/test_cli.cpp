@@ -372,8 +372,10 @@ BOOST_AUTO_TEST_CASE(verlet_hands_over_to_arkode) {
 BOOST_AUTO_TEST_CASE(sigterm_writes_a_checkpoint_to_resume_from) {
   TempDir dir;
   const std::string out = dir.file("long.h5"), checkpoint = out + ".checkpoint.h5", rest = dir.file("rest.h5");
-  // 40 grains to t = 1e6 take ~30 s: the signal after 1 s arrives mid-run
+  // 40 grains to t = 1e6 take ~20 s (not stopping at rest, which this bed reaches at t ≈ 5e4, in under 1 s on a
+  // quiet machine): the signal after 1 s arrives mid-run
   const std::string long_run = "run --set bed.n_grains=40 --set bed.sites_x=10 --set run.t_end=1e6 "
+                               "--set run.stop_at_rest=false "
                                "--set run.checkpoint_interval=0 --set run.progress_interval=1e6 " + output_to(out);
   const Result r = robust::demark(long_run, "timeout --preserve-status -s TERM 1 ");
   BOOST_TEST(r.status == 128 + 15);
@@ -384,8 +386,8 @@ BOOST_AUTO_TEST_CASE(sigterm_writes_a_checkpoint_to_resume_from) {
   const double t_stop = dem::read_state_file(checkpoint).time;
   BOOST_TEST(t_stop > 0.0);
   BOOST_TEST(t_stop < 1e6);
-  const Result resumed = demark(dir, "run --quiet --resume '" + checkpoint + "' --set run.t_end=" +
-                                         std::to_string(t_stop + 100) + " " + output_to(rest));
+  const Result resumed = demark(dir, "run --quiet --resume '" + checkpoint + "' --set run.stop_at_rest=false " +
+                                         "--set run.t_end=" + std::to_string(t_stop + 100) + " " + output_to(rest));
   BOOST_TEST(resumed.status == 0);
   BOOST_TEST(dem::read_state_file(rest).time == t_stop + 100, tt::tolerance(1e-9));  // to_string: 6 decimals
 }
