@@ -9,10 +9,11 @@ add_library(dem_integrators
   arkode_counters.cpp       # statistics over Resize/Reset
   reduced_klu.cpp           # Schur-complement KLU on the grain unknowns (linear_solver = "klu_reduced")
   schur_gmres.cpp           # ILU(0)-preconditioned GMRES on the same S (linear_solver = "gmres_reduced")
+  serial_vector_ops.cpp     # SUNDIALS' serial vector operations compiled here (Debian's are built at -O0)
   integrator_factory.cpp
 )
 # the lanes perform the scalar loops' operations exactly: no a·b + c fused into one rounding
-set_source_files_properties(verlet_kicks_avx2.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
+set_source_files_properties(verlet_kicks_avx2.cpp serial_vector_ops.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 target_include_directories(dem_integrators PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 # SUNDIALS::sunlinsolklu_shared brings SUNDIALS::KLU (libklu, amd, colamd, btf, suitesparseconfig)
 target_link_libraries(dem_integrators

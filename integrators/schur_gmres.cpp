@@ -8,6 +8,7 @@
 #include <cmath>
 
 #include "errors.hpp"
+#include "serial_vector_ops.hpp"
 
 namespace dem::arkode {
 
@@ -27,6 +28,8 @@ SchurGmres::SchurGmres(std::int64_t n, SUNContext ctx) : n_(n) {
   b_ = N_VNew_Serial(len, ctx);
   w1_ = N_VNew_Serial(len, ctx);
   w2_ = N_VNew_Serial(len, ctx);
+  for (N_Vector v : {x_, b_, w1_, w2_})  // before SPGMR clones x_ for its Krylov basis
+    if (v) sundials::use_compiled_serial_ops(v);
   ls_ = SUNLinSol_SPGMR(x_, SUN_PREC_RIGHT, kMaxKrylov, ctx);
   if (!x_ || !b_ || !w1_ || !w2_ || !ls_ || SUNLinSol_SPGMRSetMaxRestarts(ls_, kMaxRestarts) != 0 ||
       SUNLinSolSetATimes(ls_, this, atimes) != 0 || SUNLinSolSetPreconditioner(ls_, this, nullptr, psolve) != 0 ||

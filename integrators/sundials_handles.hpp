@@ -22,6 +22,7 @@
 #include <utility>
 
 #include "errors.hpp"
+#include "serial_vector_ops.hpp"
 
 namespace dem::sundials {
 
@@ -123,12 +124,13 @@ inline Context make_context() {
   return Context(ctx);
 }
 
-/// A new serial N_Vector of length n (values uninitialised).
-/// A serial N_Vector with fused operations on (ARKODE's stage sums become one pass over memory instead of
-/// one N_VLinearSum per term; clones, i.e. ARKODE's internal vectors, inherit the setting).
+/// A new serial N_Vector of length n (values uninitialised), with fused operations on (ARKODE's stage sums become
+/// one call instead of one N_VLinearSum per term) and the compiled operations of serial_vector_ops.hpp (Debian's
+/// library is built without optimisation). Clones, i.e. ARKODE's internal vectors, inherit both.
 inline NVector make_serial_vector(sunindextype n, SUNContext ctx) {
   NVector v(check_ptr(N_VNew_Serial(n, ctx), "N_VNew_Serial"));
   check(N_VEnableFusedOps_Serial(v.get(), SUNTRUE), "N_VEnableFusedOps_Serial");
+  use_compiled_serial_ops(v.get());
   return v;
 }
 
