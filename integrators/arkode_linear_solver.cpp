@@ -1,6 +1,7 @@
 // arkode_linear_solver.cpp — the linear solvers of implicit stages: KLU on the model's CSC Jacobian, or matrix-free
 // SPGMR with J·v and a block-diagonal preconditioner; their ARKODE callbacks.
 #include "arkode_integrator_impl.hpp"
+#include "sparse_matrix_ops.hpp"
 
 #include <sunlinsol/sunlinsol_klu.h>
 #include <sunnonlinsol/sunnonlinsol_newton.h>
@@ -147,6 +148,7 @@ sun::Matrix ArkodeIntegrator::pattern_matrix() const {
   const auto n = static_cast<sunindextype>(y_.size());
   const sunindextype nnz = std::max<sunindextype>(pattern_.nnz(), 1);
   sun::Matrix a(sun::check_ptr(SUNSparseMatrix(n, n, nnz, CSC_MAT, ctx_.get()), "SUNSparseMatrix"));
+  sun::use_compiled_sparse_ops(a.get());  // and so ARKODE's clone of it (the saved J)
   std::copy(pattern_.col_ptr.begin(), pattern_.col_ptr.end(), SM_INDEXPTRS_S(a.get()));
   std::copy(pattern_.row_idx.begin(), pattern_.row_idx.end(), SM_INDEXVALS_S(a.get()));
   std::fill(SM_DATA_S(a.get()), SM_DATA_S(a.get()) + nnz, 0.0);
