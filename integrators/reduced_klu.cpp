@@ -293,6 +293,15 @@ int ReducedKlu::setup(const std::int64_t* cp, const std::int64_t* ri, const doub
       else r_[-1 - dest] += f * fold_val_[t];
     }
   }
+  // the x columns' entries that are not exact zeros (slots not in force), for the solve's forward pass
+  live_fold_ptr_.assign(static_cast<std::size_t>(nx) + 1, 0);
+  live_fold_row_.clear();
+  live_fold_val_.clear();
+  for (std::int64_t e = 0; e < nx; ++e) {
+    for (std::int64_t t = fold_ptr_[e]; t < fold_ptr_[e + 1]; ++t)
+      if (fold_val_[t] != 0.0) live_fold_row_.push_back(fold_row_[t]), live_fold_val_.push_back(fold_val_[t]);
+    live_fold_ptr_[e + 1] = static_cast<std::int64_t>(live_fold_row_.size());
+  }
   // per slot: B⁻¹ and S −= C B⁻¹ R (slots whose C or R vanish, i.e. not in contact, are skipped)
   for (SlotBlock& s : slots_) {
     for (int t = 0; t < d * d; ++t) s.binv[t] = s.b_pos[t] >= 0 ? av[s.b_pos[t]] : 0.0;
@@ -424,15 +433,23 @@ int ReducedKlu::factor() {
 }
 
 int ReducedKlu::solve(const double* b, double* x, const KrylovControl* control) {
+  return l_.dim == 2 ? solve_in<2>(b, x, control) : solve_in<3>(b, x, control);
+}
+
+// the solve with the dimension known at compile time (the d × d and d-wide loops unrolled)
+template <int kDim>
+int ReducedKlu::solve_in(const double* b, double* x, const KrylovControl* control) {
   ++stats_.solves;
-  const int d = l_.dim;
+  constexpr int d = kDim;
   const std::int64_t ox = l_.x.offset, ov = l_.v.offset, nx = l_.x.size;
   work_.assign(b, b + n_);
-  // forward: the x fold, then the ζ elimination, into the reduced right-hand side
+  // forward: the x fold (its entries that are not exact zeros), then the ζ elimination, into the reduced
+  // right-hand side
   for (std::int64_t e = 0; e < nx; ++e) {
     const double f = work_[ox + e] / xa_[e];
     if (f != 0.0)
-      for (std::int64_t t = fold_ptr_[e]; t < fold_ptr_[e + 1]; ++t) work_[fold_row_[t]] -= fold_val_[t] * f;
+      for (std::int64_t t = live_fold_ptr_[e]; t < live_fold_ptr_[e + 1]; ++t)
+        work_[live_fold_row_[t]] -= live_fold_val_[t] * f;
   }
   double* rk = work_.data() + ov;  // kept unknowns are contiguous: v | w
   for (const SlotBlock& s : slots_) {

@@ -100,6 +100,8 @@ class ReducedKlu {
     bool has_c = false, has_r = false;  // C, R not zero (a slot not in contact has neither: it costs nothing)
   };
   int plan(const std::int64_t* col_ptr, const std::int64_t* row_idx);
+  template <int kDim>
+  int solve_in(const double* b, double* x, const KrylovControl* control);
   int factor();
   static int slot_of(std::int64_t i, const StateLayout& l) { return static_cast<int>((i - l.xi.offset) / l.dim); }
 
@@ -120,6 +122,8 @@ class ReducedKlu {
   std::vector<std::int64_t> st_ptr_, st_idx_;             // structural pattern of S
   // values of a setup
   std::vector<double> xa_, xc_, fold_val_, c_, r_, st_val_;
+  std::vector<std::int64_t> live_fold_ptr_, live_fold_row_;  // the x columns' nonzero entries (for the solve)
+  std::vector<double> live_fold_val_;
   std::vector<SlotBlock> slots_;
   // S in CSC (reduced indices, exact zeros dropped) and the pattern of the last analysis
   std::vector<std::int64_t> s_ptr_, s_idx_, p_ptr_, p_idx_;  // S; P = union of S's patterns since the analysis
