@@ -20,3 +20,7 @@ target_link_libraries(klu_fill PRIVATE dem_core dem_models dem_integrators SUNDI
 # periodic tiling of a settled bed (issue 10 §2, §4)
 add_executable(tile_bed tile_bed.cpp)
 target_link_libraries(tile_bed PRIVATE dem_core dem_warnings)
+
+# Debian's serial N_Vector operations against the compiled ones, ns per component (issue 10 §2)
+add_executable(bench_vector_ops bench_vector_ops.cpp)
+target_link_libraries(bench_vector_ops PRIVATE dem_integrators CLI11::CLI11 dem_warnings)

@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Issue 10 §2: instruction counts (valgrind callgrind, stable on a shared machine) of the implicit step loop,
 # broken down by what it spends them on. Collects inside ArkodeIntegrator::advance_past only (no file reading,
-# no model set-up).
+# no model set-up). The library's vector and matrix operations (N_V*_Serial, SUNMat*_Sparse) appear in runs of a
+# build before the compiled ones (integrators/serial_vector_ops.cpp, sparse_matrix_ops.cpp), which appear as
+# sundials::(anonymous namespace)::... after.
 # Usage: benchmarks/profile_implicit.sh BUILD BED SOLVER SPAN [extra demark --set arguments...]
 set -euo pipefail
 build=$1 bed=$2 solver=$3 span=$4; shift 4
@@ -25,7 +27,10 @@ for f in 'ArkodeIntegrator::rhs_explicit' 'ArkodeIntegrator::rhs_implicit' 'Arko
   'klu_l_condest' 'SUNLinSolSolve_KLU' 'ReducedKlu::setup' 'ReducedKlu::solve' 'klu_l_solve' \
   'SchurGmres::setup' 'SchurGmres::solve' 'SchurGmres::atimes' 'SchurGmres::psolve' \
   'delete_separated_history' 'DemSystem<2>::rebuild' 'DemSystem<3>::rebuild' 'N_VLinearCombination_Serial' \
-  'N_VWrmsNorm_Serial' 'N_VLinearSum_Serial' 'arkStep_TakeStep_Z'; do
+  'N_VWrmsNorm_Serial' 'N_VLinearSum_Serial' 'SUNMatZero_Sparse' 'arkStep_TakeStep_Z' \
+  'sundials::(anonymous namespace)::linear_combination' 'sundials::(anonymous namespace)::wrms_norm' \
+  'sundials::(anonymous namespace)::linear_sum' 'sundials::(anonymous namespace)::copy' \
+  'sundials::(anonymous namespace)::zero' 'sundials::(anonymous namespace)::scale_add_identity'; do
   c=$(grep -F "$f" "$tmp/incl.txt" | grep -v "'" | head -n 1 | awk '{ gsub(",", "", $1); print $1 }' || true)
   [ -n "$c" ] && printf "  %-36s %14s  %5.1f %%\n" "$f" "$c" "$(python3 -c "print(100*$c/$total)")"
 done
