@@ -4,7 +4,8 @@ scene, Verlet (black) and the ARKODE settings (orange: IMEX, green: DIRK, purple
 ARKODE), each bar labelled with its final observables (contacts + plate contacts, |v|max) so that agreement with
 Verlet can be read beside the cost.
 
-    plot_long_settle.py CSV PNG        (e.g. benchmarks/results/long_settle_quick.csv)"""
+    plot_long_settle.py CSV PNG [MACHINE]   (e.g. benchmarks/results/long_settle_quick.csv; MACHINE describes the
+                                             machine in the axis label, default "loaded 2-core machine")"""
 import csv
 import sys
 
@@ -83,7 +84,8 @@ def main():
             ax.axvline(min(verlet), color="black", lw=0.8, ls=":")
         ax.set_title(title, fontsize=10, loc="left")
         ax.grid(True, axis="x", which="major", alpha=0.3)
-    axes[-1, 0].set_xlabel("wall time [s], one run each (loaded 2-core machine); dotted: fastest Verlet run")
+    machine = sys.argv[3] if len(sys.argv) > 3 else "loaded 2-core machine"
+    axes[-1, 0].set_xlabel(f"wall time [s], one run each ({machine}); dotted: fastest Verlet run")
     fig.suptitle(f"Long settles: cost per method with the final state beside it ({sys.argv[1].split('/')[-1]})",
                  fontsize=11)
     fig.tight_layout(rect=(0, 0, 1, 0.97))
