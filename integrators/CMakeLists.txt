@@ -15,9 +15,9 @@ add_library(dem_integrators
 )
 # the lanes perform the scalar loops' operations exactly: no a·b + c fused into one rounding
 set_source_files_properties(verlet_kicks_avx2.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
-# the vector operations: exactly the library's operations (no FMA); -O2 with loop vectorisation rather than -O3,
-# whose code for the index-order sums ran at half the speed (N_VWrmsNorm 1.08 vs 0.54 ns per component, 6,872
-# components; N_VLinearCombination of 5 terms 1.07 vs 0.90 ns)
+# the compiled SUNDIALS operations are exactly the library's (no FMA); the vector ones at -O2 with loop
+# vectorisation rather than -O3, whose code for the index-order sums ran at half the speed (N_VWrmsNorm 1.08 vs
+# 0.54 ns per component, 6,872 components; N_VLinearCombination of 5 terms 1.07 vs 0.90 ns)
 set_source_files_properties(sparse_matrix_ops.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 set_source_files_properties(serial_vector_ops.cpp PROPERTIES COMPILE_OPTIONS
   "-ffp-contract=off;$<$<CONFIG:Release>:-O2;-ftree-loop-vectorize>")

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <csignal>
+#include <ctime>
 #include <cstdio>
 #include <filesystem>
 #include <limits>
@@ -64,11 +65,25 @@ std::string format_duration(double s) {
 }
 
 // SIGTERM / SIGINT (a batch system's time limit, Ctrl-C): the run stops at its next check and writes a checkpoint
-// it can resume from; a second signal kills at once (the handler restores the default action)
+// it can resume from; a second signal kills at once — unless it comes within 1 s of the first: `timeout` (and batch
+// systems that signal the process group) send the same signal to the process and to its group, i.e. twice, and the
+// second copy used to kill a run before its checkpoint (seen in CI: status 143, no checkpoint).
 volatile std::sig_atomic_t g_stop_signal = 0;
+timespec g_first_signal{};  // written by the handler at the first signal only
 extern "C" void request_stop(int sig) {
-  g_stop_signal = sig;
-  std::signal(sig, SIG_DFL);
+  timespec now{};
+  clock_gettime(CLOCK_MONOTONIC, &now);  // async-signal-safe (POSIX)
+  if (g_stop_signal == 0) {
+    g_first_signal = now;
+    g_stop_signal = sig;
+    return;
+  }
+  const double since =
+      double(now.tv_sec - g_first_signal.tv_sec) + 1e-9 * double(now.tv_nsec - g_first_signal.tv_nsec);
+  if (since >= 1.0) {
+    std::signal(sig, SIG_DFL);
+    std::raise(sig);
+  }
 }
 struct StopOnSignal {
   StopOnSignal() {
@@ -156,6 +171,8 @@ void record_parameters(const SceneConfig& config, StateFileMeta* meta) {
 }
 
 int run_scene(SceneConfig config, const RunOptions& options) {
+  // from the start: a signal while the bed and the model are built stops the run at its first check
+  const StopOnSignal stop_on_signal;
   // 1. the initial bed; everything that can be checked is checked before the run computes anything
   Bed bed;
   StateFileMeta file_meta;
@@ -260,7 +277,6 @@ int run_scene(SceneConfig config, const RunOptions& options) {
                  d.max_overlap);
     std::fflush(history.get());
   };
-  const StopOnSignal stop_on_signal;
   try {
     while (integrator->time() < t_end) {
       // a check never ends a step: advance past the next check time, cutting steps only at t_end and at

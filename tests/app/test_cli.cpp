@@ -374,9 +374,10 @@ BOOST_AUTO_TEST_CASE(sigterm_writes_a_checkpoint_to_resume_from) {
   const std::string out = dir.file("long.h5"), checkpoint = out + ".checkpoint.h5", rest = dir.file("rest.h5");
   // 40 grains to t = 1e6 take ~20 s (not stopping at rest, which this bed reaches at t ≈ 5e4, in under 1 s on a
   // quiet machine): the signal after 1 s arrives mid-run
-  const std::string long_run = "run --set bed.n_grains=40 --set bed.sites_x=10 --set run.t_end=1e6 "
-                               "--set run.stop_at_rest=false "
-                               "--set run.checkpoint_interval=0 --set run.progress_interval=1e6 " + output_to(out);
+  const std::string long_args = "run --set bed.n_grains=40 --set bed.sites_x=10 --set run.t_end=1e6 "
+                                "--set run.stop_at_rest=false "
+                                "--set run.checkpoint_interval=0 --set run.progress_interval=1e6 ";
+  const std::string long_run = long_args + output_to(out);
   const Result r = robust::demark(long_run, "timeout --preserve-status -s TERM 1 ");
   BOOST_TEST(r.status == 128 + 15);
   BOOST_TEST(r.err.find("signal 15") != std::string::npos, r.err);
@@ -390,6 +391,18 @@ BOOST_AUTO_TEST_CASE(sigterm_writes_a_checkpoint_to_resume_from) {
                                          "--set run.t_end=" + std::to_string(t_stop + 100) + " " + output_to(rest));
   BOOST_TEST(resumed.status == 0);
   BOOST_TEST(dem::read_state_file(rest).time == t_stop + 100, tt::tolerance(1e-9));  // to_string: 6 decimals
+
+  // the same signal twice in a row, as `timeout` delivers it (to the process, then to its group): still a
+  // checkpoint, not a kill (before the fix: killed without a checkpoint in 8 of 8 tries)
+  const std::string twice = dir.file("twice.h5"), twice_checkpoint = twice + ".checkpoint.h5";
+  // (bash: its two `kill`s in a row reproduce the kill reliably, dash's did not)
+  const std::string script = dir.file("twice.sh");
+  write_text(script, "'" + std::string(DEM_BINARY) + "' " + long_args + output_to(twice) +
+                         " >/dev/null 2>&1 & p=$!\nsleep 1\nkill -TERM $p; kill -TERM $p\nwait $p\n");
+  const int raw = std::system(("bash '" + script + "'").c_str());  // the status of `wait`, i.e. demark's
+  BOOST_TEST((raw != -1 && WIFEXITED(raw) ? WEXITSTATUS(raw) : -1) == 128 + 15);
+  BOOST_TEST(fs::exists(twice_checkpoint));
+  BOOST_TEST(!fs::exists(twice));
 }
 
 // --resume continues a run with its own physics: a config that differs from the one recorded in the state's
