@@ -295,14 +295,19 @@ int run_scene(SceneConfig config, const RunOptions& options) {
       const std::vector<double>& state = integrator->state();
       if (!std::all_of(state.begin(), state.end(), [](double v) { return std::isfinite(v); }))
         throw IntegrationError(error_message("non-finite state at t = ", t, " after an accepted step"));
+      const bool was_at_rest = at_rest;
       at_rest = model->at_rest(t, y, tol);
-      if (history && (t >= next_history || at_rest || t >= t_end)) {
+      // rest is reported once: where the run stops at rest, or (run.stop_at_rest = false) where the bed comes to
+      // rest — not at every check after it
+      const bool report_rest = at_rest && (config.run.stop_at_rest || !was_at_rest);
+      if (history && (t >= next_history || report_rest || t >= t_end)) {
         write_history(t, model->diagnostics(t, y, tol));
         const double h = config.run.history_interval;
         next_history = t0 + (std::floor((t - t0) / h) + 1.0) * h;
       }
       const double wall = seconds_since(start);
-      if (!options.quiet && (seconds_since(last_progress) >= config.run.progress_interval || at_rest || t >= t_end)) {
+      if (!options.quiet &&
+          (seconds_since(last_progress) >= config.run.progress_interval || report_rest || t >= t_end)) {
         const BedDiagnostics d = model->diagnostics(t, y, tol);
         max_overlap_seen = std::max(max_overlap_seen, d.max_overlap);
         if (!warned_overlap && d.max_overlap > config.run.overlap_warn) {

@@ -367,6 +367,23 @@ BOOST_AUTO_TEST_CASE(verlet_hands_over_to_arkode) {
   BOOST_TEST(!fs::exists(dir.file("never.h5")));
 }
 
+// run.stop_at_rest = false: a bed that comes to rest is reported once (a progress line and a history row where it
+// comes to rest), not at every check after it — a quiescent run of 1e7 time units would print 1e6 lines.
+BOOST_AUTO_TEST_CASE(rest_is_reported_once_when_the_run_goes_on) {
+  TempDir dir;
+  const std::string out = dir.file("on.h5");
+  // this 40-grain bed comes to rest at t ≈ 5.0e4 (checks every 10 time units): ~200 checks at rest before t_end
+  const Result r = robust::demark("run --set bed.n_grains=40 --set bed.sites_x=10 --set run.t_end=5.2e4 "
+                                  "--set run.stop_at_rest=false --set run.progress_interval=1e6 "
+                                  "--set run.history_interval=1e9 --set run.checkpoint_interval=0 " + output_to(out));
+  BOOST_REQUIRE(r.status == 0);
+  BOOST_TEST(dem::read_state_file(out).time == 5.2e4);
+  // stderr: the start line, the line where rest begins, the line at t_end
+  BOOST_TEST(count_lines(r.err) == 3u, r.err.substr(0, 3000));
+  // history: the header, the first check, the check where rest begins, t_end
+  BOOST_TEST(count_lines(read_text(out + ".history.csv")) == 4u);
+}
+
 // SIGTERM (a batch system's time limit) or Ctrl-C: the run stops at its next check, writes a checkpoint, exits with
 // 128 + the signal and writes no output; --resume continues from the checkpoint.
 BOOST_AUTO_TEST_CASE(sigterm_writes_a_checkpoint_to_resume_from) {
