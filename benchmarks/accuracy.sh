@@ -4,7 +4,8 @@
 # defaults: build, runs/accuracy-<mode>, quick. The committed charts: accuracy.sh build benchmarks/results full
 # Runs bench_accuracy once per point (benchmarks/accuracy.py: one process per point, round-robin repeats),
 # writes wp_<scene>.csv, stability_<scene>.csv and their PNGs into outdir. quick ≈ 2–4 min, full ≈ 7 min (measured
-# 2026-12-22 on a quiet machine, references included; 9 min when the 2 cores were shared). References of the scenes without closed form go to outdir/refs/ (reused when present).
+# 2026-12-22 on a quiet machine, references included; 9 min when the 2 cores were shared). References of the
+# scenes without closed form go to outdir/refs/ (reused when present).
 # Charts need matplotlib: Debian's /usr/bin/python3 (a pyenv python3 on PATH may lack it).
 set -euo pipefail
 build=${1:-build}
