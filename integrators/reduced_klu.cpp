@@ -254,7 +254,6 @@ int ReducedKlu::plan(const std::int64_t* cp, const std::int64_t* ri) {
         prod_dest_[s.prod_off + p * s.n_cols + q] = position(g_rows_[s.g_off + p], g_cols_[s.g_off + q]);
   c_.resize(static_cast<std::size_t>(c_size));
   r_.resize(static_cast<std::size_t>(r_size));
-  fold_val_.resize(fold_row_.size());
   st_val_.resize(st_idx_.size());
   return 0;
 }
@@ -282,24 +281,22 @@ int ReducedKlu::setup(const std::int64_t* cp, const std::int64_t* ri, const doub
   for (std::size_t t = 0; t < direct_apos_.size(); ++t) st_val_[direct_spos_[t]] += av[direct_apos_[t]];
   for (std::size_t t = 0; t < c_apos_.size(); ++t) c_[c_dest_[t]] += av[c_apos_[t]];
   for (std::size_t t = 0; t < r_apos_.size(); ++t) r_[r_dest_[t]] += av[r_apos_[t]];
-  // the x elimination folded into the v columns: S1(:, v_e) = A(:, v_e) − A(:, x_e) c_e / a_e
-  for (std::int64_t e = 0; e < nx; ++e) {
-    const double f = -xc_[e] / xa_[e];
-    for (std::int64_t t = fold_ptr_[e]; t < fold_ptr_[e + 1]; ++t) {
-      fold_val_[t] = av[fold_apos_[t]];
-      if (f == 0.0) continue;
-      const std::int64_t dest = fold_dest_[t];
-      if (dest >= 0) st_val_[dest] += f * fold_val_[t];
-      else r_[-1 - dest] += f * fold_val_[t];
-    }
-  }
-  // the x columns' entries that are not exact zeros (slots not in force), for the solve's forward pass
+  // the x elimination folded into the v columns: S1(:, v_e) = A(:, v_e) − A(:, x_e) c_e / a_e; the x columns'
+  // entries that are not exact zeros (slots not in force) are kept for the solve's forward pass
   live_fold_ptr_.assign(static_cast<std::size_t>(nx) + 1, 0);
   live_fold_row_.clear();
   live_fold_val_.clear();
   for (std::int64_t e = 0; e < nx; ++e) {
-    for (std::int64_t t = fold_ptr_[e]; t < fold_ptr_[e + 1]; ++t)
-      if (fold_val_[t] != 0.0) live_fold_row_.push_back(fold_row_[t]), live_fold_val_.push_back(fold_val_[t]);
+    const double f = -xc_[e] / xa_[e];
+    for (std::int64_t t = fold_ptr_[e]; t < fold_ptr_[e + 1]; ++t) {
+      const double a = av[fold_apos_[t]];
+      if (a == 0.0) continue;
+      live_fold_row_.push_back(fold_row_[t]), live_fold_val_.push_back(a);
+      if (f == 0.0) continue;
+      const std::int64_t dest = fold_dest_[t];
+      if (dest >= 0) st_val_[dest] += f * a;
+      else r_[-1 - dest] += f * a;
+    }
     live_fold_ptr_[e + 1] = static_cast<std::int64_t>(live_fold_row_.size());
   }
   // per slot: B⁻¹ and S −= C B⁻¹ R (slots whose C or R vanish, i.e. not in contact, are skipped)

@@ -121,7 +121,7 @@ class ReducedKlu {
   std::vector<std::int64_t> g_rows_, g_cols_, prod_dest_;  // per slot (offsets in SlotBlock)
   std::vector<std::int64_t> st_ptr_, st_idx_;             // structural pattern of S
   // values of a setup
-  std::vector<double> xa_, xc_, fold_val_, c_, r_, st_val_;
+  std::vector<double> xa_, xc_, c_, r_, st_val_;
   std::vector<std::int64_t> live_fold_ptr_, live_fold_row_;  // the x columns' nonzero entries (for the solve)
   std::vector<double> live_fold_val_;
   std::vector<SlotBlock> slots_;

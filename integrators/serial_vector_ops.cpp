@@ -57,19 +57,28 @@ void linear_sum(Real a, N_Vector x, Real b, N_Vector y, N_Vector z) {
 
 void fill(Real c, N_Vector z) { std::fill_n(data(z), length(z), c); }
 
-void prod(N_Vector x, N_Vector y, N_Vector z) {
+// z_i = op(x_i) and z_i = op(x_i, y_i), the loop of each of the library's one-line operations
+template <class Op>
+void map(N_Vector x, N_Vector z, Op op) {
+  const Index n = length(x);
+  const Real* xd = data(x);
+  Real* zd = data(z);
+  for (Index i = 0; i < n; ++i) zd[i] = op(xd[i]);
+}
+template <class Op>
+void map(N_Vector x, N_Vector y, N_Vector z, Op op) {
   const Index n = length(x);
   const Real *xd = data(x), *yd = data(y);
   Real* zd = data(z);
-  for (Index i = 0; i < n; ++i) zd[i] = xd[i] * yd[i];
+  for (Index i = 0; i < n; ++i) zd[i] = op(xd[i], yd[i]);
 }
 
-void div(N_Vector x, N_Vector y, N_Vector z) {
-  const Index n = length(x);
-  const Real *xd = data(x), *yd = data(y);
-  Real* zd = data(z);
-  for (Index i = 0; i < n; ++i) zd[i] = xd[i] / yd[i];
-}
+void prod(N_Vector x, N_Vector y, N_Vector z) { map(x, y, z, [](Real a, Real b) { return a * b; }); }
+void div(N_Vector x, N_Vector y, N_Vector z) { map(x, y, z, [](Real a, Real b) { return a / b; }); }
+void abs(N_Vector x, N_Vector z) { map(x, z, [](Real a) { return std::fabs(a); }); }
+void inv(N_Vector x, N_Vector z) { map(x, z, [](Real a) { return 1.0 / a; }); }
+void add_const(N_Vector x, Real b, N_Vector z) { map(x, z, [b](Real a) { return a + b; }); }
+void compare(Real c, N_Vector x, N_Vector z) { map(x, z, [c](Real a) { return std::fabs(a) >= c ? 1.0 : 0.0; }); }
 
 void scale(Real c, N_Vector x, N_Vector z) {
   const Index n = length(x);
@@ -79,34 +88,6 @@ void scale(Real c, N_Vector x, N_Vector z) {
   else if (c == 1.0) std::copy_n(xd, n, zd);
   else if (c == -1.0) for (Index i = 0; i < n; ++i) zd[i] = -xd[i];
   else for (Index i = 0; i < n; ++i) zd[i] = c * xd[i];
-}
-
-void abs(N_Vector x, N_Vector z) {
-  const Index n = length(x);
-  const Real* xd = data(x);
-  Real* zd = data(z);
-  for (Index i = 0; i < n; ++i) zd[i] = std::fabs(xd[i]);
-}
-
-void inv(N_Vector x, N_Vector z) {
-  const Index n = length(x);
-  const Real* xd = data(x);
-  Real* zd = data(z);
-  for (Index i = 0; i < n; ++i) zd[i] = 1.0 / xd[i];
-}
-
-void add_const(N_Vector x, Real b, N_Vector z) {
-  const Index n = length(x);
-  const Real* xd = data(x);
-  Real* zd = data(z);
-  for (Index i = 0; i < n; ++i) zd[i] = xd[i] + b;
-}
-
-void compare(Real c, N_Vector x, N_Vector z) {
-  const Index n = length(x);
-  const Real* xd = data(x);
-  Real* zd = data(z);
-  for (Index i = 0; i < n; ++i) zd[i] = std::fabs(xd[i]) >= c ? 1.0 : 0.0;
 }
 
 // ---- reductions: one accumulator, summed in index order as the library does (the same roundings)

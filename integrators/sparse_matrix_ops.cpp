@@ -17,16 +17,17 @@ int zero(SUNMatrix A) {
   return SUNMAT_SUCCESS;
 }
 
-// B = A: the library zeroes all of B's storage, then copies A's entries and pointers
+// B = A: the library zeroes all of B's storage, then copies A's entries and pointers; the same result with each
+// entry written once (A's nz entries, zeros in the rest of B's storage)
 int copy(SUNMatrix A, SUNMatrix B) {
   const Index nz = SM_INDEXPTRS_S(A)[SM_NP_S(A)];
   if (SUNMatGetID(B) != SUNMATRIX_SPARSE || SM_ROWS_S(A) != SM_ROWS_S(B) || SM_COLUMNS_S(A) != SM_COLUMNS_S(B) ||
       SM_SPARSETYPE_S(A) != SM_SPARSETYPE_S(B) || SM_NNZ_S(B) < nz)
     return SUNMatCopy_Sparse(A, B);  // an incompatible B (its error) or one to reallocate
-  zero(B);
-  std::copy_n(SM_DATA_S(A), nz, SM_DATA_S(B));
-  std::copy_n(SM_INDEXVALS_S(A), nz, SM_INDEXVALS_S(B));
-  std::copy_n(SM_INDEXPTRS_S(A), SM_NP_S(A), SM_INDEXPTRS_S(B));
+  const Index spare = SM_NNZ_S(B) - nz;
+  std::fill_n(std::copy_n(SM_DATA_S(A), nz, SM_DATA_S(B)), spare, 0.0);
+  std::fill_n(std::copy_n(SM_INDEXVALS_S(A), nz, SM_INDEXVALS_S(B)), spare, Index(0));
+  std::copy_n(SM_INDEXPTRS_S(A), SM_NP_S(A), SM_INDEXPTRS_S(B));  // (same shape: B's pointers all rewritten)
   SM_INDEXPTRS_S(B)[SM_NP_S(A)] = nz;
   return SUNMAT_SUCCESS;
 }
