@@ -82,7 +82,7 @@ def wp_chart(path):
     floor2 = max(floors2) if floors2 else 0.0
     fig, axes = plt.subplots(1, 3, figsize=(17, 6.2))
     panels = [("rhs_total", "err1", floor1, "RHS evaluations (explicit + implicit)", e1n),
-              ("wall_s_median", "err1", floor1, "wall time [s], median (quiet machine, 2026-12-22)", e1n),
+              ("wall_s_median", "err1", floor1, "wall time [s], median of the repeats", e1n),
               ("rhs_total", "err2", floor2, "RHS evaluations (explicit + implicit)", e2n)]
     dropped = 0
     handles = {}

@@ -8,6 +8,10 @@ set(DEM_PROPERTY_TESTS test_binary_collision test_plate_and_column test_rolling_
     test_periodic_boundary test_invariance test_jacobian test_rest test_verlet_order test_arkode_closed_forms
     test_arkode_dem test_check_interval)
 
+# Executables split into several ctest entries by Boost.Test case-name patterns: test_reduced_klu takes ~24 s in
+# Release and ~6 min under the sanitizers in one process.
+set(DEM_TEST_PARTS_test_reduced_klu "matrix_reuse*" "*trajectory*")
+
 function(dem_test source label)
   get_filename_component(name ${source} NAME_WE)
   add_executable(${name} ${source})
@@ -17,23 +21,24 @@ function(dem_test source label)
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${HDF5_C_INCLUDE_DIRS})
   target_link_libraries(${name} PRIVATE ${HDF5_C_LIBRARIES})
   add_dependencies(${name} demark)  # tests/app runs the binary
-  if(name STREQUAL "test_reduced_klu")
-    # ~24 s in Release, ~6 min under the sanitizers in one process: three ctest entries over disjoint sets of its
-    # cases, so ctest -j spreads them over the cores. The last entry runs every case the first two do not, so a
-    # new case cannot be left out.
-    set(parts "matrix_reuse" "trajectory" "rest")
-    set(filters_matrix_reuse "--run_test=matrix_reuse*")
-    set(filters_trajectory "--run_test=*trajectory*")
-    set(filters_rest "--run_test=!matrix_reuse*" "--run_test=!*trajectory*")
+  if(DEFINED DEM_TEST_PARTS_${name})
+    # one ctest entry per case-name pattern, named after it, and "_rest" for every case no pattern takes (so a new
+    # case cannot be left out); ctest -j spreads them over the cores
     set(tests "")
-    foreach(part ${parts})
-      add_test(NAME ${name}_${part} COMMAND ${name} --log_level=test_suite ${filters_${part}})
+    set(rest "")
+    foreach(pattern ${DEM_TEST_PARTS_${name}})
+      string(REPLACE "*" "" part "${pattern}")
+      add_test(NAME ${name}_${part} COMMAND ${name} --log_level=test_suite --run_test=${pattern})
       list(APPEND tests ${name}_${part})
+      list(APPEND rest --run_test=!${pattern})
     endforeach()
+    add_test(NAME ${name}_rest COMMAND ${name} --log_level=test_suite ${rest})
+    list(APPEND tests ${name}_rest)
   else()
     add_test(NAME ${name} COMMAND ${name} --log_level=test_suite)
     set(tests ${name})
   endif()
+  set(${name}_tests ${tests} PARENT_SCOPE)  # the ctest entries of this executable
   if(label STREQUAL "regression")
     set(kind regression)
   elseif(name IN_LIST DEM_PROPERTY_TESTS)
@@ -54,10 +59,9 @@ endforeach()
 # The pile-convergence study takes ~40 s in Release and ~2 min under the sanitizers, the reduced-KLU comparison
 # ~30 s (mostly the full KLU and the tight reference on the 3D compressed pile); `ctest -LE slow` skips them
 # (.ci/sanitize with DEM_SANITIZE_FAST=1).
-set(reduced_klu_parts test_reduced_klu_matrix_reuse test_reduced_klu_trajectory test_reduced_klu_rest)
-set_property(TEST test_arkode_dem ${reduced_klu_parts} APPEND PROPERTY LABELS slow)
+set_property(TEST test_arkode_dem ${test_reduced_klu_tests} APPEND PROPERTY LABELS slow)
 # ctest -j starts the costliest tests first (without timings of an earlier run, as on a fresh clone, it would start
 # them in number order and the longest ones, ~2 min each under the sanitizers, would run last and alone)
-set_tests_properties(${reduced_klu_parts} PROPERTIES COST 1000)
+set_tests_properties(${test_reduced_klu_tests} PROPERTIES COST 1000)
 set_tests_properties(test_arkode_dem PROPERTIES COST 500)
 set_tests_properties(test_check_interval PROPERTIES COST 200)
