@@ -68,6 +68,12 @@ struct S {
   static DEM_SIMD_INLINE V sel(M m, V a, V b) { return _mm256_blendv_pd(b, a, m); }
   static DEM_SIMD_INLINE unsigned bits(M m) { return static_cast<unsigned>(_mm256_movemask_pd(m)); }
   static DEM_SIMD_INLINE void store(double* p, V a) { _mm256_storeu_pd(p, a); }
+  static constexpr bool kRows3 = false;  // (gather_rows3, store_rows3: contact_simd_avx512.cpp only)
+  static constexpr bool kRows2 = false;
+  static DEM_SIMD_INLINE void gather_rows2(const double*, I, V*) {}
+  static DEM_SIMD_INLINE void store_rows2(double*, I, const V*) {}
+  static DEM_SIMD_INLINE void gather_rows3(const double*, I, V*) {}
+  static DEM_SIMD_INLINE void store_rows3(double*, I, const V*) {}
   static DEM_SIMD_INLINE void scatter(double* base, I idx, V a) {  // (AVX2 has no scatter: lane by lane)
     alignas(32) double v[4];
     alignas(16) std::int32_t k[4];

@@ -1,6 +1,6 @@
 // contact_simd_avx512.cpp — contact_simd.hpp's kernel in AVX-512 lanes (8 doubles). As contact_simd_avx2.cpp: the
 // pragma below comes after every include, only this file's own functions carry the target, and it is called only
-// when the CPU has AVX-512 F and VL (contact_simd.cpp).
+// when the CPU has AVX-512 F, VL and DQ (contact_simd.cpp).
 #include <immintrin.h>
 
 #include <cstddef>
@@ -9,7 +9,7 @@
 #include "contact_simd.hpp"
 
 #pragma GCC push_options
-#pragma GCC target("avx512f,avx512vl,avx2,popcnt")
+#pragma GCC target("avx512f,avx512vl,avx512dq,avx2,popcnt")
 #define DEM_SIMD_INLINE inline __attribute__((always_inline))
 
 namespace dem::models::simd {
@@ -48,6 +48,68 @@ struct S {
   static DEM_SIMD_INLINE unsigned bits(M m) { return static_cast<unsigned>(m); }
   static DEM_SIMD_INLINE void store(double* p, V a) { _mm512_storeu_pd(p, a); }
   static DEM_SIMD_INLINE void scatter(double* base, I idx, V a) { _mm512_i32scatter_pd(base, idx, a, 8); }
+  // rows of three: out[c] lane l = base[idx_l + c] (c < 3), by eight masked loads of three doubles and a transpose
+  // in registers (eight lanes' x, y, z by gathers are three gathers of eight loads each, slower); store_rows3 the
+  // inverse, by masked stores (a scatter is slower still). Pure data movement: the values are the gathers'.
+  // (maskz forms with every lane on, as in sqrt)
+  static constexpr bool kRows3 = true;
+  static DEM_SIMD_INLINE void gather_rows3(const double* base, I idx, V* out) {
+    alignas(32) std::int32_t o[8];
+    storei(o, idx);
+    V z[4];  // z[l] = (lane l | lane l + 4), each [x y z 0]
+    for (int l = 0; l < 4; ++l)
+      z[l] = _mm512_maskz_insertf64x4(0xFF, _mm512_maskz_loadu_pd(0x7, base + o[l]),
+                                      _mm256_maskz_loadu_pd(0x7, base + o[l + 4]), 1);
+    const V lo01 = _mm512_maskz_unpacklo_pd(0xFF, z[0], z[1]), hi01 = _mm512_maskz_unpackhi_pd(0xFF, z[0], z[1]);
+    const V lo23 = _mm512_maskz_unpacklo_pd(0xFF, z[2], z[3]), hi23 = _mm512_maskz_unpackhi_pd(0xFF, z[2], z[3]);
+    const __m512i even = _mm512_setr_epi64(0, 1, 8, 9, 4, 5, 12, 13), odd = _mm512_setr_epi64(2, 3, 10, 11, 6, 7, 14, 15);
+    out[0] = _mm512_maskz_permutex2var_pd(0xFF, lo01, even, lo23);
+    out[1] = _mm512_maskz_permutex2var_pd(0xFF, hi01, even, hi23);
+    out[2] = _mm512_maskz_permutex2var_pd(0xFF, lo01, odd, lo23);
+  }
+  // rows of two (2D): the same with loads of two doubles, four to a register
+  static constexpr bool kRows2 = true;
+  static DEM_SIMD_INLINE void gather_rows2(const double* base, I idx, V* out) {
+    alignas(32) std::int32_t o[8];
+    storei(o, idx);
+    V z[2];  // z[h] = lanes 4h .. 4h + 3, each [x y]
+    for (int h = 0; h < 2; ++h) {
+      const double* const p = base;
+      z[h] = _mm512_maskz_loadu_pd(0x3, p + o[4 * h]);
+      z[h] = _mm512_maskz_insertf64x2(0xFF, z[h], _mm_loadu_pd(p + o[4 * h + 1]), 1);
+      z[h] = _mm512_maskz_insertf64x2(0xFF, z[h], _mm_loadu_pd(p + o[4 * h + 2]), 2);
+      z[h] = _mm512_maskz_insertf64x2(0xFF, z[h], _mm_loadu_pd(p + o[4 * h + 3]), 3);
+    }
+    const __m512i even = _mm512_setr_epi64(0, 2, 4, 6, 8, 10, 12, 14), odd = _mm512_setr_epi64(1, 3, 5, 7, 9, 11, 13, 15);
+    out[0] = _mm512_maskz_permutex2var_pd(0xFF, z[0], even, z[1]);
+    out[1] = _mm512_maskz_permutex2var_pd(0xFF, z[0], odd, z[1]);
+  }
+  static DEM_SIMD_INLINE void store_rows2(double* base, I idx, const V* in) {
+    alignas(32) std::int32_t o[8];
+    storei(o, idx);
+    const __m512i lo = _mm512_setr_epi64(0, 8, 1, 9, 2, 10, 3, 11), hi = _mm512_setr_epi64(4, 12, 5, 13, 6, 14, 7, 15);
+    const V z[2] = {_mm512_maskz_permutex2var_pd(0xFF, in[0], lo, in[1]), _mm512_maskz_permutex2var_pd(0xFF, in[0], hi, in[1])};
+    for (int h = 0; h < 2; ++h) {
+      _mm512_mask_storeu_pd(base + o[4 * h], 0x03, z[h]);
+      _mm_storeu_pd(base + o[4 * h + 1], _mm512_maskz_extractf64x2_pd(0x3, z[h], 1));
+      _mm_storeu_pd(base + o[4 * h + 2], _mm512_maskz_extractf64x2_pd(0x3, z[h], 2));
+      _mm_storeu_pd(base + o[4 * h + 3], _mm512_maskz_extractf64x2_pd(0x3, z[h], 3));
+    }
+  }
+  // base[idx_l + c] = in[c] lane l; equal indices only with equal values (as scatter)
+  static DEM_SIMD_INLINE void store_rows3(double* base, I idx, const V* in) {
+    alignas(32) std::int32_t o[8];
+    storei(o, idx);
+    const __m512i even = _mm512_setr_epi64(0, 1, 8, 9, 4, 5, 12, 13), odd = _mm512_setr_epi64(2, 3, 10, 11, 6, 7, 14, 15);
+    const V lo01 = _mm512_maskz_permutex2var_pd(0xFF, in[0], even, in[2]), lo23 = _mm512_maskz_permutex2var_pd(0xFF, in[0], odd, in[2]);
+    const V hi01 = in[1], hi23 = _mm512_maskz_permutex_pd(0xFF, in[1], 0xEE);  // y2 y3 y2 y3 y6 y7 y6 y7
+    const V z[4] = {_mm512_maskz_unpacklo_pd(0xFF, lo01, hi01), _mm512_maskz_unpackhi_pd(0xFF, lo01, hi01), _mm512_maskz_unpacklo_pd(0xFF, lo23, hi23),
+                    _mm512_maskz_unpackhi_pd(0xFF, lo23, hi23)};  // z[l] = (lane l | lane l + 4), each [x y z *]
+    for (int l = 0; l < 4; ++l) {
+      _mm512_mask_storeu_pd(base + o[l], 0x07, z[l]);
+      _mm256_mask_storeu_pd(base + o[l + 4], 0x7, _mm512_maskz_extractf64x4_pd(0xF, z[l], 1));
+    }
+  }
   // out[l][0..R) = lane l of r[0..R): the 4-lane transpose on each half
   template <int R>
   static DEM_SIMD_INLINE void store_lanes(const V* r, double (*out)[4]) {

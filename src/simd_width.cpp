@@ -10,7 +10,8 @@ namespace {
 int cpu_width() {
   // the instruction sets each kernel is compiled for (models/contact_simd_avx2.cpp, contact_simd_avx512.cpp, ...)
   if (!__builtin_cpu_supports("avx2") || !__builtin_cpu_supports("popcnt")) return 0;
-  if (__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl")) return 8;
+  if (__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512dq"))
+    return 8;
   return 4;
 }
 
