@@ -52,7 +52,7 @@ less() { awk -v a="$1" -v b="$2" 'BEGIN { exit !(a < b) }'; }
 median() { tr ' ' '\n' | grep . | sort -g | awk '{ a[NR] = $1 } END { print a[int((NR + 1) / 2)] }'; }
 
 exec > >(tee "$out/side_by_side.txt") 2>&1
-echo "lammps_side_by_side: $(date -u +%FT%TZ), $(nproc) cores, load $(cut -d' ' -f1-3 /proc/loadavg), steps $steps, repeats $repeats"
+echo "lammps_side_by_side: $(date -u +%FT%TZ), $(nproc --all) cores, load $(cut -d' ' -f1-3 /proc/loadavg), steps $steps, repeats $repeats"
 echo "LAMMPS $(lmp -h | awk '/^Large-scale/ { print; exit }') ; demark $(git describe --always --dirty)"
 for dim in 2 3; do
   src=$([ $dim = 2 ] && echo "$bed2" || echo "$bed3")
