@@ -198,7 +198,7 @@ int DemSystem<D>::jacobian_values(double t, const double* y, TermMask mask, doub
       Eigen::Matrix<double, D, D> b = Eigen::Matrix<double, D, D>::Zero();
       if (linear) b.diagonal().setConstant(-drag_b1_[m]);
       if (quadratic) {
-        const Vec fluid = flow_ ? Vec(flow_speed_ * models::flow_profile(D, physics_.fluid, phi_[m]) * flow_dir_)
+        const Vec fluid = flow_ ? Vec(flow_speed_ * flow_profile_(phi_[m]) * flow_dir_)
                                 : Vec(Vec::Zero());
         b += quadratic_drag_block<D>(drag_b2_[m], Vec(fluid - Eigen::Map<const Vec>(y + ov + D * m)));
       }
@@ -295,7 +295,7 @@ int DemSystem<D>::jacobian_times(double t, const double* y, const double* v, Ter
       const Eigen::Map<const Vec> dv(v + ov + D * m);
       if (linear) jf -= drag_b1_[m] * dv;
       if (quadratic) {
-        const Vec fluid = flow_ ? Vec(flow_speed_ * models::flow_profile(D, physics_.fluid, phi_[m]) * flow_dir_)
+        const Vec fluid = flow_ ? Vec(flow_speed_ * flow_profile_(phi_[m]) * flow_dir_)
                                 : Vec(Vec::Zero());
         jf += quadratic_drag_block<D>(drag_b2_[m], Vec(fluid - Eigen::Map<const Vec>(y + ov + D * m))) * dv;
       }

@@ -174,13 +174,15 @@ DEM_FLATTEN int DemSystem<D>::contact_loop(const models::ContactContext<D>& cont
 
 template <int D>
 void DemSystem<D>::compute_packing_fractions(const double* y) {
-  // E22: self term (d = 0) plus the part of every neighbour inside the test region of radius R_i
-  for (Eigen::Index k = 0; k < layout_.n_mobile; ++k) {
-    const double a = bed_.radius[mobile_grain_[k]];
-    phi_[k] = models::test_region_overlap(D, test_radius_[k], a, 0.0);
-  }
+  // E22: self term (d = 0, phi_self_) plus the part of every neighbour inside the test region of radius R_i
+  std::copy(phi_self_.begin(), phi_self_.end(), phi_.begin());
   for (const PhiPair& p : phi_pairs_) {
     const double d = (position(p.i, p.gi, y) - position(p.j, p.gj, y) + p.shift).norm();
+    if (p.mirror) {  // equal radii, so equal R: A(R_j, a_i, d) = A(R_i, a_j, d) (E23, E24), one evaluation
+      const double a = models::test_region_overlap(D, test_radius_[p.i], bed_.radius[p.gj], d);
+      phi_[p.i] += a, phi_[p.j] += a;
+      continue;
+    }
     if (p.i >= 0) phi_[p.i] += models::test_region_overlap(D, test_radius_[p.i], bed_.radius[p.gj], d);
     if (p.j >= 0) phi_[p.j] += models::test_region_overlap(D, test_radius_[p.j], bed_.radius[p.gi], d);
   }
@@ -213,7 +215,7 @@ void DemSystem<D>::body_forces(double /*t*/, const double* y, double* ydot, Term
     for (Eigen::Index k = k0; k < nm; ++k) {
       double fluid[D];  // v_f, set and read only with a moving fluid
       if (with_moving_fluid) {
-        const Vec v_f = flow_speed_ * models::flow_profile(D, physics_.fluid, phi_[k]) * flow_dir_;
+        const Vec v_f = flow_speed_ * flow_profile_(phi_[k]) * flow_dir_;
         for (int a = 0; a < D; ++a) fluid[a] = v_f[a];
       }
       translational_terms<D, double>(f + D * k, v + D * k, mass[k], b1[k], b2[k], inv_mass[k], g, fluid, forcing,

@@ -58,6 +58,10 @@ DemSystem<D>::DemSystem(const PhysicsParams& physics, const Bed& bed, const Mode
     test_radius_[k] = bed.radius[g] + a_large_;  // R_i = (σ_i + σ_l)/2 (E22)
   }
   phi_.assign(static_cast<std::size_t>(nm), 0.0);
+  phi_self_.resize(static_cast<std::size_t>(nm));
+  for (Eigen::Index k = 0; k < nm; ++k)
+    phi_self_[k] = models::test_region_overlap(D, test_radius_[k], bed.radius[mobile_grain_[k]], 0.0);
+  flow_profile_ = models::FlowProfile(D, physics.fluid);
 
   build_slots(bed.x);
   const Eigen::MatrixXd xi = remap_history(bed.contacts, slot_keys_, D);
@@ -105,7 +109,10 @@ void DemSystem<D>::build_slots(const Eigen::MatrixXd& x_all) {
   for (const NeighborPair& p : pairs) {
     Eigen::Index gi = p.i, gj = p.j;
     Vec shift = p.shift.template head<D>();
-    if (flow_) phi_pairs_.push_back({state_index_[gi], state_index_[gj], p.i, p.j, shift});
+    if (flow_) {
+      const std::int32_t si = state_index_[gi], sj = state_index_[gj];
+      phi_pairs_.push_back({si, sj, p.i, p.j, shift, si >= 0 && sj >= 0 && bed_.radius[gi] == bed_.radius[gj]});
+    }
     const double sigma = bed_.radius[gi] + bed_.radius[gj];
     if ((x_all.col(gi) - x_all.col(gj) + shift).norm() >= sigma + options_.skin) continue;
     if (bed_.grain_id[gi] > bed_.grain_id[gj]) {  // first = the lower global id (contact_store.hpp)

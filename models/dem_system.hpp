@@ -34,6 +34,7 @@
 #include "contact_simd.hpp"
 #include "dem_model.hpp"
 #include "dim.hpp"
+#include "fluid_drag.hpp"
 
 namespace dem {
 
@@ -92,6 +93,7 @@ class DemSystem final : public DemModel, public SecondOrderSystem {
   struct PhiPair {
     std::int32_t i = -1, j = -1, gi = -1, gj = -1;
     Vec shift = Vec::Zero();
+    bool mirror = false;  ///< both mobile, equal radii: the two E22 terms are the same number, computed once
   };
 
   /// Local variables of a slot: x_i, x_j, v_i, v_j, ω_i, ω_j, ζ (offsets below); local rows: v_i, v_j, ω_i,
@@ -150,12 +152,14 @@ class DemSystem final : public DemModel, public SecondOrderSystem {
   std::vector<std::int32_t> state_index_;     ///< grain → mobile index, −1 if fixed (n_grains)
   std::vector<std::int32_t> mobile_grain_;    ///< mobile index → grain (n_mobile)
   Eigen::VectorXd mass_, inv_mass_, inv_inertia_, drag_b1_, drag_b2_, drag_b3_, test_radius_;  ///< per mobile grain
+  std::vector<double> phi_self_;              ///< E22's self term of each mobile grain (d = 0), constant
   bool friction_ = false;                     ///< ω and ζ are in the state
   bool drag_ = false;                         ///< ν > 0
   bool drag_rotational_ = false;              ///< E20b: spins in the state, ν > 0 and fluid.rotational_drag on
   bool flow_ = false;                         ///< v_f0 ≠ 0: φ_i and f(φ) needed
   double flow_speed_ = 0.0;                   ///< v_f0 (E28)
   Vec flow_dir_ = Vec::Zero();                ///< r̂_f (E21)
+  models::FlowProfile flow_profile_;          ///< f(φ) (E25, E26)
   double a_large_ = 0.0;
   models::TangentialCundallStrack<D> grain_law_, plate_law_;
 

@@ -34,12 +34,26 @@ inline double test_region_overlap(int dim, double R, double r, double d) {
 /// E22 denominator: πR² or (4/3)πR³.
 inline double test_region_size(int dim, double R) { return dim == 2 ? M_PI * R * R : 4.0 / 3.0 * M_PI * R * R * R; }
 
-/// E25 (2D) and E26 (3D, clamped at 0 unless clamp_3d = false).
-inline double flow_profile(int dim, const FluidParams& p, double phi) {
-  if (dim == 2) return std::exp(-p.b * (phi - p.phi_m_2d));
-  const double f = (std::exp(-p.b * phi) - std::exp(-p.b * p.phi_m_3d)) /
-                   (std::exp(-p.b * p.phi_t_3d) - std::exp(-p.b * p.phi_m_3d));
-  return p.clamp_3d ? std::max(0.0, f) : f;
-}
+/// E25 (2D) and E26 (3D, clamped at 0 unless clamp_3d = false), with E26's two φ-independent exponentials
+/// evaluated once (the same calls on the same arguments: the same values as evaluating them per grain).
+class FlowProfile {
+ public:
+  FlowProfile() = default;
+  FlowProfile(int dim, const FluidParams& p)
+      : dim_(dim), b_(p.b), phi_m_2d_(p.phi_m_2d), clamp_3d_(p.clamp_3d), e_m_(std::exp(-p.b * p.phi_m_3d)),
+        e_t_(std::exp(-p.b * p.phi_t_3d)) {}
+  double operator()(double phi) const {
+    if (dim_ == 2) return std::exp(-b_ * (phi - phi_m_2d_));
+    const double f = (std::exp(-b_ * phi) - e_m_) / (e_t_ - e_m_);
+    return clamp_3d_ ? std::max(0.0, f) : f;
+  }
+
+ private:
+  int dim_ = 2;
+  double b_ = 0.0, phi_m_2d_ = 0.0;
+  bool clamp_3d_ = true;
+  double e_m_ = 0.0, e_t_ = 0.0;  ///< e^(−bφ_m), e^(−bφ_t) (E26)
+};
+inline double flow_profile(int dim, const FluidParams& p, double phi) { return FlowProfile(dim, p)(phi); }
 
 }  // namespace dem::models
