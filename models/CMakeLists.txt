@@ -8,6 +8,7 @@ add_library(dem_models
   contact_simd_avx2.cpp  # ... in AVX2 (4 lanes)
   contact_simd_avx512.cpp  # ... in AVX-512 (8 lanes)
   body_simd_avx2.cpp   # body forces (the usual case) in AVX2 lanes
+  phi_simd.cpp         # the 3D packing-fraction pair terms in SIMD lanes: table, choice of kernel (kernels in contact_simd_*)
 )
 target_include_directories(dem_models PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(dem_models PUBLIC dem_core PRIVATE dem_warnings)

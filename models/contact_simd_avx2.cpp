@@ -1,13 +1,15 @@
-// contact_simd_avx2.cpp — contact_simd.hpp's kernel in AVX2 lanes (4 doubles). Compiled for the baseline and
+// contact_simd_avx2.cpp — contact_simd.hpp's kernel (and phi_simd.hpp's) in AVX2 lanes (4 doubles). Compiled for the baseline and
 // switched to AVX2 by the pragma below, after every include: only this file's own functions (internal linkage,
 // contact_simd_kernel.inc) and the exported entry points carry the AVX2 target. Called only when the CPU has
 // AVX2 (contact_simd.cpp).
 #include <immintrin.h>
 
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 
 #include "contact_simd.hpp"
+#include "phi_simd.hpp"
 
 #pragma GCC push_options
 #pragma GCC target("avx2,popcnt")
@@ -85,6 +87,7 @@ struct S {
 };
 
 #include "contact_simd_kernel.inc"
+#include "phi_simd_kernel.inc"
 
 }  // namespace
 
@@ -97,6 +100,8 @@ template void verlet_pairs_avx2<2, 0>(const VerletPairArgs<2>&);
 template void verlet_pairs_avx2<2, 1>(const VerletPairArgs<2>&);
 template void verlet_pairs_avx2<3, 0>(const VerletPairArgs<3>&);
 template void verlet_pairs_avx2<3, 1>(const VerletPairArgs<3>&);
+
+void phi_terms_avx2(const PhiArgs& args) { phi_run(args); }
 
 }  // namespace dem::models::simd
 

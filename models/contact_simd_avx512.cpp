@@ -1,12 +1,14 @@
-// contact_simd_avx512.cpp — contact_simd.hpp's kernel in AVX-512 lanes (8 doubles). As contact_simd_avx2.cpp: the
+// contact_simd_avx512.cpp — contact_simd.hpp's kernel (and phi_simd.hpp's) in AVX-512 lanes (8 doubles). As contact_simd_avx2.cpp: the
 // pragma below comes after every include, only this file's own functions carry the target, and it is called only
 // when the CPU has AVX-512 F, VL and DQ (contact_simd.cpp).
 #include <immintrin.h>
 
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 
 #include "contact_simd.hpp"
+#include "phi_simd.hpp"
 
 #pragma GCC push_options
 #pragma GCC target("avx512f,avx512vl,avx512dq,avx2,popcnt")
@@ -123,6 +125,7 @@ struct S {
 };
 
 #include "contact_simd_kernel.inc"
+#include "phi_simd_kernel.inc"
 
 }  // namespace
 
@@ -135,6 +138,8 @@ template void verlet_pairs_avx512<2, 0>(const VerletPairArgs<2>&);
 template void verlet_pairs_avx512<2, 1>(const VerletPairArgs<2>&);
 template void verlet_pairs_avx512<3, 0>(const VerletPairArgs<3>&);
 template void verlet_pairs_avx512<3, 1>(const VerletPairArgs<3>&);
+
+void phi_terms_avx512(const PhiArgs& args) { phi_run(args); }
 
 }  // namespace dem::models::simd
 

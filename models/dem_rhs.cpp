@@ -176,6 +176,20 @@ template <int D>
 void DemSystem<D>::compute_packing_fractions(const double* y) {
   // E22: self term (d = 0, phi_self_) plus the part of every neighbour inside the test region of radius R_i
   std::copy(phi_self_.begin(), phi_self_.end(), phi_.begin());
+  if (D == 3 && simd_width() > 0 && !phi_pairs_.empty()) {
+    packing_fraction_terms_in_lanes(y);  // the pairs' terms (phi_simd.hpp: the same numbers), added in pair order
+    // (the table's rows: a mobile grain's is its state index, a fixed grain's ≥ n_mobile)
+    const std::int32_t *const row_i = phi_table_.i.data(), *const row_j = phi_table_.j.data();
+    const double *const term_i = phi_term_[0].data(), *const term_j = phi_term_[1].data();
+    const std::int32_t nm = static_cast<std::int32_t>(layout_.n_mobile);
+    double* const phi = phi_.data();
+    for (std::size_t k = 0; k < phi_table_.size(); ++k) {
+      if (row_i[k] < nm) phi[row_i[k]] += term_i[k];
+      if (row_j[k] < nm) phi[row_j[k]] += term_j[k];
+    }
+    for (Eigen::Index k = 0; k < layout_.n_mobile; ++k) phi_[k] /= models::test_region_size(D, test_radius_[k]);
+    return;
+  }
   for (const PhiPair& p : phi_pairs_) {
     const double d = (position(p.i, p.gi, y) - position(p.j, p.gj, y) + p.shift).norm();
     if (p.mirror) {  // equal radii, so equal R: A(R_j, a_i, d) = A(R_i, a_j, d) (E23, E24), one evaluation
@@ -187,6 +201,14 @@ void DemSystem<D>::compute_packing_fractions(const double* y) {
     if (p.j >= 0) phi_[p.j] += models::test_region_overlap(D, test_radius_[p.j], bed_.radius[p.gi], d);
   }
   for (Eigen::Index k = 0; k < layout_.n_mobile; ++k) phi_[k] /= models::test_region_size(D, test_radius_[k]);
+}
+
+template <int D>
+void DemSystem<D>::packing_fraction_terms_in_lanes(const double* y) {
+  std::copy(y + layout_.x.offset, y + layout_.x.end(), phi_x_.begin());  // the mobile rows; the fixed ones stay
+  models::simd::PhiArgs a;
+  a.table = &phi_table_, a.x = phi_x_.data(), a.term[0] = phi_term_[0].data(), a.term[1] = phi_term_[1].data();
+  models::simd::phi_terms(a);
 }
 
 // Per-grain terms and the conversion of forces and torques to accelerations (E4–E6, E20, gravity).

@@ -32,6 +32,7 @@
 
 #include "contact_kernel.hpp"
 #include "contact_simd.hpp"
+#include "phi_simd.hpp"
 #include "dem_model.hpp"
 #include "dim.hpp"
 #include "fluid_drag.hpp"
@@ -138,6 +139,7 @@ class DemSystem final : public DemModel, public SecondOrderSystem {
   void motion_extremes(double t, const double* y, BedDiagnostics& d);
   void body_forces(double t, const double* y, double* ydot, TermMask mask);
   void compute_packing_fractions(const double* y);
+  void packing_fraction_terms_in_lanes(const double* y);
   void build_slots(const Eigen::MatrixXd& x_all);
   Eigen::MatrixXd all_positions(const double* y) const;
   Vec position(std::int32_t state_index, std::int32_t grain, const double* y) const {
@@ -169,6 +171,9 @@ class DemSystem final : public DemModel, public SecondOrderSystem {
   std::vector<Slot> slots_;
   std::vector<PairKey> slot_keys_;
   std::vector<PhiPair> phi_pairs_;
+  models::simd::PhiTable phi_table_;          ///< 3D: phi_pairs_ for the lanes kernel (phi_simd.hpp)
+  std::vector<double> phi_x_;                 ///< 3D, its positions: the mobile grains' (copied from y), the fixed ones'
+  std::vector<double> phi_term_[2];           ///< 3D, its output: each φ pair's two terms
   models::simd::PairTable<D> pair_table_;      ///< the slots of two mobile grains for the vector kernel
   Eigen::Matrix<double, D, Eigen::Dynamic> x_at_build_;  ///< mobile positions at the last build (skin test)
   std::vector<double> initial_state_;
