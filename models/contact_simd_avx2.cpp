@@ -1,7 +1,7 @@
-// contact_simd_avx2.cpp — contact_simd.hpp's kernel (and phi_simd.hpp's) in AVX2 lanes (4 doubles). Compiled for the baseline and
-// switched to AVX2 by the pragma below, after every include: only this file's own functions (internal linkage,
-// contact_simd_kernel.inc) and the exported entry points carry the AVX2 target. Called only when the CPU has
-// AVX2 (contact_simd.cpp).
+// contact_simd_avx2.cpp — contact_simd.hpp's kernel (and phi_simd.hpp's) in AVX2 lanes (4 doubles). Compiled for
+// the baseline and switched to AVX2 by the pragma below, after every include: only this file's own functions
+// (internal linkage, contact_simd_kernel.inc, phi_simd_kernel.inc) and the exported entry points carry the AVX2
+// target. Called only when the CPU has AVX2 (contact_simd.cpp, phi_simd.cpp).
 #include <immintrin.h>
 
 #include <cmath>

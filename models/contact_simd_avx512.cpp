@@ -1,6 +1,6 @@
-// contact_simd_avx512.cpp — contact_simd.hpp's kernel (and phi_simd.hpp's) in AVX-512 lanes (8 doubles). As contact_simd_avx2.cpp: the
-// pragma below comes after every include, only this file's own functions carry the target, and it is called only
-// when the CPU has AVX-512 F, VL and DQ (contact_simd.cpp).
+// contact_simd_avx512.cpp — contact_simd.hpp's kernel (and phi_simd.hpp's) in AVX-512 lanes (8 doubles). As
+// contact_simd_avx2.cpp: the pragma below comes after every include, only this file's own functions carry the
+// target, and it is called only when the CPU has AVX-512 F, VL and DQ (contact_simd.cpp).
 #include <immintrin.h>
 
 #include <cmath>
@@ -64,7 +64,8 @@ struct S {
                                       _mm256_maskz_loadu_pd(0x7, base + o[l + 4]), 1);
     const V lo01 = _mm512_maskz_unpacklo_pd(0xFF, z[0], z[1]), hi01 = _mm512_maskz_unpackhi_pd(0xFF, z[0], z[1]);
     const V lo23 = _mm512_maskz_unpacklo_pd(0xFF, z[2], z[3]), hi23 = _mm512_maskz_unpackhi_pd(0xFF, z[2], z[3]);
-    const __m512i even = _mm512_setr_epi64(0, 1, 8, 9, 4, 5, 12, 13), odd = _mm512_setr_epi64(2, 3, 10, 11, 6, 7, 14, 15);
+    const __m512i even = _mm512_setr_epi64(0, 1, 8, 9, 4, 5, 12, 13);
+    const __m512i odd = _mm512_setr_epi64(2, 3, 10, 11, 6, 7, 14, 15);
     out[0] = _mm512_maskz_permutex2var_pd(0xFF, lo01, even, lo23);
     out[1] = _mm512_maskz_permutex2var_pd(0xFF, hi01, even, hi23);
     out[2] = _mm512_maskz_permutex2var_pd(0xFF, lo01, odd, lo23);
@@ -82,7 +83,8 @@ struct S {
       z[h] = _mm512_maskz_insertf64x2(0xFF, z[h], _mm_loadu_pd(p + o[4 * h + 2]), 2);
       z[h] = _mm512_maskz_insertf64x2(0xFF, z[h], _mm_loadu_pd(p + o[4 * h + 3]), 3);
     }
-    const __m512i even = _mm512_setr_epi64(0, 2, 4, 6, 8, 10, 12, 14), odd = _mm512_setr_epi64(1, 3, 5, 7, 9, 11, 13, 15);
+    const __m512i even = _mm512_setr_epi64(0, 2, 4, 6, 8, 10, 12, 14);
+    const __m512i odd = _mm512_setr_epi64(1, 3, 5, 7, 9, 11, 13, 15);
     out[0] = _mm512_maskz_permutex2var_pd(0xFF, z[0], even, z[1]);
     out[1] = _mm512_maskz_permutex2var_pd(0xFF, z[0], odd, z[1]);
   }
@@ -90,7 +92,8 @@ struct S {
     alignas(32) std::int32_t o[8];
     storei(o, idx);
     const __m512i lo = _mm512_setr_epi64(0, 8, 1, 9, 2, 10, 3, 11), hi = _mm512_setr_epi64(4, 12, 5, 13, 6, 14, 7, 15);
-    const V z[2] = {_mm512_maskz_permutex2var_pd(0xFF, in[0], lo, in[1]), _mm512_maskz_permutex2var_pd(0xFF, in[0], hi, in[1])};
+    const V z[2] = {_mm512_maskz_permutex2var_pd(0xFF, in[0], lo, in[1]),
+                    _mm512_maskz_permutex2var_pd(0xFF, in[0], hi, in[1])};
     for (int h = 0; h < 2; ++h) {
       _mm512_mask_storeu_pd(base + o[4 * h], 0x03, z[h]);
       _mm_storeu_pd(base + o[4 * h + 1], _mm512_maskz_extractf64x2_pd(0x3, z[h], 1));
@@ -102,11 +105,13 @@ struct S {
   static DEM_SIMD_INLINE void store_rows3(double* base, I idx, const V* in) {
     alignas(32) std::int32_t o[8];
     storei(o, idx);
-    const __m512i even = _mm512_setr_epi64(0, 1, 8, 9, 4, 5, 12, 13), odd = _mm512_setr_epi64(2, 3, 10, 11, 6, 7, 14, 15);
-    const V lo01 = _mm512_maskz_permutex2var_pd(0xFF, in[0], even, in[2]), lo23 = _mm512_maskz_permutex2var_pd(0xFF, in[0], odd, in[2]);
+    const __m512i even = _mm512_setr_epi64(0, 1, 8, 9, 4, 5, 12, 13);
+    const __m512i odd = _mm512_setr_epi64(2, 3, 10, 11, 6, 7, 14, 15);
+    const V lo01 = _mm512_maskz_permutex2var_pd(0xFF, in[0], even, in[2]);
+    const V lo23 = _mm512_maskz_permutex2var_pd(0xFF, in[0], odd, in[2]);
     const V hi01 = in[1], hi23 = _mm512_maskz_permutex_pd(0xFF, in[1], 0xEE);  // y2 y3 y2 y3 y6 y7 y6 y7
-    const V z[4] = {_mm512_maskz_unpacklo_pd(0xFF, lo01, hi01), _mm512_maskz_unpackhi_pd(0xFF, lo01, hi01), _mm512_maskz_unpacklo_pd(0xFF, lo23, hi23),
-                    _mm512_maskz_unpackhi_pd(0xFF, lo23, hi23)};  // z[l] = (lane l | lane l + 4), each [x y z *]
+    const V z[4] = {_mm512_maskz_unpacklo_pd(0xFF, lo01, hi01), _mm512_maskz_unpackhi_pd(0xFF, lo01, hi01),
+                    _mm512_maskz_unpacklo_pd(0xFF, lo23, hi23), _mm512_maskz_unpackhi_pd(0xFF, lo23, hi23)};  // z[l] = (lane l | lane l + 4), each [x y z *]
     for (int l = 0; l < 4; ++l) {
       _mm512_mask_storeu_pd(base + o[l], 0x07, z[l]);
       _mm256_mask_storeu_pd(base + o[l + 4], 0x7, _mm512_maskz_extractf64x4_pd(0xF, z[l], 1));

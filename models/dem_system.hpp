@@ -172,7 +172,7 @@ class DemSystem final : public DemModel, public SecondOrderSystem {
   std::vector<PairKey> slot_keys_;
   std::vector<PhiPair> phi_pairs_;
   models::simd::PhiTable phi_table_;          ///< 3D: phi_pairs_ for the lanes kernel (phi_simd.hpp)
-  std::vector<double> phi_x_;                 ///< 3D, its positions: the mobile grains' (copied from y), the fixed ones'
+  std::vector<double> phi_x_;                 ///< 3D, its positions: the mobile grains' (from y), then the fixed ones'
   std::vector<double> phi_term_[2];           ///< 3D, its output: each φ pair's two terms
   models::simd::PairTable<D> pair_table_;      ///< the slots of two mobile grains for the vector kernel
   Eigen::Matrix<double, D, Eigen::Dynamic> x_at_build_;  ///< mobile positions at the last build (skin test)
