@@ -144,7 +144,13 @@ template void verlet_pairs_avx512<2, 1>(const VerletPairArgs<2>&);
 template void verlet_pairs_avx512<3, 0>(const VerletPairArgs<3>&);
 template void verlet_pairs_avx512<3, 1>(const VerletPairArgs<3>&);
 
-void phi_terms_avx512(const PhiArgs& args) { phi_run(args); }
+template <int D>
+void phi_terms_avx512(const PhiArgs<D>& args) {
+  phi_run<D>(args);
+}
+
+template void phi_terms_avx512<2>(const PhiArgs<2>&);
+template void phi_terms_avx512<3>(const PhiArgs<3>&);
 
 }  // namespace dem::models::simd
 

@@ -176,7 +176,7 @@ template <int D>
 void DemSystem<D>::compute_packing_fractions(const double* y) {
   // E22: self term (d = 0, phi_self_) plus the part of every neighbour inside the test region of radius R_i
   std::copy(phi_self_.begin(), phi_self_.end(), phi_.begin());
-  if (D == 3 && simd_width() > 0 && !phi_pairs_.empty()) {
+  if (simd_width() > 0 && !phi_pairs_.empty()) {
     packing_fraction_terms_in_lanes(y);  // the pairs' terms (phi_simd.hpp: the same numbers), added in pair order
     // (the table's rows: a mobile grain's is its state index, a fixed grain's ≥ n_mobile)
     const std::int32_t *const row_i = phi_table_.i.data(), *const row_j = phi_table_.j.data();
@@ -206,7 +206,7 @@ void DemSystem<D>::compute_packing_fractions(const double* y) {
 template <int D>
 void DemSystem<D>::packing_fraction_terms_in_lanes(const double* y) {
   std::copy(y + layout_.x.offset, y + layout_.x.end(), phi_x_.begin());  // the mobile rows; the fixed ones stay
-  models::simd::PhiArgs a;
+  models::simd::PhiArgs<D> a;
   a.table = &phi_table_, a.x = phi_x_.data(), a.term[0] = phi_term_[0].data(), a.term[1] = phi_term_[1].data();
   models::simd::phi_terms(a);
 }

@@ -165,7 +165,7 @@ void DemSystem<D>::build_slots(const Eigen::MatrixXd& x_all) {
     else pair_table_.others.push_back(index);
   }
   pair_table_.pad();
-  if (D == 3 && flow_) {  // the φ pairs for the lanes kernel; positions: rows 0..n_mobile−1 mobile, then fixed
+  if (flow_) {  // the φ pairs for the lanes kernel; positions: rows 0..n_mobile−1 mobile, then fixed
     const Eigen::Index nm = static_cast<Eigen::Index>(mobile_grain_.size());
     std::vector<std::int32_t> row(state_index_.begin(), state_index_.end());
     phi_x_.assign(static_cast<std::size_t>(D * bed_.n_grains()), 0.0);
@@ -178,13 +178,11 @@ void DemSystem<D>::build_slots(const Eigen::MatrixXd& x_all) {
       }
     phi_table_.clear();
     for (const PhiPair& p : phi_pairs_) {
-      double sh[3] = {0.0, 0.0, 0.0};
-      for (int c = 0; c < D; ++c) sh[c] = p.shift[c];
       const double ai = bed_.radius[p.gi], aj = bed_.radius[p.gj];
-      phi_table_.add(row[p.gi], row[p.gj], sh, ai + a_large_, aj, aj + a_large_, ai);  // R = a + a_l (E22)
+      phi_table_.add(row[p.gi], row[p.gj], p.shift.data(), ai + a_large_, aj, aj + a_large_, ai);  // R = a + a_l (E22)
     }
     phi_table_.pad();
-    for (auto& t : phi_term_) t.assign(phi_table_.size() + models::simd::PhiTable::kPad, 0.0);
+    for (auto& t : phi_term_) t.assign(phi_table_.size() + models::simd::PhiTable<D>::kPad, 0.0);
   }
   pair_scratch_.assign(2 * (pair_table_.size() + models::simd::PairTable<D>::kPad), 0);
   touching_pairs_.reset(pair_table_.size() + models::simd::PairTable<D>::kPad);

@@ -171,9 +171,9 @@ class DemSystem final : public DemModel, public SecondOrderSystem {
   std::vector<Slot> slots_;
   std::vector<PairKey> slot_keys_;
   std::vector<PhiPair> phi_pairs_;
-  models::simd::PhiTable phi_table_;          ///< 3D: phi_pairs_ for the lanes kernel (phi_simd.hpp)
-  std::vector<double> phi_x_;                 ///< 3D, its positions: the mobile grains' (from y), then the fixed ones'
-  std::vector<double> phi_term_[2];           ///< 3D, its output: each φ pair's two terms
+  models::simd::PhiTable<D> phi_table_;       ///< phi_pairs_ for the lanes kernel (phi_simd.hpp)
+  std::vector<double> phi_x_;                 ///< its positions: the mobile grains' (from y), then the fixed ones'
+  std::vector<double> phi_term_[2];           ///< its output: each φ pair's two terms
   models::simd::PairTable<D> pair_table_;      ///< the slots of two mobile grains for the vector kernel
   Eigen::Matrix<double, D, Eigen::Dynamic> x_at_build_;  ///< mobile positions at the last build (skin test)
   std::vector<double> initial_state_;

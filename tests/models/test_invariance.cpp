@@ -243,7 +243,7 @@ void check_vector_kernels() {
   check_vector_kernel<D>(no_drag, bed, "nu = 0");
   PhysicsParams flow = p;
   flow.fluid.shields = 0.5;
-  check_vector_kernel<D>(flow, bed, "Shields 0.5");  // (3D: the packing fractions' pair terms in lanes too)
+  check_vector_kernel<D>(flow, bed, "Shields 0.5");  // (the packing fractions' pair terms in lanes too)
   check_vector_kernel<D>(flow, one_fixed, "Shields 0.5, a fixed grain");
 }
 
