@@ -245,9 +245,7 @@ int DemSystem<D>::jacobian_values(double t, const double* y, TermMask mask, doub
           }
       }
     }
-    double sum = 0.0;
-    for (Eigen::Index q = 0; q < jc.pattern.nnz(); ++q) sum += values[q];
-    return std::isfinite(sum) ? kRhsOk : kRhsFatal;
+    return finite_entries(values, jc.pattern.nnz()) ? kRhsOk : kRhsFatal;
   } catch (...) {
     return kRhsFatal;
   }
@@ -307,9 +305,7 @@ int DemSystem<D>::jacobian_times(double t, const double* y, const double* v, Ter
         jw *= inv_inertia_[m];
       }
     }
-    double sum = 0.0;
-    for (Eigen::Index k = 0; k < layout_.size(); ++k) sum += jv[k];
-    return std::isfinite(sum) ? kRhsOk : kRhsFatal;
+    return finite_entries(jv, layout_.size()) ? kRhsOk : kRhsFatal;
   } catch (...) {
     return kRhsFatal;
   }

@@ -286,9 +286,8 @@ int DemSystem<D>::rhs_terms(double t, const double* y, double* ydot, TermMask ma
   const int status = contact_pass<false>(t, y, ydot, mask, 0.0, false, nullptr, true);
   if (status != kRhsOk) return status;
   body_forces(t, y, ydot, mask);
-  double sum = 0.0;
-  for (Eigen::Index k = layout_.v.offset; k < layout_.xi.end(); ++k) sum += ydot[k];
-  return std::isfinite(sum) ? kRhsOk : kRhsFatal;
+  const Eigen::Index v0 = layout_.v.offset;
+  return finite_entries(ydot + v0, layout_.xi.end() - v0) ? kRhsOk : kRhsFatal;
 }
 
 // a stage state that moved beyond skin/2 could miss pairs: ask the integrator for a shorter step

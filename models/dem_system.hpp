@@ -27,6 +27,7 @@
 // kernel with one AD direction (v) per slot, so it equals J·v up to rounding.
 #pragma once
 
+#include <cmath>
 #include <memory>
 #include <vector>
 
@@ -38,6 +39,17 @@
 #include "fluid_drag.hpp"
 
 namespace dem {
+
+/// Whether a[0..n) are all finite (and their sum does not overflow): the test of every evaluation's output. Four
+/// partial sums (k mod 4): one running sum is a chain of dependent additions, one add latency per entry (it was
+/// 14% of an ERK run); the sums feed only this test.
+inline bool finite_entries(const double* a, Eigen::Index n) {
+  double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+  Eigen::Index k = 0;
+  for (; k + 4 <= n; k += 4) s0 += a[k], s1 += a[k + 1], s2 += a[k + 2], s3 += a[k + 3];
+  for (; k < n; ++k) s0 += a[k];
+  return std::isfinite((s0 + s1) + (s2 + s3));
+}
 
 template <int D>
 class DemSystem final : public DemModel, public SecondOrderSystem {
