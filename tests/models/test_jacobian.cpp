@@ -333,6 +333,32 @@ BOOST_AUTO_TEST_CASE(flow_terms_3d) {
   check_mask(f, kTermDragQuadratic, &skip);
 }
 
+// a non-finite entry in an evaluation's output is a fatal failure of that evaluation (the integrators keep
+// the last finite state): a NaN position of a grain in contact reaches the rhs, the Jacobian values and J·v
+template <int D>
+void check_non_finite_is_fatal() {
+  Fixture<D> f;
+  DemSystem<D>& m = f.model;
+  std::vector<double> out(static_cast<std::size_t>(m.size()));
+  BOOST_REQUIRE_EQUAL(m.rhs_terms(0.0, f.y.data(), out.data(), kTermAll), 0);
+  std::vector<double> bad = f.y;
+  bad[m.layout().x.offset + D * 2 + DemSystem<D>::kUp] = std::nan("");  // grain 2's height
+  BOOST_TEST(m.rhs_terms(0.0, bad.data(), out.data(), kTermAll) < 0);
+  const CscPattern& p = m.jacobian_pattern(kDefaultImplicitTerms);
+  std::vector<double> values(static_cast<std::size_t>(p.nnz()));
+  BOOST_TEST(m.jacobian_values(0.0, f.y.data(), kDefaultImplicitTerms, values.data()) == 0);
+  BOOST_TEST(m.jacobian_values(0.0, bad.data(), kDefaultImplicitTerms, values.data()) < 0);
+  std::vector<double> v(static_cast<std::size_t>(m.size()), 1e-3), jv(v.size());
+  BOOST_TEST(m.jacobian_times(0.0, f.y.data(), v.data(), kDefaultImplicitTerms, jv.data()) == 0);
+  v[m.layout().v.offset + D * 2] = std::nan("");
+  BOOST_TEST(m.jacobian_times(0.0, f.y.data(), v.data(), kDefaultImplicitTerms, jv.data()) < 0);
+}
+
+BOOST_AUTO_TEST_CASE(non_finite_evaluations_are_fatal) {
+  check_non_finite_is_fatal<2>();
+  check_non_finite_is_fatal<3>();
+}
+
 BOOST_AUTO_TEST_CASE(roots_and_rebuild) {
   Fixture<3> f;
   DemSystem<3>& m = f.model;
