@@ -10,11 +10,12 @@ add_library(dem_integrators
   reduced_klu.cpp           # Schur-complement KLU on the grain unknowns (linear_solver = "klu_reduced")
   schur_gmres.cpp           # ILU(0)-preconditioned GMRES on the same S (linear_solver = "gmres_reduced")
   serial_vector_ops.cpp     # SUNDIALS' serial vector operations compiled here (Debian's are built at -O0)
+  serial_vector_ops_avx2.cpp  # N_VLinearCombination's loop in AVX2 lanes
   sparse_matrix_ops.cpp     # the sparse-matrix operations ARKODE applies to the Newton matrix, likewise
   integrator_factory.cpp
 )
 # the lanes perform the scalar loops' operations exactly: no a·b + c fused into one rounding
-set_source_files_properties(verlet_kicks_avx2.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
+set_source_files_properties(verlet_kicks_avx2.cpp serial_vector_ops_avx2.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 # the compiled SUNDIALS operations are exactly the library's (no FMA); the vector ones at -O2 with loop
 # vectorisation rather than -O3, whose code for the index-order sums ran at half the speed (N_VWrmsNorm 1.08 vs
 # 0.54 ns per component, 6,872 components; N_VLinearCombination of 5 terms 1.07 vs 0.90 ns)

@@ -2,6 +2,9 @@
 // the header for why). Each function performs the library's operations per component in the library's order.
 #include "serial_vector_ops.hpp"
 
+#include "serial_vector_ops_avx2.hpp"
+#include "simd_width.hpp"
+
 #include <sundials/sundials_math.h>
 
 #include <algorithm>
@@ -154,6 +157,7 @@ Real min_value(N_Vector x) {
 // z = Σ c_i X_i, one pass over memory in blocks of kBlock components; per component the library's order: the
 // first term (or z·c_0, or z itself when X_0 = z and c_0 = 1), then += c_i·X_i for i = 1, 2, …
 constexpr Index kBlock = 512;
+constexpr int kLanesMaxTerms = 16;  // (ERK and ARK tables combine at most ~14 vectors; more: the blocked loop)
 
 int linear_combination(int nvec, Real* c, N_Vector* X, N_Vector z) {
   if (nvec < 1) return -1;
@@ -165,6 +169,14 @@ int linear_combination(int nvec, Real* c, N_Vector* X, N_Vector z) {
   const Index n = length(z);
   const Real* x0 = data(X[0]);
   const bool keep_z = X[0] == z && c[0] == 1.0;
+  if (simd_width() >= 4 && nvec <= kLanesMaxTerms) {  // the same loop in AVX2 lanes, one pass
+    const Real* xs[kLanesMaxTerms];
+    for (int i = 0; i < nvec; ++i) xs[i] = data(X[i]);
+    using avx2::LinCombStart;
+    avx2::linear_combination(nvec, c, xs, zd, n,
+                             keep_z ? LinCombStart::kZ : X[0] == z ? LinCombStart::kZC0 : LinCombStart::kC0X0);
+    return 0;
+  }
   Real acc[kBlock];
   for (Index start = 0; start < n; start += kBlock) {
     const Index m = std::min(kBlock, n - start);

@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "serial_vector_ops.hpp"
+#include "simd_width.hpp"
 
 namespace {
 
@@ -141,21 +142,28 @@ BOOST_AUTO_TEST_CASE(fused_operations_match_the_library_bitwise) {
   Vectors v;
   const std::vector<double> c = {1.0, -0.75, 0.3183098861837907, 1.0, -1.0, 2.5e-3, 7.0, -0.125};
   for (sunindextype n : kLengths) {
+    // z = Σ c_i X_i with z separate, z = X_0 (c_0 = 1 and c_0 ≠ 1) and z = a later term; in AVX2 lanes (up to 16
+    // terms, if the CPU has AVX2) and in the blocked loop (width 0, or more terms)
+    for (const int width : {8, 0})
+      for (int nvec = 1; nvec <= 17; ++nvec)
+        for (int alias = 0; alias < 4; ++alias) {
+          if (alias == 3 && nvec < 2) continue;
+          std::vector<Twins> X;
+          for (int i = 0; i < nvec; ++i) X.push_back(v.make(n));
+          Twins z = alias == 0 ? v.make(n) : alias == 3 ? X[nvec - 1] : X[0];
+          std::vector<double> coef;
+          for (int i = 0; i < nvec; ++i) coef.push_back(c[i % c.size()] * (1.0 + i / 8));
+          if (alias == 2) coef[0] = -0.5;
+          std::vector<N_Vector> lib, ours;
+          for (const Twins& t : X) lib.push_back(t.lib), ours.push_back(t.ours);
+          N_VLinearCombination(nvec, coef.data(), lib.data(), z.lib);
+          dem::set_max_simd_width(width);
+          N_VLinearCombination(nvec, coef.data(), ours.data(), z.ours);
+          dem::set_max_simd_width(8);
+          check_equal(z, "LinearCombination nvec = " + std::to_string(nvec) + ", alias " + std::to_string(alias) +
+                             ", width " + std::to_string(width));
+        }
     for (int nvec = 1; nvec <= 8; ++nvec) {
-      // z = Σ c_i X_i with z separate, z = X_0 (c_0 = 1 and c_0 ≠ 1) and z = a later term
-      for (int alias = 0; alias < 4; ++alias) {
-        if (alias == 3 && nvec < 2) continue;
-        std::vector<Twins> X;
-        for (int i = 0; i < nvec; ++i) X.push_back(v.make(n));
-        Twins z = alias == 0 ? v.make(n) : alias == 3 ? X[nvec - 1] : X[0];
-        std::vector<double> coef(c.begin(), c.begin() + nvec);
-        if (alias == 2) coef[0] = -0.5;
-        std::vector<N_Vector> lib, ours;
-        for (const Twins& t : X) lib.push_back(t.lib), ours.push_back(t.ours);
-        N_VLinearCombination(nvec, coef.data(), lib.data(), z.lib);
-        N_VLinearCombination(nvec, coef.data(), ours.data(), z.ours);
-        check_equal(z, "LinearCombination nvec = " + std::to_string(nvec) + ", alias " + std::to_string(alias));
-      }
       // Z_i = a_i x + Y_i, separate Z and in place (Y = Z)
       for (bool in_place : {false, true}) {
         Twins x = v.make(n);
