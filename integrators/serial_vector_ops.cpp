@@ -79,7 +79,10 @@ void map(N_Vector x, N_Vector y, N_Vector z, Op op) {
 void prod(N_Vector x, N_Vector y, N_Vector z) { map(x, y, z, [](Real a, Real b) { return a * b; }); }
 void div(N_Vector x, N_Vector y, N_Vector z) { map(x, y, z, [](Real a, Real b) { return a / b; }); }
 void abs(N_Vector x, N_Vector z) { map(x, z, [](Real a) { return std::fabs(a); }); }
-void inv(N_Vector x, N_Vector z) { map(x, z, [](Real a) { return 1.0 / a; }); }
+void inv(N_Vector x, N_Vector z) {
+  if (simd_width() >= 4) return avx2::inv(data(x), data(z), length(x));  // (a division rounds alike in lanes)
+  map(x, z, [](Real a) { return 1.0 / a; });
+}
 void add_const(N_Vector x, Real b, N_Vector z) { map(x, z, [b](Real a) { return a + b; }); }
 void compare(Real c, N_Vector x, N_Vector z) { map(x, z, [c](Real a) { return std::fabs(a) >= c ? 1.0 : 0.0; }); }
 

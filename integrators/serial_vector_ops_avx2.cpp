@@ -1,7 +1,8 @@
-// serial_vector_ops_avx2.cpp — N_VLinearCombination's loop (serial_vector_ops.cpp) in AVX2 lanes: four components
-// at a time, each the library's operations in its order (acc = c0·x0, or z, or z·c0; then acc += c_i·x_i for
-// i = 1, 2, …), one pass over memory. Lanes do not change a component's roundings (no fused multiply-add: the
-// target has none, and the file is built with -ffp-contract=off), so the result is bitwise the scalar loop's.
+// serial_vector_ops_avx2.cpp — the loops of N_VLinearCombination and N_VInv (serial_vector_ops.cpp) in AVX2 lanes:
+// four components at a time, each with the library's operations in its order (N_VLinearCombination: acc = c0·x0,
+// or z, or z·c0; then acc += c_i·x_i for i = 1, 2, …, one pass over memory). Lanes do not change a component's
+// roundings (no fused multiply-add: the target has none, and the file is built with -ffp-contract=off), so the
+// results are bitwise the scalar loops'.
 // As models/contact_simd_avx2.cpp: the pragma comes after every include, only this file's function carries the
 // target, called only when the CPU has AVX2.
 #include <immintrin.h>
@@ -32,6 +33,13 @@ void linear_combination(int nvec, const double* c, const double* const* x, doubl
     for (int i = 1; i < nvec; ++i) acc += c[i] * x[i][j];
     z[j] = acc;
   }
+}
+
+void inv(const double* x, double* z, std::ptrdiff_t n) {
+  std::ptrdiff_t j = 0;
+  const __m256d one = _mm256_set1_pd(1.0);
+  for (; j + 4 <= n; j += 4) _mm256_storeu_pd(z + j, _mm256_div_pd(one, _mm256_loadu_pd(x + j)));
+  for (; j < n; ++j) z[j] = 1.0 / x[j];
 }
 
 }  // namespace dem::sundials::avx2

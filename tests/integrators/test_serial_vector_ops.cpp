@@ -108,7 +108,13 @@ BOOST_AUTO_TEST_CASE(elementwise_operations_match_the_library_bitwise) {
     N_VProd(x.lib, y.lib, z.lib), N_VProd(x.ours, y.ours, z.ours), check_equal(z, "Prod");
     N_VDiv(x.lib, y.lib, z.lib), N_VDiv(x.ours, y.ours, z.ours), check_equal(z, "Div");
     N_VAbs(x.lib, z.lib), N_VAbs(x.ours, z.ours), check_equal(z, "Abs");
-    N_VInv(x.lib, z.lib), N_VInv(x.ours, z.ours), check_equal(z, "Inv");
+    for (const int width : {8, 0}) {  // (in AVX2 lanes if the CPU has them, and the scalar loop; also in place)
+      dem::set_max_simd_width(width);
+      N_VInv(x.lib, z.lib), N_VInv(x.ours, z.ours), check_equal(z, "Inv, width " + std::to_string(width));
+      Twins w = v.make(n);
+      N_VInv(w.lib, w.lib), N_VInv(w.ours, w.ours), check_equal(w, "Inv in place, width " + std::to_string(width));
+      dem::set_max_simd_width(8);
+    }
     N_VAddConst(x.lib, d, z.lib), N_VAddConst(x.ours, d, z.ours), check_equal(z, "AddConst");
     N_VCompare(0.5, x.lib, z.lib), N_VCompare(0.5, x.ours, z.ours), check_equal(z, "Compare");
     N_VConst(c, z.lib), N_VConst(c, z.ours), check_equal(z, "Const");
