@@ -10,10 +10,11 @@
 // of N_VLinearSum and N_VScale, reductions summed in index order, no fused multiply-add), so every result is
 // bitwise the one the library gives — only faster (tests/integrators/test_serial_vector_ops.cpp checks each
 // operation against the library's, bitwise). N_VLinearCombination makes one pass over memory (in AVX2 lanes
-// when the CPU has them, serial_vector_ops_avx2.cpp; else in blocks) instead of one per term; N_VDotProdMulti one pass over x for all its sums. Clones (ARKODE's internal vectors, SPGMR's
-// Krylov basis) copy the table, so setting it on the vector handed to ARKODE covers them all. Operations not
-// listed in the .cpp keep the library's functions; cases whose single-pass form could read a component after
-// writing it (z aliasing a later term) call the library's function too.
+// when the CPU has them, serial_vector_ops_avx2.cpp; else in blocks) instead of one per term; N_VDotProdMulti
+// one pass over x for all its sums. Clones (ARKODE's internal vectors, SPGMR's Krylov basis) copy the table, so
+// setting it on the vector handed to ARKODE covers them all. Operations not listed in the .cpp keep the library's
+// functions; cases whose single-pass form could read a component after writing it (z aliasing a later term) call
+// the library's function too.
 #pragma once
 
 #include <nvector/nvector_serial.h>

@@ -110,8 +110,9 @@ struct S {
     const V lo01 = _mm512_maskz_permutex2var_pd(0xFF, in[0], even, in[2]);
     const V lo23 = _mm512_maskz_permutex2var_pd(0xFF, in[0], odd, in[2]);
     const V hi01 = in[1], hi23 = _mm512_maskz_permutex_pd(0xFF, in[1], 0xEE);  // y2 y3 y2 y3 y6 y7 y6 y7
+    // z[l] = (lane l | lane l + 4), each [x y z *]
     const V z[4] = {_mm512_maskz_unpacklo_pd(0xFF, lo01, hi01), _mm512_maskz_unpackhi_pd(0xFF, lo01, hi01),
-                    _mm512_maskz_unpacklo_pd(0xFF, lo23, hi23), _mm512_maskz_unpackhi_pd(0xFF, lo23, hi23)};  // z[l] = (lane l | lane l + 4), each [x y z *]
+                    _mm512_maskz_unpacklo_pd(0xFF, lo23, hi23), _mm512_maskz_unpackhi_pd(0xFF, lo23, hi23)};
     for (int l = 0; l < 4; ++l) {
       _mm512_mask_storeu_pd(base + o[l], 0x07, z[l]);
       _mm256_mask_storeu_pd(base + o[l + 4], 0x7, _mm512_maskz_extractf64x4_pd(0xF, z[l], 1));

@@ -187,18 +187,17 @@ void DemSystem<D>::compute_packing_fractions(const double* y) {
       if (row_i[k] < nm) phi[row_i[k]] += term_i[k];
       if (row_j[k] < nm) phi[row_j[k]] += term_j[k];
     }
-    for (Eigen::Index k = 0; k < layout_.n_mobile; ++k) phi_[k] /= models::test_region_size(D, test_radius_[k]);
-    return;
-  }
-  for (const PhiPair& p : phi_pairs_) {
-    const double d = (position(p.i, p.gi, y) - position(p.j, p.gj, y) + p.shift).norm();
-    if (p.mirror) {  // equal radii, so equal R: A(R_j, a_i, d) = A(R_i, a_j, d) (E23, E24), one evaluation
-      const double a = models::test_region_overlap(D, test_radius_[p.i], bed_.radius[p.gj], d);
-      phi_[p.i] += a, phi_[p.j] += a;
-      continue;
+  } else {
+    for (const PhiPair& p : phi_pairs_) {
+      const double d = (position(p.i, p.gi, y) - position(p.j, p.gj, y) + p.shift).norm();
+      if (p.mirror) {  // equal radii, so equal R: A(R_j, a_i, d) = A(R_i, a_j, d) (E23, E24), one evaluation
+        const double a = models::test_region_overlap(D, test_radius_[p.i], bed_.radius[p.gj], d);
+        phi_[p.i] += a, phi_[p.j] += a;
+        continue;
+      }
+      if (p.i >= 0) phi_[p.i] += models::test_region_overlap(D, test_radius_[p.i], bed_.radius[p.gj], d);
+      if (p.j >= 0) phi_[p.j] += models::test_region_overlap(D, test_radius_[p.j], bed_.radius[p.gi], d);
     }
-    if (p.i >= 0) phi_[p.i] += models::test_region_overlap(D, test_radius_[p.i], bed_.radius[p.gj], d);
-    if (p.j >= 0) phi_[p.j] += models::test_region_overlap(D, test_radius_[p.j], bed_.radius[p.gi], d);
   }
   for (Eigen::Index k = 0; k < layout_.n_mobile; ++k) phi_[k] /= models::test_region_size(D, test_radius_[k]);
 }

@@ -179,7 +179,7 @@ void DemSystem<D>::build_slots(const Eigen::MatrixXd& x_all) {
     phi_table_.clear();
     for (const PhiPair& p : phi_pairs_) {
       const double ai = bed_.radius[p.gi], aj = bed_.radius[p.gj];
-      phi_table_.add(row[p.gi], row[p.gj], p.shift.data(), ai + a_large_, aj, aj + a_large_, ai);  // R = a + a_l (E22)
+      phi_table_.add(row[p.gi], row[p.gj], p.shift.data(), ai + a_large_, aj, aj + a_large_, ai);  // R = a + a_l
     }
     phi_table_.pad();
     for (auto& t : phi_term_) t.assign(phi_table_.size() + models::simd::PhiTable<D>::kPad, 0.0);

@@ -33,10 +33,10 @@
 
 #include "contact_kernel.hpp"
 #include "contact_simd.hpp"
-#include "phi_simd.hpp"
 #include "dem_model.hpp"
 #include "dim.hpp"
 #include "fluid_drag.hpp"
+#include "phi_simd.hpp"
 
 namespace dem {
 
