@@ -34,12 +34,13 @@ mkdir -p "$out"
 # the settings compared (name: --set ...), default atols, S tested every 100 time units. The ARKODE settings are the
 # best found on scene c (README "Implicit stepping"): the 8-stage ARK548L2SAb pair, klu_reduced; imex436 is
 # the landed default pair for reference. handover: Verlet through the collapse, then that imex setting from the first
-# check with |v|max < 1e-5 (integrator.handover_method).
+# check with |v|max < 1e-5 (integrator.handover_method); erk_handover: the same from ERK BS3(2) rtol 1e-3.
 declare -A methods=(
   [verlet]="--set integrator.method=verlet"
   [erk]="--set integrator.method=erk --set integrator.rtol=1e-4"
   [imex]="--set integrator.method=imex --set integrator.table=ARK548L2SAb --set integrator.rtol=1e-5 --set integrator.linear_solver=klu_reduced --set integrator.lsetup_frequency=20"
   [handover]="--set integrator.method=verlet --set integrator.handover_method=imex --set integrator.handover_speed=1e-5 --set integrator.table=ARK548L2SAb --set integrator.rtol=1e-5 --set integrator.linear_solver=klu_reduced --set integrator.lsetup_frequency=20"
+  [erk_handover]="--set integrator.method=erk --set integrator.table=ARKODE_BOGACKI_SHAMPINE_4_2_3 --set integrator.rtol=1e-3 --set integrator.handover_method=imex --set integrator.handover_speed=1e-5 --set integrator.handover_table=ARK548L2SAb --set integrator.handover_rtol=1e-5 --set integrator.linear_solver=klu_reduced --set integrator.lsetup_frequency=20"
   [imex436]="--set integrator.method=imex --set integrator.rtol=1e-4 --set integrator.linear_solver=klu_reduced"
   [dirk]="--set integrator.method=dirk --set integrator.table=ARK548L2SAb --set integrator.rtol=1e-4 --set integrator.linear_solver=klu_reduced"
 )

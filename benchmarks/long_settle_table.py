@@ -12,8 +12,9 @@ import h5py
 COUNTERS = ["steps", "attempted_steps", "error_test_failures", "rhs_evals_explicit", "rhs_evals_implicit", "force_evals",
             "jac_evals", "newton_iters", "newton_conv_failures", "step_solve_failures", "lin_setups", "klu_analyses",
             "klu_refactors", "lu_nnz_max", "history_resets", "resizes", "rebuilds", "handover_time", "verlet_steps",
-            "verlet_wall_time_s"]
-SETTINGS = ["integrator.method", "integrator.handover_method", "integrator.handover_speed", "integrator.table",
+            "verlet_wall_time_s", "erk_steps", "erk_wall_time_s"]
+SETTINGS = ["integrator.method", "integrator.handover_method", "integrator.handover_speed", "integrator.handover_table",
+            "integrator.handover_rtol", "integrator.table",
             "integrator.rtol", "integrator.linear_solver", "integrator.lsetup_frequency"]
 
 
@@ -28,9 +29,7 @@ def settings(h5_path):
     if method.startswith("verlet") and handover == "none":
         keep = ["integrator.method"]
     else:
-        keep = [k for k in SETTINGS if k != "integrator.handover_method" or handover != "none"]
-        if handover == "none":
-            keep.remove("integrator.handover_speed")
+        keep = [k for k in SETTINGS if not k.startswith("integrator.handover_") or handover != "none"]
     return " ".join(f"{k.split('.', 1)[1]}={values[k] if isinstance(values[k], str) else format(values[k], 'g')}"
                     for k in keep if k in values).replace('"', "")
 

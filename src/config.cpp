@@ -280,10 +280,22 @@ SceneConfig parse_config(const std::string& text, const std::string& origin) {
               error_message("must be 0 (derived from the lattice) or > 2*(sigma_l + neighbor.skin) = ",
                             format_double(min_length), " for the minimum image"));
   }
-  if (cfg.integrator.handover_method != HandoverMethod::None && !is_verlet(cfg.integrator.method))
+  const IntegratorSettings& it = cfg.integrator;
+  const bool from_erk = it.method == IntegratorMethod::Erk;
+  if (it.handover_method != HandoverMethod::None && !is_verlet(it.method) &&
+      !(from_erk && it.handover_method != HandoverMethod::Erk))
     r.fail_key("integrator.handover_method", r.shown("integrator.handover_method", ""),
-               error_message("hands a Verlet run over to ARKODE: needs integrator.method = \"verlet\" or "
-                             "\"verlet_continuous\", not \"", method_name(cfg.integrator.method), "\""));
+               from_erk ? std::string("an ERK run hands over only to an implicit method, \"imex\" or \"dirk\"")
+                        : error_message("hands a Verlet run over to ARKODE, or an ERK run to \"imex\" or \"dirk\": "
+                                        "not integrator.method = \"", method_name(it.method), "\""));
+  if (it.handover_method == HandoverMethod::None) {  // (the hand-over's own settings mean nothing without it)
+    if (!it.handover_table.empty())
+      r.fail_key("integrator.handover_table", r.shown("integrator.handover_table", ""),
+                 "needs integrator.handover_method (none is set)");
+    if (it.handover_rtol != 0.0)
+      r.fail_key("integrator.handover_rtol", r.shown("integrator.handover_rtol", ""),
+                 "needs integrator.handover_method (none is set)");
+  }
   if (fl.shields > 0) {
     require(fl.viscosity > 0, "fluid.shields", fl.shields,
               "flow needs viscosity > 0 (fluid.viscosity = " + format_double(fl.viscosity) + ")");
@@ -473,7 +485,10 @@ IntegratorSettings handover_settings(const IntegratorSettings& s) {
     case HandoverMethod::Imex: h.method = IntegratorMethod::Imex; break;
     case HandoverMethod::Dirk: h.method = IntegratorMethod::Dirk; break;
   }
+  if (!s.handover_table.empty()) h.table = s.handover_table;
+  if (s.handover_rtol > 0.0) h.rtol = s.handover_rtol;
   h.handover_method = HandoverMethod::None;
+  h.handover_table.clear(), h.handover_rtol = 0.0;
   return h;
 }
 

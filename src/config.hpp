@@ -33,7 +33,8 @@ enum class IntegratorMethod { Verlet, VerletContinuous, Erk, Imex, Dirk };
 /// Linear solvers of the implicit stages: sparse direct (KLU) on the whole Newton matrix, KLU on its Schur
 /// complement on (v | ω) (x and ζ eliminated), or matrix-free Krylov (SPGMR).
 enum class LinearSolver { Klu, KluReduced, Spgmr, GmresReduced };
-/// The ARKODE method a Verlet run hands over to once the bed has stopped colliding (integrator.handover_method).
+/// The ARKODE method a Verlet (or ERK) run hands over to once the bed has stopped colliding
+/// (integrator.handover_method).
 enum class HandoverMethod { None, Erk, Imex, Dirk };
 
 /// Config names: "verlet", "verlet_continuous", "erk", "imex", "dirk"; "klu", "klu_reduced", "spgmr", "gmres_reduced".
@@ -66,14 +67,18 @@ struct IntegratorSettings {
   long lsetup_frequency = 1;       ///< klu_reduced, gmres_reduced: ARKStepSetLSetupFrequency; > 1 with the restarted Newton test
   TermMask implicit_terms = kDefaultImplicitTerms;
   bool post_step_truncation = false;  ///< ARKODE: apply E13a in the post-step hook (voids error control)
-  /// Verlet → ARKODE hand-over: at the first check with |v|max < handover_speed (plate at rest), the run goes on
-  /// with handover_method and the ARKODE settings above (None: Verlet to the end)
+  /// Verlet → ARKODE or ERK → IMEX/DIRK hand-over: at the first check with |v|max < handover_speed (plate at
+  /// rest), the run goes on with handover_method and the ARKODE settings above (None: the method to the end),
+  /// with handover_table and handover_rtol in place of table and rtol where they are set
   HandoverMethod handover_method = HandoverMethod::None;
   double handover_speed = 1e-5;    ///< [velocity]
   double handover_hold = 0.0;      ///< [time] the speed test must hold at every check for this long (0: first check)
+  std::string handover_table;      ///< the handed-over method's table; empty = table
+  double handover_rtol = 0.0;      ///< the handed-over method's rtol; 0 = rtol
 };
 
-/// The settings the run continues with after the hand-over: these, with method = handover_method.
+/// The settings the run continues with after the hand-over: these, with method = handover_method and the
+/// hand-over's table and rtol where set.
 IntegratorSettings handover_settings(const IntegratorSettings& s);
 
 /// Neighbour list (cell list with a skin).

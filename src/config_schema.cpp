@@ -232,10 +232,16 @@ std::vector<ConfigKey> make_schema() {
           "ARKODE: apply E13a after each step (voids error control; the default is E13b)",
           DEM_FIELD(integrator.post_step_truncation)),
       choice("integrator.handover_method",
-             "Verlet only: hand the run over to this ARKODE method (with the integrator.* settings above) at the "
-             "first check with |v|max < `handover_speed` and the plate at rest, i.e. once the bed has stopped "
-             "colliding; `none` = Verlet to the end",
+             "hand a Verlet run over to this ARKODE method, or an ERK run to `imex` or `dirk` (with the "
+             "integrator.* settings above, `handover_table` and `handover_rtol` where set) at the first check with "
+             "|v|max < `handover_speed` and the plate at rest, i.e. once the bed has stopped colliding; `none` = "
+             "the method to the end",
              {"none", "erk", "imex", "dirk"}, DEM_FIELD(integrator.handover_method)),
+      key("integrator.handover_table", "–", kAny, "",
+          "the handed-over method's table; \"\" = `integrator.table` (an ERK run that hands over to IMEX needs "
+          "both)", DEM_FIELD(integrator.handover_table)),
+      key("integrator.handover_rtol", "–", kNonNegative, "",
+          "the handed-over method's relative tolerance; 0 = `integrator.rtol`", DEM_FIELD(integrator.handover_rtol)),
       key("integrator.handover_speed", "velocity", kPositive, "",
           "the hand-over threshold on the largest grain speed (falling grains move at ~1e-4, a creeping bed at "
           "1e-8–1e-6; a 3D bed that rearranges in bursts can dip below 1e-5 early, README \"Long settles\")",

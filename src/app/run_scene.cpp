@@ -201,7 +201,8 @@ int run_scene(SceneConfig config, const RunOptions& options) {
   check_output_path(output, {input, config.bed.source == "lattice" ? std::string() : config.bed.source});
 
   std::unique_ptr<DemModel> model = make_model(config, bed);
-  // Verlet → ARKODE hand-over (integrator.handover_method): its settings are checked now, not hours into the run;
+  // Verlet → ARKODE or ERK → IMEX/DIRK hand-over (integrator.handover_method): its settings are checked now, not
+  // hours into the run;
   // a run resumed from a state written after the hand-over goes on with the ARKODE method at once
   const bool handover = config.integrator.handover_method != HandoverMethod::None;
   const IntegratorSettings handed_over = handover_settings(config.integrator);
@@ -212,7 +213,9 @@ int run_scene(SceneConfig config, const RunOptions& options) {
   std::unique_ptr<Integrator> integrator =
       make_integrator(*model, resumed_after_handover ? handed_over : config.integrator, config.neighbor, bed.time,
                       model->initial_state());
-  RunStats carried;  // after a hand-over: the Verlet part's counters ("verlet_steps", …) and "handover_time"
+  // after a hand-over: the first part's counters ("verlet_steps", …, or "erk_steps", …) and "handover_time"
+  RunStats carried;
+  const std::string first_part = is_verlet(config.integrator.method) ? "verlet" : "erk";
 
   const std::string checkpoint = output + ".checkpoint.h5";
   const std::string previous = previous_checkpoint(checkpoint);
@@ -343,12 +346,12 @@ int run_scene(SceneConfig config, const RunOptions& options) {
       if (!slow) slow_since = std::numeric_limits<double>::quiet_NaN();
       else if (std::isnan(slow_since)) slow_since = t;
       if (slow && t - slow_since >= config.integrator.handover_hold) {
-        for (const auto& [name, value] : run_stats().counters) carried.set("verlet_" + name, value);
+        for (const auto& [name, value] : run_stats().counters) carried.set(first_part + "_" + name, value);
         carried.set("handover_time", t);
         if (!options.quiet)
           std::fprintf(stderr, "demark: t = %.6g: |v|max = %.3g < integrator.handover_speed = %.3g since t = %.6g: "
-                               "Verlet hands over to %s\n", t, speed, config.integrator.handover_speed, slow_since,
-                       method_name(handed_over.method));
+                               "%s hands over to %s\n", t, speed, config.integrator.handover_speed, slow_since,
+                       method_name(config.integrator.method), method_name(handed_over.method));
         integrator = make_integrator(*model, handed_over, config.neighbor, t, integrator->state());
         handover_pending = false;
       }

@@ -359,12 +359,45 @@ BOOST_AUTO_TEST_CASE(verlet_hands_over_to_arkode) {
   BOOST_TEST(br.time < 1e5);
   BOOST_TEST((br.x - bh.x).cwiseAbs().maxCoeff() < 1e-6);
 
-  // only a Verlet run hands over; the ARKODE settings are checked before the run starts
-  expect_error(demark(dir, bad_run(dir, "integrator.handover_method=imex --set integrator.method=erk")),
-               {"'integrator.handover_method'", "verlet"});
+  // a Verlet or ERK run hands over (ERK only to an implicit method); the settings are checked before the run starts
+  expect_error(demark(dir, bad_run(dir, "integrator.handover_method=imex --set integrator.method=imex")),
+               {"'integrator.handover_method'", "imex"});
+  expect_error(demark(dir, bad_run(dir, "integrator.handover_method=erk --set integrator.method=erk")),
+               {"'integrator.handover_method'", "erk"});
+  expect_error(demark(dir, bad_run(dir, "'integrator.handover_table=\"ARK436L2SA\"'")),
+               {"'integrator.handover_table'", "handover_method"});
+  expect_error(demark(dir, bad_run(dir, "integrator.handover_rtol=1e-6")),
+               {"'integrator.handover_rtol'", "handover_method"});
+  expect_error(demark(dir, bad_run(dir, "integrator.handover_method=imex --set integrator.handover_rtol=-1")),
+               {"'integrator.handover_rtol'", "-1"});
+  expect_error(demark(dir, bad_run(dir, "integrator.handover_method=imex "
+                                        "--set 'integrator.handover_table=\"nonsense\"'")),
+               {"'integrator.table'", "nonsense"});
   expect_error(demark(dir, bad_run(dir, "integrator.handover_method=imex --set 'integrator.table=\"nonsense\"'")),
                {"'integrator.table'", "nonsense"});
   BOOST_TEST(!fs::exists(dir.file("never.h5")));
+}
+
+// An ERK run hands over to IMEX in the same way, with the hand-over's own table and rtol (the collapse is cheaper
+// in ERK than in Verlet, the creep in IMEX: README "Long settles"); its counters go on as erk_*.
+BOOST_AUTO_TEST_CASE(erk_hands_over_to_imex) {
+  TempDir dir;
+  const std::string out = dir.file("erk_imex.h5");
+  BOOST_REQUIRE(demark(dir, "run --quiet --set bed.n_grains=40 --set bed.sites_x=10 --set grains.gravity=1e-3 "
+                            "--set run.check_interval=100 --set run.t_end=1e5 --set integrator.method=erk "
+                            "--set integrator.table=ARKODE_BOGACKI_SHAMPINE_4_2_3 --set integrator.rtol=1e-4 "
+                            "--set integrator.handover_method=imex --set integrator.handover_table=ARK436L2SA "
+                            "--set integrator.handover_rtol=1e-6 " + output_to(out)).status == 0);
+  dem::StateFileMeta m;
+  const dem::Bed b = dem::read_state_file(out, &m);
+  BOOST_TEST(m.stats.integrator.rfind("imex:ARK436L2SA", 0) == 0u, m.stats.integrator);
+  BOOST_REQUIRE(m.stats.has("handover_time"));
+  BOOST_TEST(m.stats.get("handover_time") > 1000.0);  // after the collapse (~5e3 time units under g' = 1e-3)
+  BOOST_TEST(b.time > m.stats.get("handover_time"));
+  BOOST_TEST(b.time < 1e5);  // at rest before the cap
+  BOOST_TEST(m.stats.get("erk_steps") > 100.0);
+  BOOST_TEST(!m.stats.has("verlet_steps"));
+  BOOST_TEST(m.stats.get("steps") > 0.0);  // the IMEX part's own
 }
 
 // run.stop_at_rest = false: a bed that comes to rest is reported once (a progress line and a history row where it
