@@ -36,11 +36,18 @@ def label(row):
         return "Verlet t_c/50 " + run.replace("verlet", "").strip("_")
     if row.get("settings"):  # long_settle_table.py's record of /parameters
         kv = dict(p.split("=", 1) for p in row["settings"].split())
-        text = f"{kv.get('handover_method', kv['method'])} {kv.get('table', '')} rtol {short(kv.get('rtol', 0))}"
+        table, rtol = kv.get("table", ""), kv.get("rtol", 0)
+        first = "Verlet"
+        if kv["method"] == "erk" and "handover_method" in kv:  # ERK → IMEX: the hand-over's own table and rtol
+            short_names = {"ARKODE_BOGACKI_SHAMPINE_4_2_3": "BS3(2)", "ARKODE_DORMAND_PRINCE_7_4_5": "DP5(4)"}
+            first = f"ERK {short_names.get(table, table.replace('ARKODE_', ''))} rtol {short(rtol)}"
+            table = kv.get("handover_table") or table
+            rtol = kv.get("handover_rtol", "0") if kv.get("handover_rtol", "0") != "0" else rtol
+        text = f"{kv.get('handover_method', kv['method'])} {table} rtol {short(rtol)}"
         if kv.get("lsetup_frequency", "1") != "1":
             text += f" lsetup {kv['lsetup_frequency']}"
         if "handover_method" in kv:
-            text = f"Verlet → {text} at |v|max < {short(kv['handover_speed'])}"
+            text = f"{first} → {text} at |v|max < {short(kv['handover_speed'])}"
         return (text + " " + seed(row)).strip()
     method, rest = integ.split(":", 1)
     table = rest.split("/")[0].replace("ARKODE_", "").replace("_DIRK", "")
@@ -85,7 +92,7 @@ def main():
         ax.set_title(title, fontsize=10, loc="left")
         ax.grid(True, axis="x", which="major", alpha=0.3)
     machine = sys.argv[3] if len(sys.argv) > 3 else "loaded 2-core machine"
-    axes[-1, 0].set_xlabel(f"wall time [s], one run each ({machine}); dotted: fastest Verlet run")
+    axes[-1, 0].set_xlabel(f"wall time [s], one run each ({machine})\ndotted: fastest Verlet run", fontsize=9)
     fig.suptitle(f"Long settles: cost per method with the final state beside it ({sys.argv[1].split('/')[-1]})",
                  fontsize=11)
     fig.tight_layout(rect=(0, 0, 1, 0.97))
