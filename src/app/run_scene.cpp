@@ -202,8 +202,7 @@ int run_scene(SceneConfig config, const RunOptions& options) {
 
   std::unique_ptr<DemModel> model = make_model(config, bed);
   // Verlet → ARKODE or ERK → IMEX/DIRK hand-over (integrator.handover_method): its settings are checked now, not
-  // hours into the run;
-  // a run resumed from a state written after the hand-over goes on with the ARKODE method at once
+  // hours into the run; a run resumed from a state written after the hand-over goes on with the second method at once
   const bool handover = config.integrator.handover_method != HandoverMethod::None;
   const IntegratorSettings handed_over = handover_settings(config.integrator);
   if (handover) check_integrator_settings(handed_over);
