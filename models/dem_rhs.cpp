@@ -174,40 +174,41 @@ DEM_FLATTEN int DemSystem<D>::contact_loop(const models::ContactContext<D>& cont
 
 template <int D>
 void DemSystem<D>::compute_packing_fractions(const double* y) {
-  // E22: self term (d = 0, phi_self_) plus the part of every neighbour inside the test region of radius R_i
+  // E22: self term (d = 0, phi_self_) plus the part of every neighbour inside the test region of radius R_i, the
+  // pairs' terms added in pair order (the table's rows: a mobile grain's is its state index, a fixed one's ≥ n_mobile)
+  packing_fraction_terms(y);
   std::copy(phi_self_.begin(), phi_self_.end(), phi_.begin());
-  if (simd_width() > 0 && !phi_pairs_.empty()) {
-    packing_fraction_terms_in_lanes(y);  // the pairs' terms (phi_simd.hpp: the same numbers), added in pair order
-    // (the table's rows: a mobile grain's is its state index, a fixed grain's ≥ n_mobile)
-    const std::int32_t *const row_i = phi_table_.i.data(), *const row_j = phi_table_.j.data();
-    const double *const term_i = phi_term_[0].data(), *const term_j = phi_term_[1].data();
-    const std::int32_t nm = static_cast<std::int32_t>(layout_.n_mobile);
-    double* const phi = phi_.data();
-    for (std::size_t k = 0; k < phi_table_.size(); ++k) {
-      if (row_i[k] < nm) phi[row_i[k]] += term_i[k];
-      if (row_j[k] < nm) phi[row_j[k]] += term_j[k];
-    }
-  } else {
-    for (const PhiPair& p : phi_pairs_) {
-      const double d = (position(p.i, p.gi, y) - position(p.j, p.gj, y) + p.shift).norm();
-      if (p.mirror) {  // equal radii, so equal R: A(R_j, a_i, d) = A(R_i, a_j, d) (E23, E24), one evaluation
-        const double a = models::test_region_overlap(D, test_radius_[p.i], bed_.radius[p.gj], d);
-        phi_[p.i] += a, phi_[p.j] += a;
-        continue;
-      }
-      if (p.i >= 0) phi_[p.i] += models::test_region_overlap(D, test_radius_[p.i], bed_.radius[p.gj], d);
-      if (p.j >= 0) phi_[p.j] += models::test_region_overlap(D, test_radius_[p.j], bed_.radius[p.gi], d);
-    }
+  const std::int32_t *const row_i = phi_table_.i.data(), *const row_j = phi_table_.j.data();
+  const double *const term_i = phi_term_[0].data(), *const term_j = phi_term_[1].data();
+  const std::int32_t nm = static_cast<std::int32_t>(layout_.n_mobile);
+  double* const phi = phi_.data();
+  for (std::size_t k = 0; k < phi_table_.size(); ++k) {
+    if (row_i[k] < nm) phi[row_i[k]] += term_i[k];
+    if (row_j[k] < nm) phi[row_j[k]] += term_j[k];
   }
   for (Eigen::Index k = 0; k < layout_.n_mobile; ++k) phi_[k] /= models::test_region_size(D, test_radius_[k]);
 }
 
+// each φ pair's two terms, E23/E24: in SIMD lanes (phi_simd.hpp: the same numbers), or here
 template <int D>
-void DemSystem<D>::packing_fraction_terms_in_lanes(const double* y) {
+void DemSystem<D>::packing_fraction_terms(const double* y) {
   std::copy(y + layout_.x.offset, y + layout_.x.end(), phi_x_.begin());  // the mobile rows; the fixed ones stay
-  models::simd::PhiArgs<D> a;
-  a.table = &phi_table_, a.x = phi_x_.data(), a.term[0] = phi_term_[0].data(), a.term[1] = phi_term_[1].data();
-  models::simd::phi_terms(a);
+  const models::simd::PhiTable<D>& tb = phi_table_;
+  if (simd_width() > 0 && tb.size() > 0) {
+    models::simd::PhiArgs<D> a;
+    a.table = &tb, a.x = phi_x_.data(), a.term[0] = phi_term_[0].data(), a.term[1] = phi_term_[1].data();
+    models::simd::phi_terms(a);
+    return;
+  }
+  for (std::size_t k = 0; k < tb.size(); ++k) {
+    Vec shift;
+    for (int c = 0; c < D; ++c) shift[c] = tb.shift[c][k];
+    const double d = (Eigen::Map<const Vec>(phi_x_.data() + D * tb.i[k]) -
+                      Eigen::Map<const Vec>(phi_x_.data() + D * tb.j[k]) + shift).norm();
+    phi_term_[0][k] = models::test_region_overlap(D, tb.big[0][k], tb.small[0][k], d);
+    // a mirror pair (equal radii, so equal R) has the same number on both sides: one evaluation
+    phi_term_[1][k] = tb.mirror[k] ? phi_term_[0][k] : models::test_region_overlap(D, tb.big[1][k], tb.small[1][k], d);
+  }
 }
 
 // Per-grain terms and the conversion of forces and torques to accelerations (E4–E6, E20, gravity).

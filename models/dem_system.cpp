@@ -62,6 +62,17 @@ DemSystem<D>::DemSystem(const PhysicsParams& physics, const Bed& bed, const Mode
   for (Eigen::Index k = 0; k < nm; ++k)
     phi_self_[k] = models::test_region_overlap(D, test_radius_[k], bed.radius[mobile_grain_[k]], 0.0);
   flow_profile_ = models::FlowProfile(D, physics.fluid);
+  if (flow_) {  // the φ pairs' positions (phi_simd.hpp): rows 0..n_mobile−1 the mobile grains, then the fixed ones
+    phi_row_.assign(state_index_.begin(), state_index_.end());
+    phi_x_.assign(static_cast<std::size_t>(D * n), 0.0);
+    Eigen::Index n_fixed = 0;
+    for (Eigen::Index g = 0; g < n; ++g)
+      if (phi_row_[g] < 0) {
+        phi_row_[g] = static_cast<std::int32_t>(nm + n_fixed);
+        for (int c = 0; c < D; ++c) phi_x_[D * (nm + n_fixed) + c] = fixed_x_(c, g);
+        ++n_fixed;
+      }
+  }
 
   build_slots(bed.x);
   const Eigen::MatrixXd xi = remap_history(bed.contacts, slot_keys_, D);
@@ -105,13 +116,13 @@ void DemSystem<D>::build_slots(const Eigen::MatrixXd& x_all) {
     return bed_.mass[gi] * bed_.mass[gj] / (bed_.mass[gi] + bed_.mass[gj]);
   };
   slots_.clear();
-  phi_pairs_.clear();
+  phi_table_.clear();
   for (const NeighborPair& p : pairs) {
     Eigen::Index gi = p.i, gj = p.j;
     Vec shift = p.shift.template head<D>();
-    if (flow_) {
-      const std::int32_t si = state_index_[gi], sj = state_index_[gj];
-      phi_pairs_.push_back({si, sj, p.i, p.j, shift, si >= 0 && sj >= 0 && bed_.radius[gi] == bed_.radius[gj]});
+    if (flow_) {  // every pair within a_i + a_j + a_l + skin is a φ pair (E22); R = a + a_l
+      const double ai = bed_.radius[gi], aj = bed_.radius[gj];
+      phi_table_.add(phi_row_[gi], phi_row_[gj], shift.data(), ai + a_large_, aj, aj + a_large_, ai);
     }
     const double sigma = bed_.radius[gi] + bed_.radius[gj];
     if ((x_all.col(gi) - x_all.col(gj) + shift).norm() >= sigma + options_.skin) continue;
@@ -165,22 +176,7 @@ void DemSystem<D>::build_slots(const Eigen::MatrixXd& x_all) {
     else pair_table_.others.push_back(index);
   }
   pair_table_.pad();
-  if (flow_) {  // the φ pairs for the lanes kernel; positions: rows 0..n_mobile−1 mobile, then fixed
-    const Eigen::Index nm = static_cast<Eigen::Index>(mobile_grain_.size());
-    std::vector<std::int32_t> row(state_index_.begin(), state_index_.end());
-    phi_x_.assign(static_cast<std::size_t>(D * bed_.n_grains()), 0.0);
-    Eigen::Index n_fixed = 0;
-    for (Eigen::Index g = 0; g < bed_.n_grains(); ++g)
-      if (row[g] < 0) {
-        row[g] = static_cast<std::int32_t>(nm + n_fixed);
-        for (int c = 0; c < D; ++c) phi_x_[D * (nm + n_fixed) + c] = fixed_x_(c, g);
-        ++n_fixed;
-      }
-    phi_table_.clear();
-    for (const PhiPair& p : phi_pairs_) {
-      const double ai = bed_.radius[p.gi], aj = bed_.radius[p.gj];
-      phi_table_.add(row[p.gi], row[p.gj], p.shift.data(), ai + a_large_, aj, aj + a_large_, ai);  // R = a + a_l
-    }
+  if (flow_) {
     phi_table_.pad();
     for (auto& t : phi_term_) t.assign(phi_table_.size() + models::simd::PhiTable<D>::kPad, 0.0);
   }

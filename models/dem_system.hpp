@@ -103,12 +103,6 @@ class DemSystem final : public DemModel, public SecondOrderSystem {
   /// One neighbour pair with everything that is constant between rebuilds (contact_kernel.hpp).
   using Slot = models::ContactSlot<D>;
   /// A pair for the packing fraction (E22): both directions contribute.
-  struct PhiPair {
-    std::int32_t i = -1, j = -1, gi = -1, gj = -1;
-    Vec shift = Vec::Zero();
-    bool mirror = false;  ///< both mobile, equal radii: the two E22 terms are the same number, computed once
-  };
-
   /// Local variables of a slot: x_i, x_j, v_i, v_j, ω_i, ω_j, ζ (offsets below); local rows: v_i, v_j, ω_i,
   /// ω_j, ζ. A local variable that is not in the state (fixed grain, plate, frictionless) is a constant.
   static constexpr int kLocX = 0, kLocV = 2 * D, kLocW = 4 * D, kLocXi = 4 * D + 2 * kS, kNLocal = 5 * D + 2 * kS;
@@ -151,7 +145,7 @@ class DemSystem final : public DemModel, public SecondOrderSystem {
   void motion_extremes(double t, const double* y, BedDiagnostics& d);
   void body_forces(double t, const double* y, double* ydot, TermMask mask);
   void compute_packing_fractions(const double* y);
-  void packing_fraction_terms_in_lanes(const double* y);
+  void packing_fraction_terms(const double* y);
   void build_slots(const Eigen::MatrixXd& x_all);
   Eigen::MatrixXd all_positions(const double* y) const;
   Vec position(std::int32_t state_index, std::int32_t grain, const double* y) const {
@@ -182,10 +176,10 @@ class DemSystem final : public DemModel, public SecondOrderSystem {
   std::uint64_t topology_version_ = 0;
   std::vector<Slot> slots_;
   std::vector<PairKey> slot_keys_;
-  std::vector<PhiPair> phi_pairs_;
-  models::simd::PhiTable<D> phi_table_;       ///< phi_pairs_ for the lanes kernel (phi_simd.hpp)
-  std::vector<double> phi_x_;                 ///< its positions: the mobile grains' (from y), then the fixed ones'
-  std::vector<double> phi_term_[2];           ///< its output: each φ pair's two terms
+  models::simd::PhiTable<D> phi_table_;       ///< the φ pairs (E22; phi_simd.hpp), rebuilt with the slots
+  std::vector<std::int32_t> phi_row_;         ///< grain → its row of phi_x_ (mobile: the state index)
+  std::vector<double> phi_x_;                 ///< the pairs' positions: mobile grains' (from y), then fixed ones'
+  std::vector<double> phi_term_[2];           ///< each φ pair's two terms
   models::simd::PairTable<D> pair_table_;      ///< the slots of two mobile grains for the vector kernel
   Eigen::Matrix<double, D, Eigen::Dynamic> x_at_build_;  ///< mobile positions at the last build (skin test)
   std::vector<double> initial_state_;

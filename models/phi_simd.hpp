@@ -3,11 +3,11 @@
 // phi_simd_kernel.inc, compiled into contact_simd_avx2.cpp and contact_simd_avx512.cpp), chosen at run time as
 // the contact kernel is.
 //
-// Same numbers as the scalar loop (dem_rhs.cpp, compute_packing_fractions), bit for bit: each lane performs the
+// Same numbers as the scalar loop (dem_rhs.cpp, packing_fraction_terms), bit for bit: each lane performs the
 // scalar function's operations in its order, with its branches as selects, on the same distance ((x_i − x_j) +
 // shift, Eigen's squared norm, √); E23's two acos per term are libm's acos, called per lane where the term is a
 // lens (the same calls as the scalar code's). The kernel only writes each pair's two terms (the part of j in the
-// test region of i, and of i in that of j); the caller adds them into φ in pair order, as the scalar loop does.
+// test region of i, and of i in that of j); the caller adds them into φ in pair order (for either path).
 #pragma once
 
 #include <cstddef>
