@@ -70,17 +70,20 @@ struct S {
   static DEM_SIMD_INLINE V sel(M m, V a, V b) { return _mm256_blendv_pd(b, a, m); }
   static DEM_SIMD_INLINE unsigned bits(M m) { return static_cast<unsigned>(_mm256_movemask_pd(m)); }
   static DEM_SIMD_INLINE void store(double* p, V a) { _mm256_storeu_pd(p, a); }
-  static constexpr bool kRows3 = false;  // (gather_rows3, store_rows3: contact_simd_avx512.cpp only)
-  static constexpr bool kRows2 = false;
-  static DEM_SIMD_INLINE void gather_rows2(const double*, I, V*) {}
-  static DEM_SIMD_INLINE void store_rows2(double*, I, const V*) {}
-  static DEM_SIMD_INLINE void gather_rows3(const double*, I, V*) {}
-  static DEM_SIMD_INLINE void store_rows3(double*, I, const V*) {}
+  // the R components of each lane's grain or slot (contact_simd_kernel.inc): R gathers, R scatters
+  template <int R>
+  static DEM_SIMD_INLINE void gather_rows(const double* base, I idx, V* out) {
+    for (int c = 0; c < R; ++c) out[c] = gather(base + c, idx);
+  }
   static DEM_SIMD_INLINE void scatter(double* base, I idx, V a) {  // (AVX2 has no scatter: lane by lane)
     alignas(32) double v[4];
     alignas(16) std::int32_t k[4];
     store(v, a), storei(k, idx);
     for (int l = 0; l < 4; ++l) base[k[l]] = v[l];
+  }
+  template <int R>
+  static DEM_SIMD_INLINE void store_rows(double* base, I idx, const V* in) {
+    for (int c = 0; c < R; ++c) scatter(base + c, idx, in[c]);
   }
   template <int R>
   static DEM_SIMD_INLINE void store_lanes(const V* r, double (*out)[4]) { store_lanes4<R>(r, out); }

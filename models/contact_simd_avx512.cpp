@@ -54,7 +54,6 @@ struct S {
   // in registers (eight lanes' x, y, z by gathers are three gathers of eight loads each, slower); store_rows3 the
   // inverse, by masked stores (a scatter is slower still). Pure data movement: the values are the gathers'.
   // (maskz forms with every lane on, as in sqrt)
-  static constexpr bool kRows3 = true;
   static DEM_SIMD_INLINE void gather_rows3(const double* base, I idx, V* out) {
     alignas(32) std::int32_t o[8];
     storei(o, idx);
@@ -71,7 +70,6 @@ struct S {
     out[2] = _mm512_maskz_permutex2var_pd(0xFF, lo01, odd, lo23);
   }
   // rows of two (2D): the same with loads of two doubles, four to a register
-  static constexpr bool kRows2 = true;
   static DEM_SIMD_INLINE void gather_rows2(const double* base, I idx, V* out) {
     alignas(32) std::int32_t o[8];
     storei(o, idx);
@@ -117,6 +115,20 @@ struct S {
       _mm512_mask_storeu_pd(base + o[l], 0x07, z[l]);
       _mm256_mask_storeu_pd(base + o[l + 4], 0x7, _mm512_maskz_extractf64x4_pd(0xF, z[l], 1));
     }
+  }
+  // the R components of each lane's grain or slot (contact_simd_kernel.inc): rows of three and two as above, one
+  // component by a gather or a scatter
+  template <int R>
+  static DEM_SIMD_INLINE void gather_rows(const double* base, I idx, V* out) {
+    if constexpr (R == 3) gather_rows3(base, idx, out);
+    else if constexpr (R == 2) gather_rows2(base, idx, out);
+    else out[0] = gather(base, idx);
+  }
+  template <int R>
+  static DEM_SIMD_INLINE void store_rows(double* base, I idx, const V* in) {
+    if constexpr (R == 3) store_rows3(base, idx, in);
+    else if constexpr (R == 2) store_rows2(base, idx, in);
+    else scatter(base, idx, in[0]);
   }
   // out[l][0..R) = lane l of r[0..R): the 4-lane transpose on each half
   template <int R>

@@ -7,9 +7,9 @@
 //   (base[idx_l] = lane l; equal indices only with equal values), compress(dst, I, bits)
 //   (stores the lanes whose bit is set, in order, to dst, which has room for W; returns their number),
 //   store_lanes<R>(rows, out) (R = 2, 3 rows of W lanes → out[l][0..R) = lane l of each row: a transpose);
-//   kRows2, kRows3 (whether it has gather_rowsR(base, I, out), out[c] lane l = base[idx_l + c], c < R, and
-//   store_rowsR(base, I, in), the inverse: loads or stores of a lane's R components and a transpose, in place
-//   of R gathers or scatters; the empty functions are never called when the flag is false).
+//   gather_rows<R>(base, I, out) (out[c] lane l = base[idx_l + c], c < R: the R components of each lane's grain
+//   or slot; AVX-512 by loads of a lane's components and a transpose, AVX2 by R gathers) and store_rows<R>(base,
+//   I, in), the inverse (equal indices only with equal values).
 // Nothing here may call a function with external linkage compiled for the baseline (Eigen, the standard library):
 // it would be compiled with this file's instruction set (an ODR hazard). Only intrinsics and builtins (libc's
 // memcmp, which is not compiled here, is fine).
@@ -23,23 +23,6 @@ DEM_SIMD_INLINE typename S::I times(typename S::I a) {
   if constexpr (kM == 1) return a;
   else if constexpr (kM == 2) return S::addi(a, a);
   else return S::addi(S::addi(a, a), a);
-}
-
-// out[c] lane l = base[idx_l + c], c < R: the R components of each lane's grain or slot (S's load and transpose
-// for R = 3 where it has one, else R gathers); store_rows the inverse (equal indices only with equal values)
-template <int R>
-DEM_SIMD_INLINE void gather_rows(const double* base, typename S::I idx, typename S::V* out) {
-  if constexpr (R == 3 && S::kRows3) S::gather_rows3(base, idx, out);
-  else if constexpr (R == 2 && S::kRows2) S::gather_rows2(base, idx, out);
-  else
-    for (int c = 0; c < R; ++c) out[c] = S::gather(base + c, idx);
-}
-template <int R>
-DEM_SIMD_INLINE void store_rows(double* base, typename S::I idx, const typename S::V* in) {
-  if constexpr (R == 3 && S::kRows3) S::store_rows3(base, idx, in);
-  else if constexpr (R == 2 && S::kRows2) S::store_rows2(base, idx, in);
-  else
-    for (int c = 0; c < R; ++c) S::scatter(base + c, idx, in[c]);
 }
 
 template <int D>
@@ -152,7 +135,7 @@ DEM_SIMD_INLINE void run(const VerletPairArgs<D>& a) {
   for (std::size_t p = 0; p < n; p += W) {
     const I iD = times<D>(S::loadi(ti + p)), jD = times<D>(S::loadi(tj + p));
     V r[D], xi[D], xj[D];
-    gather_rows<D>(a.x, iD, xi), gather_rows<D>(a.x, jD, xj);
+    S::gather_rows<D>(a.x, iD, xi), S::gather_rows<D>(a.x, jD, xj);
     for (int c = 0; c < D; ++c) r[c] = (xi[c] - xj[c]) + S::load(tb.shift[c].data() + p);
     const V r2 = dot<D>(r, r);
     // slot_geometry(): separated if σ² − r² ≤ 0 (a NaN goes on); the second test, δ = σ − |r| ≤ 0 (rounding
@@ -218,7 +201,7 @@ DEM_SIMD_INLINE void run(const VerletPairArgs<D>& a) {
     V r[D], n_[D], vij[D], F[D], z[D], lever[kS];
     alignas(64) double cib[W], cjb[W];  // the torque factors per lane
     V gi[D], gj[D];  // a grain's x, v or ω of each lane
-    gather_rows<D>(a.x, iD, gi), gather_rows<D>(a.x, jD, gj);
+    S::gather_rows<D>(a.x, iD, gi), S::gather_rows<D>(a.x, jD, gj);
     for (int c = 0; c < D; ++c) r[c] = (gi[c] - gj[c]) + S::load(tp.shift[c].data() + q);
     const V r2 = dot<D>(r, r);
     const V r_len = S::sqrt(r2);
@@ -227,7 +210,7 @@ DEM_SIMD_INLINE void run(const VerletPairArgs<D>& a) {
     const unsigned b_out = S::bits(S::le(delta, zero));
     const V inv_r = 1.0 / r_len;
     for (int c = 0; c < D; ++c) n_[c] = r[c] * inv_r;
-    gather_rows<D>(a.v, iD, gi), gather_rows<D>(a.v, jD, gj);
+    S::gather_rows<D>(a.v, iD, gi), S::gather_rows<D>(a.v, jD, gj);
     for (int c = 0; c < D; ++c) vij[c] = gi[c] - gj[c];
     // E8, E9: f_n = (0 + Kδ) − c v_n (δ > 0, so 0 + Kδ = Kδ exactly)
     const V v_n = dot<D>(vij, n_);
@@ -235,14 +218,14 @@ DEM_SIMD_INLINE void run(const VerletPairArgs<D>& a) {
     for (int c = 0; c < D; ++c) F[c] = f_n * n_[c];
     if constexpr (tangential) {
       const I kD = times<D>(kk), iS = times<kS>(ii), jS = times<kS>(jj);
-      gather_rows<D>(a.zeta, kD, z);
+      S::gather_rows<D>(a.zeta, kD, z);
       V zt[D];
       const V zn = dot<D>(z, n_);
       for (int c = 0; c < D; ++c) zt[c] = z[c] - zn * n_[c];
       // the torque factors of E15 (SPEC: a_i/σ, a_j/σ, which also weight W) or the LAMMPS lever arms a_i, a_j
       const V c_i = S::load(tp.c_i.data() + q), c_j = S::load(tp.c_j.data() + q);
       V w_ij[kS];
-      gather_rows<kS>(a.w, iS, gi), gather_rows<kS>(a.w, jS, gj);
+      S::gather_rows<kS>(a.w, iS, gi), S::gather_rows<kS>(a.w, jS, gj);
       for (int c = 0; c < kS; ++c) w_ij[c] = c_i * gi[c] + c_j * gj[c];
       if constexpr (lammps)
         for (int c = 0; c < kS; ++c) w_ij[c] = w_ij[c] * inv_r;
@@ -276,7 +259,7 @@ DEM_SIMD_INLINE void run(const VerletPairArgs<D>& a) {
       // ζ written back; zero for a lane out of contact after all (E14)
       const M out = S::le(delta, zero);
       for (int c = 0; c < D; ++c) z[c] = S::sel(out, zero, z[c]);
-      store_rows<D>(a.zeta, kD, z);
+      S::store_rows<D>(a.zeta, kD, z);
     } else {
       for (int c = 0; c < kS; ++c) lever[c] = zero;  // (t += 0 · 0, as the scalar code adds its zero torques)
       S::store(cib, zero), S::store(cjb, zero);

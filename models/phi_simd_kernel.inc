@@ -1,5 +1,5 @@
 // phi_simd_kernel.inc — the lanes kernel of phi_simd.hpp, written once for any lane type S (contact_simd_kernel.inc
-// lists what S provides; gather_rows and dot come from there). Included by contact_simd_avx2.cpp and
+// lists what S provides; dot and times come from there). Included by contact_simd_avx2.cpp and
 // contact_simd_avx512.cpp after contact_simd_kernel.inc, inside their anonymous namespace. Its one outside call
 // is libm's acos (not compiled here, as memcmp in contact_simd_kernel.inc).
 
@@ -52,7 +52,7 @@ DEM_SIMD_INLINE void phi_run(const PhiArgs<D>& a) {
   for (std::size_t q = 0; q < tb.n; q += W) {
     const I iD = times<D>(S::loadi(tb.i.data() + q)), jD = times<D>(S::loadi(tb.j.data() + q));
     V xi[D], xj[D], r[D];
-    gather_rows<D>(a.x, iD, xi), gather_rows<D>(a.x, jD, xj);
+    S::gather_rows<D>(a.x, iD, xi), S::gather_rows<D>(a.x, jD, xj);
     for (int c = 0; c < D; ++c) r[c] = (xi[c] - xj[c]) + S::load(tb.shift[c].data() + q);
     const V d = S::sqrt(dot<D>(r, r));
     if constexpr (D == 3) {
