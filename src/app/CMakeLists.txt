@@ -1,3 +1,3 @@
-# the demark command-line program
-add_executable(demark main.cpp run_scene.cpp inspect.cpp preflight.cpp)
-target_link_libraries(demark PRIVATE dem_core dem_models dem_integrators CLI11::CLI11 dem_warnings)
+# the demark command-line program: it parses and dispatches; the work is in dem_protocols (src/protocols)
+add_executable(demark main.cpp inspect.cpp)
+target_link_libraries(demark PRIVATE dem_protocols CLI11::CLI11 dem_warnings)

@@ -1,4 +1,4 @@
-// preflight.hpp — checks made before a run computes anything (issue 9), so that no computation is lost to
+// preflight.hpp — checks made before a run computes anything, so that no computation is lost to
 // an unwritable output, a horizon that cannot be reached or a machine too small, and no input is replaced.
 // Each check throws ConfigError (naming the key) or FileError (naming the file) with a one-line message.
 #pragma once
