@@ -28,6 +28,8 @@ struct Bed {
   Eigen::MatrixXd v;                    ///< velocity (dim × n_grains)
   Eigen::MatrixXd w;                    ///< spin (spin_dim × n_grains); zero for frictionless scenes
   ContactHistory contacts;              ///< ζ per pair key (dim × n_contacts)
+  /// P4's surface set: 1 = surface grain (n_grains), or empty when the surface has not been identified
+  std::vector<std::uint8_t> surface;
 
   Eigen::Index n_grains() const { return radius.size(); }
   int spin_dim() const { return dim == 2 ? 1 : 3; }

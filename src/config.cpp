@@ -316,7 +316,8 @@ SceneConfig parse_config(const std::string& text, const std::string& origin) {
 
   // derived defaults
   PlateParams& pl = cfg.physics.plate;
-  if (pl.vibrate && pl.vibration_end == 0) pl.vibration_end = PlateParams::end_time(pl.duration, pl.frequency);
+  if (pl.vibrate && pl.vibration_end == 0)
+    pl.vibration_end = pl.vibration_start + PlateParams::end_time(pl.duration, pl.frequency);
   cfg.text = text;
   return cfg;
 }

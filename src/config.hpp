@@ -99,6 +99,26 @@ struct RunSettings {
   double history_interval = 0.0;       ///< simulated time between rows of <output>.history.csv (0 = none)
   double overlap_warn = 0.1;       ///< warn when the largest overlap exceeds this [σ_s] (SPEC §12.1)
   double overlap_limit = 0.5;      ///< rhs returns "recoverable" above this overlap [σ_s]
+  double wall_limit = 0.0;         ///< wall seconds after which the run checkpoints and exits (status 3); 0 = none
+};
+
+/// The protocol phases of `demark phase` / `demark chain` (MODEL.md §8, P1–P10). Durations count from the
+/// phase's start state, whatever its time; `demark run` ignores this table.
+struct ProtocolSettings {
+  double rest_cap = 1e7;           ///< cap of every wait for S(tol): P2, the rest after P6 [time]
+  double flow_duration = 1e7;      ///< T_d of P5 and P6 [time]
+  double window = 0.0;             ///< T_w of P7; 0 = 1e4 (2D), 5e4 (3D) [time]
+  double creep_speed = 1e-6;       ///< outcome `creep`: at the cap, forces balanced and |v|, |ω| below this (§8.0)
+  bool creep_passes = true;        ///< P5 counts `creep` as at rest (false: strictly S, the paper's test)
+  double erosion_fraction = 0.1;   ///< f_p above which a flow run is `eroded` and stops (E33, T18)
+  double theta_min = 0.1;          ///< P5 grid Θ_min, Θ_min + step, …, Θ_max
+  double theta_max = 1.8;
+  double theta_step = 0.1;
+  double theta_refine = 0.02;      ///< P5 refinement step above the largest passing grid value
+  bool theta_full_grid = true;     ///< P5 runs every grid value (to flag non-contiguous passing sets)
+  double theta_c = 0.0;            ///< Θ_c for P6/P7/P8–P9; 0 = the one P5 recorded in the bed's history
+  double theta_ratio = 0.8;        ///< Θ_p/Θ_c of P6, Θ/Θ_c of P7
+  std::string reference;           ///< the control bed's file (P7 ⟨u_g⟩*, P9 ΔM_c, P10 Δ⟨φ⟩); "" = none
 };
 
 struct SceneConfig {
@@ -107,6 +127,7 @@ struct SceneConfig {
   IntegratorSettings integrator;
   NeighborSettings neighbor;
   RunSettings run;
+  ProtocolSettings protocol;
   std::string text;                ///< the TOML text it was parsed from (after overrides)
 };
 

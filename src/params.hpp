@@ -67,17 +67,24 @@ struct FluidParams {
   }
 };
 
-/// The bottom plate (E17): z_b(t) = z0 sin(ω_b t) while vibrating (t < vibration_end), else 0.
+/// The bottom plate (E17): z_b(t) = z0 sin(ω_b (t − t_s)) while vibrating (t_s ≤ t < vibration_end), else 0.
+/// t_s = vibration_start is the time the vibration phase starts from, so that P1 is the same motion whatever
+/// the time of the bed it is applied to.
 struct PlateParams {
   bool vibrate = false;
   double amplitude = 1.0;        ///< z0
   double frequency = 1.0;        ///< ω_b
-  double vibration_end = 0.0;    ///< t_end (P1: the first (2k+1)π/ω_b ≥ T_b); 0 = derived from duration
+  double vibration_start = 0.0;  ///< t_s
+  double vibration_end = 0.0;    ///< t_s + the first (2k+1)π/ω_b ≥ T_b (P1); 0 = derived from duration
   double duration = 1000.0;      ///< T_b
 
-  bool active(double t) const { return vibrate && t < vibration_end; }
-  double height(double t) const { return active(t) ? amplitude * std::sin(frequency * t) : 0.0; }
-  double velocity(double t) const { return active(t) ? amplitude * frequency * std::cos(frequency * t) : 0.0; }
+  bool active(double t) const { return vibrate && t >= vibration_start && t < vibration_end; }
+  double height(double t) const {
+    return active(t) ? amplitude * std::sin(frequency * (t - vibration_start)) : 0.0;
+  }
+  double velocity(double t) const {
+    return active(t) ? amplitude * frequency * std::cos(frequency * (t - vibration_start)) : 0.0;
+  }
   /// the largest height the plate reaches (for neighbour-list margins)
   double max_height() const { return vibrate ? amplitude : 0.0; }
   /// P1: the first t ≥ T_b with z_b = 0 and ż_b < 0, i.e. (2k+1)π/ω_b

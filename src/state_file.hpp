@@ -13,6 +13,10 @@
 //   /contacts/first, second  int64 (M)      /contacts/xi double (M × dim)
 //   /integrator            attrs: name, and every setting as a string attribute
 //   /integrator/stats      one double attribute per counter, in RunStats order (attribute "order" lists them)
+//   /grains/surface        uint8 (N), optional: P4's surface set (1 = surface grain)
+//   /protocol/000, 001, …  optional: one group per phase the bed went through, oldest first; string attributes
+//                          (phase, outcome, t_start, t_end, wall_s, integrator, the phase's measurements…), in the
+//                          order of the group's "order" attribute
 // Writes are atomic: the file is written as <path>.tmp and renamed over <path>. Datasets carry Fletcher32
 // checksums (format 2; format 1 files are still read); values are validated on write and read.
 #pragma once
@@ -26,6 +30,15 @@
 
 namespace dem {
 
+/// One phase of the bed's history (/protocol): named fields in order, values as text.
+using ProtocolRecord = std::vector<std::pair<std::string, std::string>>;
+/// The value of a field of a record, or "" if it has none.
+inline std::string record_field(const ProtocolRecord& record, const std::string& name) {
+  for (const auto& [k, v] : record)
+    if (k == name) return v;
+  return {};
+}
+
 struct StateFileMeta {
   std::string code_version;
   std::string config_text;
@@ -35,6 +48,7 @@ struct StateFileMeta {
   std::vector<std::pair<std::string, std::string>> parameter_texts;  ///< the other keys, as TOML text
   std::vector<std::pair<std::string, std::string>> integrator_settings;
   RunStats stats;
+  std::vector<ProtocolRecord> protocol;  ///< how the bed was made, oldest phase first
 };
 
 /// Write atomically (tmp file + rename). Throws FileError naming the path on any HDF5 failure; the

@@ -52,6 +52,10 @@ std::string bed_problem(const Bed& bed) {
   if (bed.fixed.size() != n_size) return error_message("fixed has ", bed.fixed.size(), " entries, radius ", n);
   if (bed.mass.size() != n) return error_message("mass has ", bed.mass.size(), " entries, radius ", n);
   if (bed.inertia.size() != n) return error_message("inertia has ", bed.inertia.size(), " entries, radius ", n);
+  if (!bed.surface.empty() && bed.surface.size() != n_size)
+    return error_message("surface has ", bed.surface.size(), " entries, radius ", n);
+  for (const std::uint8_t s : bed.surface)
+    if (s > 1) return error_message("surface flag ", int(s), ", expected 0 or 1");
   for (const auto& problem : {matrix_problem("x", bed.x, bed.dim, n, "dim x n_grains"),
                               matrix_problem("v", bed.v, bed.dim, n, "dim x n_grains"),
                               matrix_problem("w", bed.w, bed.spin_dim(), n, "spin_dim x n_grains"),
@@ -120,6 +124,16 @@ std::string meta_problem(const StateFileMeta& meta) {
     names.push_back(name);
   }
   if (const auto dup = first_duplicate(names)) return "integrator setting '" + *dup + "' occurs more than once";
+
+  for (const ProtocolRecord& record : meta.protocol) {
+    names.clear();
+    for (const auto& [name, value] : record) {
+      if (auto p = name_problem("protocol field", name, kOrderAttribute, true); !p.empty()) return p;
+      if (has_nul(value)) return "protocol field '" + name + "' has a value containing a NUL byte";
+      names.push_back(name);
+    }
+    if (const auto dup = first_duplicate(names)) return "protocol field '" + *dup + "' occurs more than once";
+  }
 
   names.clear();
   for (const auto& [name, value] : meta.stats.counters) {

@@ -54,6 +54,12 @@ void require_link(const FileContext& ctx, hid_t loc, const char* name, const std
   if (exists == 0) ctx.fail("missing ", kind, " ", path);
 }
 
+bool has_link(const FileContext& ctx, hid_t loc, const char* name, const std::string& path) {
+  const htri_t exists = H5Lexists(loc, name, H5P_DEFAULT);
+  if (exists < 0) ctx.fail_hdf5("cannot look up ", path);
+  return exists > 0;
+}
+
 Handle open_group(const FileContext& ctx, hid_t loc, const char* name, const std::string& path) {
   require_link(ctx, loc, name, path, "group");
   return own(ctx, H5Gopen2(loc, name, H5P_DEFAULT), H5Gclose, path, " is not a group");
@@ -280,6 +286,28 @@ Bed read_contents(const FileContext& ctx, hid_t file, StateFileMeta& meta) {
     read_array(ctx, g.get(), "x", "/grains/x", {n, dim_h}, H5T_FLOAT, H5T_NATIVE_DOUBLE, bed.x.data());
     read_array(ctx, g.get(), "v", "/grains/v", {n, dim_h}, H5T_FLOAT, H5T_NATIVE_DOUBLE, bed.v.data());
     read_array(ctx, g.get(), "w", "/grains/w", {n, spin_h}, H5T_FLOAT, H5T_NATIVE_DOUBLE, bed.w.data());
+    bed.surface.clear();
+    if (has_link(ctx, g.get(), "surface", "/grains/surface")) {
+      bed.surface.resize(n);
+      read_array(ctx, g.get(), "surface", "/grains/surface", {n}, H5T_INTEGER, H5T_NATIVE_UINT8, bed.surface.data());
+    }
+  }
+
+  meta.protocol.clear();
+  if (has_link(ctx, file, "protocol", "/protocol")) {  // the bed's history, groups 000, 001, … in order
+    const Handle g = open_group(ctx, file, "protocol", "/protocol");
+    for (std::size_t k = 0;; ++k) {
+      char name[16];
+      std::snprintf(name, sizeof name, "%03zu", k);
+      if (!has_link(ctx, g.get(), name, "/protocol/" + std::string(name))) break;
+      const std::string path = std::string("/protocol/") + name;
+      const Handle r = open_group(ctx, g.get(), name, path);
+      std::vector<std::pair<std::string, double>> numbers;
+      ProtocolRecord record;
+      read_ordered_attributes(ctx, r.get(), path, &numbers, &record);
+      if (!numbers.empty()) ctx.fail(attribute_label(path, numbers.front().first), " is not a string");
+      meta.protocol.push_back(std::move(record));
+    }
   }
 
   {  // contacts: M from /contacts/first

@@ -143,6 +143,21 @@ void write_contents(const FileContext& ctx, hid_t file, const Bed& bed, const St
     write_array(ctx, g.get(), "x", "/grains/x", {n, dim}, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, bed.x.data());
     write_array(ctx, g.get(), "v", "/grains/v", {n, dim}, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, bed.v.data());
     write_array(ctx, g.get(), "w", "/grains/w", {n, spin_dim}, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, bed.w.data());
+    if (!bed.surface.empty())
+      write_array(ctx, g.get(), "surface", "/grains/surface", {n}, H5T_STD_U8LE, H5T_NATIVE_UINT8,
+                  bed.surface.data());
+  }
+
+  if (!meta.protocol.empty()) {  // the bed's history: one group per phase, fields in order
+    const Handle g = create_group(ctx, file, "protocol", "/protocol");
+    for (std::size_t k = 0; k < meta.protocol.size(); ++k) {
+      char name[16];
+      std::snprintf(name, sizeof name, "%03zu", k);
+      const std::string path = std::string("/protocol/") + name;
+      const Handle r = create_group(ctx, g.get(), name, path);
+      for (const auto& [field, value] : meta.protocol[k]) write_string_attribute(ctx, r.get(), path, field, value);
+      write_string_attribute(ctx, r.get(), path, kOrderAttribute, order_string(meta.protocol[k]));
+    }
   }
 
   {  // contact history: keys split into two columns, ζ one row per key

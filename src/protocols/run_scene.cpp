@@ -6,6 +6,7 @@
 #include <csignal>
 #include <ctime>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <limits>
 #include <memory>
@@ -43,8 +44,10 @@ std::vector<std::pair<std::string, std::string>> integrator_settings(const Scene
   return settings;
 }
 
-StateFileMeta make_meta(const SceneConfig& config, const DemModel& model, double t, const RunStats& stats) {
+StateFileMeta make_meta(const SceneConfig& config, const DemModel& model, double t, const RunStats& stats,
+                        std::vector<ProtocolRecord> protocol) {
   StateFileMeta meta;
+  meta.protocol = std::move(protocol);
   meta.code_version = code_version();
   meta.config_text = config.text;
   meta.plate_height = model.physics().plate.height(t);
@@ -133,7 +136,29 @@ double max_grain_speed(const OdeSystem& system, const double* y) {
   return std::sqrt(max2);
 }
 
+/// §8.0: how a run that reached its end without S(tol) ended — `creep` if every mobile grain has |F|, |T| < tol
+/// and |v|, |ω| < creep_speed, else `capped`
+std::string capped_outcome(const BedDiagnostics& d, double tol, double creep_speed) {
+  const bool balanced = d.max_force < tol && d.max_torque < tol;
+  return balanced && d.max_speed < creep_speed && d.max_spin < creep_speed ? "creep" : "capped";
+}
+
+constexpr const char* kRunning = "running";  // the outcome of the record a checkpoint carries
+
 }  // namespace
+
+std::string record_number(double x) {
+  if (std::isnan(x)) return "nan";
+  if (std::isinf(x)) return x > 0 ? "inf" : "-inf";
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.17g", x);
+  for (int p = 1; p <= 17; ++p) {  // the shortest text that reads back as x
+    char b[32];
+    std::snprintf(b, sizeof b, "%.*g", p, x);
+    if (std::strtod(b, nullptr) == x) return b;
+  }
+  return buf;
+}
 
 std::string format_rest_report(const BedDiagnostics& d, double tol) {
   std::string out;
@@ -197,6 +222,21 @@ int run_scene(SceneConfig config, const RunOptions& options) {
   if (dt_derived) config.integrator.dt = default_time_step(config.physics);
   check_run_scales(config, bed.time, box_from, dt_derived, bed_origin);
   if (!options.resume.empty()) check_resumed_physics(config, file_meta, input);
+  const PlateParams& plate = config.physics.plate;
+  if (plate.vibrate && !(plate.vibration_end > bed.time))
+    throw ConfigError(error_message("key 'plate.vibration_end' = ", plate.vibration_end, ": the vibration would end "
+                                    "before the bed's time t = ", bed.time, " (", bed_origin, "); `demark phase "
+                                    "vibrate` starts it at the bed's time"));
+  // the bed's history (/protocol) and this phase's start and wall time so far: a checkpoint carries the phase's
+  // record as "running", which a resumed run takes up again
+  std::vector<ProtocolRecord> protocol_history = options.history ? *options.history : file_meta.protocol;
+  double phase_start = bed.time, wall_before = 0.0;
+  if (!options.resume.empty() && !file_meta.protocol.empty() &&
+      record_field(file_meta.protocol.back(), "outcome") == kRunning) {
+    phase_start = std::strtod(record_field(file_meta.protocol.back(), "t_start").c_str(), nullptr);
+    wall_before = std::strtod(record_field(file_meta.protocol.back(), "wall_s").c_str(), nullptr);
+    if (!options.history) protocol_history.pop_back();
+  }
   const std::string output = config.run.output;
   check_output_path(output, {input, config.bed.source == "lattice" ? std::string() : config.bed.source});
 
@@ -228,10 +268,29 @@ int run_scene(SceneConfig config, const RunOptions& options) {
       for (const auto& [name, value] : file_meta.stats.counters) s.add(name, value);
     return s;
   };
-  auto save = [&](const std::string& path) {
-    const double t = integrator->time();
-    write_state_file(path, model->bed_at(t, integrator->state().data()), make_meta(config, *model, t, run_stats()));
+  const Clock::time_point start = Clock::now();
+  double max_overlap_seen = 0.0;
+  bool warned_overlap = false;
+  // this phase's /protocol record: what it was, how it ended, what it cost, then the phase's own fields
+  auto phase_record = [&](const std::string& outcome) {
+    ProtocolRecord r{{"phase", options.phase}, {"outcome", outcome}, {"t_start", record_number(phase_start)},
+                     {"t_end", record_number(integrator->time())},
+                     {"wall_s", record_number(wall_before + seconds_since(start))},
+                     {"integrator", method_name(config.integrator.method)}};
+    if (handover) r.emplace_back("handover_method", method_name(handed_over.method));
+    if (plate.vibrate) r.emplace_back("max_overlap_at_checks", record_number(max_overlap_seen));
+    for (const auto& [name, value] : run_stats().counters) r.emplace_back("stats." + name, record_number(value));
+    for (const auto& field : options.record) r.push_back(field);
+    return r;
   };
+  auto save_with = [&](const std::string& path, const std::string& outcome) {
+    const double t = integrator->time();
+    std::vector<ProtocolRecord> protocol = protocol_history;
+    protocol.push_back(phase_record(outcome));
+    write_state_file(path, model->bed_at(t, integrator->state().data()),
+                     make_meta(config, *model, t, run_stats(), std::move(protocol)));
+  };
+  auto save = [&](const std::string& path) { save_with(path, kRunning); };
   // the last two checkpoints are kept: a kill or a damaged file costs one interval, not the run. After a
   // fallback to the previous checkpoint the newest is the damaged one: replace it instead of keeping it.
   bool rotate = input != previous;
@@ -243,19 +302,26 @@ int run_scene(SceneConfig config, const RunOptions& options) {
   };
 
   const double t0 = integrator->time(), t_end = config.run.t_end;
-  if (!options.quiet)
-    std::fprintf(stderr, "demark: %dD, %lld grains (%lld mobile), %s%s%s, dt = %.4g, from t = %.6g to %.6g%s\n",
-                 config.physics.dim, static_cast<long long>(bed.n_grains()), static_cast<long long>(bed.n_mobile()),
+  const FluidParams& fluid = config.physics.fluid;
+  if (!options.quiet) {
+    std::string physics = error_message("nu = ", fluid.viscosity);
+    if (fluid.shields > 0)
+      physics += error_message(", Theta = ", fluid.shields, " (v_f0 = ", config.physics.flow_speed(),
+                               "), alpha = ", fluid.flow_angle_deg, " deg");
+    if (plate.vibrate)
+      physics += error_message(", plate z0 = ", plate.amplitude, ", w_b = ", plate.frequency, " until t = ",
+                               plate.vibration_end);
+    std::fprintf(stderr, "demark %s: %dD, %lld grains (%lld mobile), %s, %s%s%s, dt = %.4g, from t = %.6g to %.6g%s\n",
+                 options.phase.c_str(), config.physics.dim, static_cast<long long>(bed.n_grains()),
+                 static_cast<long long>(bed.n_mobile()), physics.c_str(),
                  method_name(resumed_after_handover ? handed_over.method : config.integrator.method),
                  handover_pending ? ", then " : "", handover_pending ? method_name(handed_over.method) : "",
                  config.integrator.dt, t0, t_end, config.run.stop_at_rest ? " or rest" : "");
-  const Clock::time_point start = Clock::now();
+  }
   Clock::time_point last_progress = start, last_checkpoint = start;
+  std::string hook_outcome;  // set when options.stop_when ends the run
   bool at_rest = false;
-  double max_overlap_seen = 0.0;
-  bool warned_overlap = false;
   const double tol = config.run.stop_tolerance, dt_check = config.run.check_interval;
-  const PlateParams& plate = config.physics.plate;
   long long checks_done = 0;  // check times are t0 + k·Δt_chk (§8.0)
   // the rest report as a time series: one row at the first check at or after each multiple of history_interval
   const std::string history_path = output + ".history.csv";
@@ -299,6 +365,19 @@ int run_scene(SceneConfig config, const RunOptions& options) {
         throw IntegrationError(error_message("non-finite state at t = ", t, " after an accepted step"));
       const bool was_at_rest = at_rest;
       at_rest = model->at_rest(t, y, tol);
+      if (options.stop_when || options.on_check) {
+        const Bed now = model->bed_at(t, y);
+        if (options.stop_when) hook_outcome = options.stop_when(t, now);
+        if (options.on_check) options.on_check(t, now);
+      }
+      if (plate.vibrate) {  // P1: the largest overlap at the checks, recorded and warned about once (§12.1)
+        max_overlap_seen = std::max(max_overlap_seen, model->diagnostics(t, y, tol).max_overlap);
+        if (!warned_overlap && max_overlap_seen > config.run.overlap_warn) {
+          std::fprintf(stderr, "demark: warning: overlap %.3g exceeds run.overlap_warn = %.3g (SPEC §12.1)\n",
+                       max_overlap_seen, config.run.overlap_warn);
+          warned_overlap = true;
+        }
+      }
       // rest is reported once: where the run stops at rest, or (run.stop_at_rest = false) where the bed comes to
       // rest — not at every check after it
       const bool report_rest = at_rest && (config.run.stop_at_rest || !was_at_rest);
@@ -319,9 +398,10 @@ int run_scene(SceneConfig config, const RunOptions& options) {
         }
         const double rate = (t - t0) / std::max(wall, 1e-9);
         std::fprintf(stderr,
-                     "  t = %-11.6g  rate = %.4g t.u./s  ETA %s  KE = %.3e  |F|,|T|,|v|,|w| max = %.2e %.2e %.2e "
-                     "%.2e  at cap %lld  slip %.2e  spinners %lld  overlap %.3g\n",
-                     t, rate, format_duration((t_end - t) / rate).c_str(), d.kinetic_energy, d.max_force,
+                     "  %s t = %-11.6g (%.1f%%)  rate = %.4g t.u./s  ETA %s  KE = %.3e  |F|,|T|,|v|,|w| max = %.2e "
+                     "%.2e %.2e %.2e  at cap %lld  slip %.2e  spinners %lld  overlap %.3g\n",
+                     options.phase.c_str(), t, 100.0 * (t - phase_start) / std::max(t_end - phase_start, 1e-300),
+                     rate, format_duration((t_end - t) / rate).c_str(), d.kinetic_energy, d.max_force,
                      d.max_torque, d.max_speed, d.max_spin, static_cast<long long>(d.n_at_cap), d.max_slip_speed,
                      static_cast<long long>(d.n_single_contact_spinners), d.max_overlap);
         last_progress = Clock::now();
@@ -330,12 +410,18 @@ int run_scene(SceneConfig config, const RunOptions& options) {
         save_checkpoint();
         last_checkpoint = Clock::now();
       }
-      if (g_stop_signal != 0 && !(at_rest && config.run.stop_at_rest) && t < t_end) {
+      if (!hook_outcome.empty()) break;
+      const bool wall_limit = config.run.wall_limit > 0 && wall >= config.run.wall_limit;
+      if ((g_stop_signal != 0 || wall_limit) && !(at_rest && config.run.stop_at_rest) && t < t_end) {
         save_checkpoint();
-        std::fprintf(stderr, "demark: signal %d at t = %.9g: checkpoint written to %s (continue with --resume); %s "
-                             "not written\n", static_cast<int>(g_stop_signal), integrator->time(),
-                     shown_path(checkpoint).c_str(), shown_path(output).c_str());
-        return 128 + static_cast<int>(g_stop_signal);
+        const std::string why = g_stop_signal != 0 ? error_message("signal ", static_cast<int>(g_stop_signal))
+                                                   : error_message("run.wall_limit = ", config.run.wall_limit, " s");
+        std::fprintf(stderr, "demark: %s at t = %.9g: checkpoint written to %s (continue with the same command%s); "
+                             "%s not written\n", why.c_str(), integrator->time(), shown_path(checkpoint).c_str(),
+                     options.phase == "run" ? " and --resume" : "", shown_path(output).c_str());
+        const int status = g_stop_signal != 0 ? 128 + static_cast<int>(g_stop_signal) : kExitWallLimit;
+        if (options.result) options.result->status = status;
+        return status;
       }
       if (at_rest && config.run.stop_at_rest) break;
       // hand over once |v|max < handover_speed (plate at rest) has held at every check for handover_hold
@@ -365,16 +451,34 @@ int run_scene(SceneConfig config, const RunOptions& options) {
     }
     std::fprintf(stderr, "demark: last good state (t = %.9g) written to %s; %s left untouched\n", integrator->time(),
                  shown_path(failed).c_str(), shown_path(output).c_str());
-    return 2;
+    if (options.result) options.result->status = kExitFailed;
+    return kExitFailed;
   }
-  save(output);
+  const double t_final = integrator->time();
+  const BedDiagnostics d = model->diagnostics(t_final, integrator->state().data(), tol);
+  const std::string outcome = !hook_outcome.empty() ? hook_outcome
+                              : at_rest             ? "rest"
+                              : options.creep_speed > 0 ? capped_outcome(d, tol, options.creep_speed)
+                                                        : "done";
+  save_with(output, outcome);
   std::error_code ec;
   std::filesystem::remove(checkpoint, ec);  // the output supersedes them
   std::filesystem::remove(previous, ec);
 
-  const double t = integrator->time();
-  const BedDiagnostics d = model->diagnostics(t, integrator->state().data(), tol);
+  const double t = t_final;
   const RunStats stats = run_stats();
+  if (options.result) {
+    RunResult& r = *options.result;
+    r.status = kExitDone;
+    r.outcome = outcome;
+    r.t_start = phase_start;
+    r.t_end = t;
+    r.wall_s = wall_before + seconds_since(start);
+    r.stats = stats;
+    r.diagnostics = d;
+    r.bed = model->bed_at(t, integrator->state().data());
+  }
+  if (!options.summary) return kExitDone;
   std::printf("t = %.6g (%s), wall %.3f s\n", t, at_rest ? "at rest: S(tol) holds" : "not at rest: S(tol) fails",
               seconds_since(start));
   std::printf("grains %lld (mobile %lld), contacts %lld + %lld on the plate, bed height %.4f, packing %.4f\n",
@@ -386,7 +490,7 @@ int run_scene(SceneConfig config, const RunOptions& options) {
   std::printf("%s", format_rest_report(d, tol).c_str());
   std::printf("%s", stats.format().c_str());
   std::printf("state written to %s\n", output.c_str());
-  return 0;
+  return kExitDone;
 }
 
 }  // namespace dem

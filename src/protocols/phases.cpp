@@ -1,0 +1,598 @@
+// phases.cpp — the workflow's phases (phases.hpp): each builds its config from the protocol (MODEL.md §8) and
+// runs its integrations through run_scene, or transforms and measures a bed without integrating.
+#include "phases.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <memory>
+
+#include "code_version.hpp"
+#include "config_schema.hpp"
+#include "errors.hpp"
+#include "measures.hpp"
+#include "preflight.hpp"
+#include "run_scene.hpp"
+#include "state_file.hpp"
+
+namespace dem::protocols {
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+/// The keys a phase sets itself: an override of one of them could not take effect, so it is refused.
+const std::vector<std::string> kPhaseKeys = {"run.t_end", "bed.source", "run.output"};
+
+struct Input {
+  bool lattice = false;
+  Bed bed;
+  StateFileMeta meta;
+};
+
+Input read_input(const std::string& path) {
+  Input in;
+  if (path == "lattice") {
+    in.lattice = true;
+    return in;
+  }
+  in.bed = read_state_file(path, &in.meta);
+  return in;
+}
+
+std::string strip_h5(const std::string& path) {
+  return path.size() > 3 && path.compare(path.size() - 3, 3, ".h5") == 0 ? path.substr(0, path.size() - 3) : path;
+}
+
+/// A number as a --set value (TOML float).
+std::string toml_number(double x) { return format_double(x); }
+
+/// The most recent value of a /protocol field in a history, or "".
+std::string history_field(const std::vector<ProtocolRecord>& history, const std::string& name) {
+  for (auto it = history.rbegin(); it != history.rend(); ++it)
+    if (const std::string v = record_field(*it, name); !v.empty()) return v;
+  return {};
+}
+
+double number_field(const ProtocolRecord& r, const std::string& name) {
+  const std::string v = record_field(r, name);
+  return v.empty() ? std::nan("") : std::strtod(v.c_str(), nullptr);
+}
+
+/// The phase's config: base text, then the protocol's keys for this phase, then the user's --set.
+SceneConfig phase_config(const PhaseRequest& r, const Input& in, std::vector<std::string> fixed,
+                         const std::string& output) {
+  for (const std::string& o : r.overrides) {
+    std::string key = o.substr(0, o.find('='));
+    key.erase(0, key.find_first_not_of(" \t"));
+    key.erase(key.find_last_not_of(" \t") + 1);
+    if (std::find(kPhaseKeys.begin(), kPhaseKeys.end(), key) != kPhaseKeys.end())
+      throw ConfigError(error_message("key '", key, "' (--set): set by the phase '", r.kind, "' itself (durations "
+                                      "are protocol.* keys and count from the phase's start)"));
+  }
+  const std::string base = !r.config_text.empty() ? r.config_text : in.lattice ? default_config_text()
+                                                                               : in.meta.config_text;
+  const std::string origin = !r.config_text.empty() ? r.config_origin : in.lattice ? "<default scene>"
+                                                                                   : "/config of '" + r.input + "'";
+  fixed.push_back("bed.source=" + toml_quote(in.lattice ? "lattice" : r.input));
+  fixed.push_back("run.output=" + toml_quote(output));
+  std::string text = apply_overrides(base, fixed, origin);
+  if (!r.overrides.empty()) text = apply_overrides(text, r.overrides, "--set");
+  return parse_config(text, origin);
+}
+
+/// The config with run.t_end = the phase's start time + duration.
+SceneConfig with_duration(SceneConfig c, double t0, double duration) {
+  c = parse_config(apply_overrides(c.text, {"run.t_end=" + toml_number(t0 + duration)}, "<phase>"), "<phase>");
+  return c;
+}
+
+/// Integrate one run of a phase, resuming from the output's checkpoint if one exists. Throws on bad input.
+RunResult integrate(const SceneConfig& config, RunOptions options) {
+  const std::string checkpoint = config.run.output + ".checkpoint.h5";
+  std::error_code ec;
+  if (fs::exists(checkpoint, ec) || fs::exists(previous_checkpoint(checkpoint), ec)) {
+    StateFileMeta meta;
+    std::string used;
+    read_resume_state(checkpoint, &meta, &used, !options.quiet);
+    const std::string phase = meta.protocol.empty() ? "" : record_field(meta.protocol.back(), "phase");
+    if (phase != options.phase)
+      throw FileError(error_message("checkpoint '", shown_path(used), "' belongs to phase '", phase, "', not '",
+                                    options.phase, "': remove it to start the phase afresh"));
+    if (!options.quiet) std::fprintf(stderr, "demark %s: resuming from %s\n", options.phase.c_str(), used.c_str());
+    options.resume = checkpoint;
+  }
+  RunResult result;
+  options.result = &result;
+  options.summary = false;
+  result.status = run_scene(config, options);
+  return result;
+}
+
+/// The surface set of a bed (indices), from its stored flags or, if it has none, from the probe (P4).
+std::vector<Eigen::Index> surface_of(const Bed& bed, double box_length) {
+  if (bed.surface.empty()) return surface_grains(bed, box_length);
+  std::vector<Eigen::Index> s;
+  for (Eigen::Index g = 0; g < bed.n_grains(); ++g)
+    if (bed.surface[static_cast<std::size_t>(g)]) s.push_back(g);
+  return s;
+}
+
+double box_length_of(const StateFileMeta& meta, const std::string& path) {
+  for (const auto& [key, value] : meta.parameters)
+    if (key == "scene.box_length" && value > 0) return value;
+  throw FileError(error_message("state file '", shown_path(path), "': no scene.box_length in /parameters"));
+}
+
+/// Write a bed with its input's metadata and one more /protocol record (the phases that do not integrate).
+void write_with_record(const std::string& path, const Bed& bed, StateFileMeta meta, ProtocolRecord record) {
+  meta.code_version = code_version();
+  meta.protocol.push_back(std::move(record));
+  write_state_file(path, bed, meta);
+}
+
+ProtocolRecord static_record(const std::string& phase, double t, Clock::time_point start) {
+  return {{"phase", phase}, {"outcome", "done"}, {"t_start", record_number(t)}, {"t_end", record_number(t)},
+          {"wall_s", record_number(seconds_since(start))}};
+}
+
+/// Θ_c for the phases after P5: protocol.theta_c, or the value P5 recorded in the bed's history.
+double theta_c_of(const SceneConfig& c, const Input& in, const std::string& input) {
+  if (c.protocol.theta_c > 0) return c.protocol.theta_c;
+  const std::string v = history_field(in.meta.protocol, "theta_c");
+  const double theta_c = v.empty() ? 0.0 : std::strtod(v.c_str(), nullptr);
+  if (!(theta_c > 0))
+    throw ConfigError(error_message("key 'protocol.theta_c' = 0: the bed '", shown_path(input), "' has no Θ_c in "
+                                    "its /protocol history (run `demark phase theta-c` on its control bed first, or "
+                                    "set protocol.theta_c)"));
+  return theta_c;
+}
+
+/// The protocol keys of every phase that waits for rest or flows: plate at rest, the paper's ν.
+std::vector<std::string> fluid_keys(double theta, double alpha_deg) {
+  return {"plate.vibrate=false", "fluid.viscosity=0.1", "fluid.shields=" + toml_number(theta),
+          "fluid.flow_angle_deg=" + toml_number(alpha_deg), "run.stop_at_rest=true"};
+}
+
+RunOptions run_options(const PhaseRequest& r, const std::string& phase, const Input& in) {
+  RunOptions o;
+  o.quiet = r.quiet;
+  o.phase = phase;
+  o.history = &in.meta.protocol;
+  return o;
+}
+
+int report(const std::string& phase, const RunResult& res, const std::string& output, const std::string& extra) {
+  if (res.status != kExitDone) return res.status;
+  std::printf("%s: %s at t = %.9g after %.6g time units, wall %.2f s%s; %s\n", phase.c_str(), res.outcome.c_str(),
+              res.t_end, res.t_end - res.t_start, res.wall_s, extra.c_str(), output.c_str());
+  if (res.outcome == "creep" || res.outcome == "capped")
+    std::fprintf(stderr, "demark: warning: phase '%s' ended '%s' (not at rest within its cap)\n", phase.c_str(),
+                 res.outcome.c_str());
+  return kExitDone;
+}
+
+// ---- P1, P2 -----------------------------------------------------------------------------------------------
+int vibrate(const PhaseRequest& r, const Input& in) {
+  const double t0 = in.lattice ? 0.0 : in.bed.time;
+  SceneConfig c = phase_config(r, in,
+                               {"plate.vibrate=true", "plate.vibration_start=" + toml_number(t0),
+                                "plate.vibration_end=0.0", "fluid.viscosity=0.0", "fluid.shields=0.0",
+                                "run.stop_at_rest=false"},
+                               r.output);
+  c = with_duration(c, t0, c.physics.plate.vibration_end - t0);  // the zero crossing after T_b (P1)
+  RunOptions o = run_options(r, "vibrate", in);
+  o.record = {{"T_b", record_number(c.physics.plate.duration)}, {"z0", record_number(c.physics.plate.amplitude)},
+              {"omega_b", record_number(c.physics.plate.frequency)}};
+  return report("vibrate", integrate(c, o), r.output, "");
+}
+
+int settle(const PhaseRequest& r, const Input& in) {
+  const double t0 = in.lattice ? 0.0 : in.bed.time;
+  SceneConfig c = phase_config(r, in, fluid_keys(0.0, 0.0), r.output);
+  c = with_duration(c, t0, c.protocol.rest_cap);
+  RunOptions o = run_options(r, "settle", in);
+  o.creep_speed = c.protocol.creep_speed;
+  o.record = {{"rest_cap", record_number(c.protocol.rest_cap)}};
+  return report("settle", integrate(c, o), r.output, "");
+}
+
+// ---- P3, P4 -----------------------------------------------------------------------------------------------
+int fix_base(const PhaseRequest& r, Input in) {
+  const Clock::time_point start = Clock::now();
+  Bed& bed = in.bed;
+  if (std::abs(in.meta.plate_height) > 0 || std::abs(in.meta.plate_velocity) > 0)
+    throw FileError(error_message("state file '", shown_path(r.input), "': the plate is moving (z_b = ",
+                                  in.meta.plate_height, "); fix the base of a settled bed (P3)"));
+  // P3: every grain touching the plate (δ_iw = a_i − z_i > 0) is frozen and leaves the state
+  Eigen::Index n_new = 0;
+  for (Eigen::Index g = 0; g < bed.n_grains(); ++g) {
+    const auto k = static_cast<std::size_t>(g);
+    if (bed.fixed[k] || !(bed.radius[g] - bed.x(bed.dim - 1, g) > 0)) continue;
+    bed.fixed[k] = 1;
+    bed.v.col(g).setZero();
+    bed.w.col(g).setZero();
+    ++n_new;
+  }
+  // ζ is kept with mobile neighbours; a pair of fixed grains, or a fixed grain and the plate, has no history
+  auto is_fixed = [&](std::int64_t id) {
+    for (Eigen::Index g = 0; g < bed.n_grains(); ++g)
+      if (bed.grain_id[static_cast<std::size_t>(g)] == id) return bed.fixed[static_cast<std::size_t>(g)] != 0;
+    return false;
+  };
+  ContactHistory kept;
+  kept.xi.resize(bed.dim, bed.contacts.size());
+  Eigen::Index m = 0;
+  for (Eigen::Index k = 0; k < bed.contacts.size(); ++k) {
+    const PairKey& key = bed.contacts.keys[static_cast<std::size_t>(k)];
+    const bool first_fixed = is_fixed(key.first);
+    if (first_fixed && (key.is_plate() || is_fixed(key.second))) continue;
+    kept.keys.push_back(key);
+    kept.xi.col(m++) = bed.contacts.xi.col(k);
+  }
+  kept.xi.conservativeResize(bed.dim, m);
+  bed.contacts = std::move(kept);
+  bed.surface.clear();  // the surface set belongs to a state: identify it again (P4)
+  ProtocolRecord rec = static_record("fix-base", bed.time, start);
+  rec.emplace_back("n_fixed_new", std::to_string(n_new));
+  rec.emplace_back("n_fixed", std::to_string(bed.n_grains() - bed.n_mobile()));
+  rec.emplace_back("n_mobile", std::to_string(bed.n_mobile()));
+  check_output_path(r.output, {r.input});
+  write_with_record(r.output, bed, in.meta, rec);
+  std::printf("fix-base: %lld grains touching the plate fixed (%lld fixed, %lld mobile); %s\n",
+              static_cast<long long>(n_new), static_cast<long long>(bed.n_grains() - bed.n_mobile()),
+              static_cast<long long>(bed.n_mobile()), r.output.c_str());
+  return kExitDone;
+}
+
+int surface(const PhaseRequest& r, Input in) {
+  const Clock::time_point start = Clock::now();
+  const double box = box_length_of(in.meta, r.input);
+  std::vector<Eigen::Index> surf;
+  const double height = probe_bed_height(in.bed, box, &surf);
+  in.bed.surface.assign(static_cast<std::size_t>(in.bed.n_grains()), 0);
+  for (const Eigen::Index g : surf) in.bed.surface[static_cast<std::size_t>(g)] = 1;
+  ProtocolRecord rec = static_record("surface", in.bed.time, start);
+  rec.emplace_back("n_surface", std::to_string(surf.size()));
+  rec.emplace_back("bed_height", record_number(height));
+  check_output_path(r.output, {r.input});
+  write_with_record(r.output, in.bed, in.meta, rec);
+  std::printf("surface: %zu surface grains, bed height %.4f; %s\n", surf.size(), height, r.output.c_str());
+  return kExitDone;
+}
+
+// ---- flow runs (P5, P6, P7) -------------------------------------------------------------------------------
+/// What a flow run measured on the surface set of its start state.
+struct FlowRun {
+  RunResult result;
+  double f_p = 0.0;          ///< E33 at the end
+  double u_g_mean = 0.0;     ///< E35 over the run's duration
+  double u_g_final = 0.0;    ///< E34 at the end
+  double f_e_final = 0.0;    ///< E36 at the end
+};
+
+/// Append the flow measurements to the run's output record (they need the start state, which run_scene
+/// does not know): the output is rewritten with the fields added to its last record.
+void add_fields(const std::string& output, const ProtocolRecord& fields) {
+  StateFileMeta meta;
+  const Bed bed = read_state_file(output, &meta);
+  for (const auto& f : fields) meta.protocol.back().push_back(f);
+  write_state_file(output, bed, meta);
+}
+
+ProtocolRecord flow_fields(const FlowRun& run) {
+  return {{"f_p", record_number(run.f_p)}, {"u_g_mean", record_number(run.u_g_mean)},
+          {"u_g_final", record_number(run.u_g_final)}, {"f_e_final", record_number(run.f_e_final)}};
+}
+
+/// One flow run from `in` at Θ in direction α for `duration` (stops at rest; with stop_on_erosion also once
+/// f_p > protocol.erosion_fraction). A finished output is read back instead of run again. `series`: a CSV of
+/// u_g(t), f_e(t), f_p(t) at every check.
+FlowRun flow_run(const PhaseRequest& r, const Input& in, const std::string& phase, const std::string& output,
+                 double theta, double alpha_deg, double duration, bool stop_on_erosion, const std::string& series,
+                 ProtocolRecord fields) {
+  SceneConfig c = with_duration(phase_config(r, in, fluid_keys(theta, alpha_deg), output), in.bed.time, duration);
+  const double box = box_length_of(in.meta, r.input);
+  const std::vector<Eigen::Index> surf = surface_of(in.bed, box);
+  if (surf.empty()) throw FileError(error_message("state file '", shown_path(r.input), "': no surface grains"));
+  const Eigen::VectorXd dir = flow_direction(c.physics.dim, alpha_deg);
+  const double sigma_l = c.physics.grains.ratio(c.physics.dim);  // σ_l in units of σ_s (E33)
+  const double v_f0 = c.physics.flow_speed();
+  const double t0 = in.bed.time;
+  FlowRun run;
+  auto measure = [&](const Bed& end) {
+    run.f_p = displaced_fraction(in.bed, end, surf, sigma_l);
+    run.u_g_mean = mean_surface_velocity(in.bed, end, surf, dir, duration);
+    run.u_g_final = surface_velocity(end, surf, dir);
+    run.f_e_final = entrained_fraction(end, surf, dir, v_f0);
+  };
+  if (phase_done(output, phase)) {  // finished before (a resumed P5 or P6)
+    StateFileMeta meta;
+    const Bed end = read_state_file(output, &meta);
+    const ProtocolRecord& last = meta.protocol.back();
+    run.result.outcome = record_field(last, "outcome");
+    run.result.t_start = number_field(last, "t_start");
+    run.result.t_end = number_field(last, "t_end");
+    run.result.wall_s = number_field(last, "wall_s");
+    run.result.bed = end;
+    measure(end);
+    return run;
+  }
+  RunOptions o = run_options(r, phase, in);
+  o.creep_speed = c.protocol.creep_speed;
+  o.record = {{"theta", record_number(theta)}, {"v_f0", record_number(v_f0)}, {"alpha_deg", record_number(alpha_deg)},
+              {"duration", record_number(duration)}, {"n_surface", std::to_string(surf.size())}};
+  for (const auto& f : fields) o.record.push_back(f);
+  const double erosion = c.protocol.erosion_fraction;
+  if (stop_on_erosion)
+    o.stop_when = [&](double, const Bed& bed) {
+      return displaced_fraction(in.bed, bed, surf, sigma_l) > erosion ? std::string("eroded") : std::string();
+    };
+  std::unique_ptr<std::FILE, int (*)(std::FILE*)> csv(nullptr, &std::fclose);
+  if (!series.empty()) {
+    // a resumed run appends after the rows up to its checkpoint
+    std::error_code ec;
+    const bool resume = fs::exists(output + ".checkpoint.h5", ec) && fs::exists(series, ec);
+    double t_resume = -1.0;
+    if (resume) t_resume = read_resume_state(output + ".checkpoint.h5", nullptr, nullptr, false).time;
+    std::vector<std::string> rows;
+    if (resume) {
+      std::ifstream old(series);
+      for (std::string line; std::getline(old, line);)
+        if (rows.empty() || std::strtod(line.c_str(), nullptr) <= t_resume) rows.push_back(line);
+    }
+    csv.reset(std::fopen(series.c_str(), "w"));
+    if (!csv) throw FileError(error_message("cannot write the time series '", shown_path(series), "'"));
+    if (rows.empty()) rows.push_back("t,u_g,f_e,f_p");
+    for (const std::string& row : rows) std::fprintf(csv.get(), "%s\n", row.c_str());
+    o.on_check = [&](double t, const Bed& bed) {
+      std::fprintf(csv.get(), "%.17g,%.9e,%.6f,%.6f\n", t - t0, surface_velocity(bed, surf, dir),
+                   entrained_fraction(bed, surf, dir, v_f0), displaced_fraction(in.bed, bed, surf, sigma_l));
+    };
+  }
+  run.result = integrate(c, o);
+  if (csv && std::fflush(csv.get()) != 0)
+    throw FileError(error_message("cannot write the time series '", shown_path(series), "'"));
+  if (run.result.status == kExitDone) {
+    measure(run.result.bed);
+    add_fields(output, flow_fields(run));
+  }
+  return run;
+}
+
+// P5: one flow run per Θ; passing = f_p ≤ protocol.erosion_fraction and the run ended at rest (or in creep)
+int theta_c(const PhaseRequest& r, Input in) {
+  const Clock::time_point start = Clock::now();
+  const SceneConfig c = phase_config(r, in, fluid_keys(0.0, 0.0), r.output);
+  const ProtocolSettings& p = c.protocol;
+  if (!(p.theta_max >= p.theta_min))
+    throw ConfigError(error_message("key 'protocol.theta_max' = ", p.theta_max, ": must be >= protocol.theta_min = ",
+                                    p.theta_min));
+  const std::string dir = strip_h5(r.output) + ".runs";
+  const std::string table = strip_h5(r.output) + ".theta_c.csv";
+  struct Row {
+    double theta;
+    FlowRun run;
+    bool passes;
+  };
+  std::vector<Row> rows;
+  auto run_theta = [&](double theta) -> int {
+    char name[64];
+    std::snprintf(name, sizeof name, "/theta_%.4f.h5", theta);
+    FlowRun run = flow_run(r, in, "theta-c.run", dir + name, theta, 0.0, p.flow_duration, true, "", {});
+    if (run.result.status != kExitDone) return run.result.status;
+    const std::string& o = run.result.outcome;
+    const bool at_rest = o == "rest" || (p.creep_passes && o == "creep");
+    rows.push_back({theta, run, run.f_p <= p.erosion_fraction && at_rest});
+    if (!r.quiet)
+      std::fprintf(stderr, "demark theta-c: Theta = %.4g: %s, f_p = %.3f, t = %.6g, wall %.1f s -> %s\n", theta,
+                   o.c_str(), run.f_p, run.result.t_end - run.result.t_start, run.result.wall_s,
+                   rows.back().passes ? "passes" : "fails");
+    return kExitDone;
+  };
+  // the coarse grid, ascending (all of it, or up to the first failure)
+  const long n_grid = std::lround(std::floor((p.theta_max - p.theta_min) / p.theta_step + 1e-9));
+  for (long k = 0; k <= n_grid; ++k) {
+    const double theta = p.theta_min + static_cast<double>(k) * p.theta_step;
+    if (const int s = run_theta(theta); s != kExitDone) return s;
+    if (!rows.back().passes && !p.theta_full_grid) break;
+  }
+  double coarse_c = 0.0, first_failing = std::nan("");
+  for (const Row& row : rows)
+    if (row.passes) coarse_c = row.theta;
+  for (const Row& row : rows)
+    if (!row.passes && std::isnan(first_failing)) first_failing = row.theta;
+  // contiguous: no passing value above a failing one
+  bool contiguous = true;
+  for (std::size_t k = 1; k < rows.size(); ++k)
+    if (rows[k].passes && !rows[k - 1].passes) contiguous = false;
+  // refinement above the largest passing grid value, up to the next grid value, until the first failure
+  double theta_c = coarse_c;
+  if (coarse_c > 0 && p.theta_refine > 0 && coarse_c + p.theta_step <= p.theta_max + 1e-9) {
+    const long n_refine = std::lround(p.theta_step / p.theta_refine);
+    for (long k = 1; k < n_refine; ++k) {
+      const double theta = coarse_c + static_cast<double>(k) * p.theta_refine;
+      if (const int s = run_theta(theta); s != kExitDone) return s;
+      if (!rows.back().passes) break;
+      theta_c = theta;
+    }
+  }
+  // the table: one row per Θ run
+  {
+    std::unique_ptr<std::FILE, int (*)(std::FILE*)> f(std::fopen((table + ".tmp").c_str(), "w"), &std::fclose);
+    if (!f) throw FileError(error_message("cannot write '", shown_path(table), "'"));
+    std::fprintf(f.get(), "theta,outcome,passes,f_p,u_g_mean,u_g_final,duration_reached,wall_s\n");
+    for (const Row& row : rows)
+      std::fprintf(f.get(), "%.6g,%s,%d,%.6f,%.6e,%.6e,%.9g,%.3f\n", row.theta, row.run.result.outcome.c_str(),
+                   row.passes ? 1 : 0, row.run.f_p, row.run.u_g_mean, row.run.u_g_final,
+                   row.run.result.t_end - row.run.result.t_start, row.run.result.wall_s);
+    if (std::fflush(f.get()) != 0) throw FileError(error_message("cannot write '", shown_path(table), "'"));
+    f.reset();
+    fs::rename(table + ".tmp", table);
+  }
+  std::string grid;
+  int n_creep_decided = 0;
+  for (const Row& row : rows) {
+    grid += (grid.empty() ? "" : " ") + record_number(row.theta) + ":" + row.run.result.outcome + ":" +
+            (row.passes ? "pass" : "fail");
+    n_creep_decided += row.passes && row.run.result.outcome == "creep";
+  }
+  ProtocolRecord rec = static_record("theta-c", in.bed.time, start);
+  rec.emplace_back("theta_c", record_number(theta_c));
+  rec.emplace_back("theta_c_coarse", record_number(coarse_c));
+  rec.emplace_back("first_failing", record_number(first_failing));
+  rec.emplace_back("contiguous", contiguous ? "true" : "false");
+  rec.emplace_back("passes_by_creep", std::to_string(n_creep_decided));
+  rec.emplace_back("flow_duration", record_number(p.flow_duration));
+  rec.emplace_back("runs", grid);
+  check_output_path(r.output, {r.input});
+  write_with_record(r.output, in.bed, in.meta, rec);
+  if (!contiguous)
+    std::fprintf(stderr, "demark: warning: theta-c: the passing set is not contiguous (%s)\n", grid.c_str());
+  std::printf("theta-c: Theta_c = %.4g (first failing grid value %.4g, %s), %zu runs, wall %.1f s; %s, %s\n",
+              theta_c, first_failing, contiguous ? "contiguous" : "NOT contiguous", rows.size(), seconds_since(start),
+              table.c_str(), r.output.c_str());
+  return kExitDone;
+}
+
+// P6: flow at Θ_p for T_d (early exit at rest), then rest with the flow off, then the surface again (P4)
+int condition(const PhaseRequest& r, Input in) {
+  const Clock::time_point start = Clock::now();
+  const SceneConfig c = phase_config(r, in, fluid_keys(0.0, 0.0), r.output);
+  const double theta_c = theta_c_of(c, in, r.input);
+  const double theta_p = c.protocol.theta_ratio * theta_c;
+  const std::string dir = strip_h5(r.output) + ".runs";
+  const std::string flow_out = dir + "/flow.h5", rest_out = dir + "/rest.h5";
+  FlowRun flow = flow_run(r, in, "condition.flow", flow_out, theta_p, 0.0, c.protocol.flow_duration, false, "",
+                          {{"theta_c", record_number(theta_c)}, {"theta_ratio", record_number(c.protocol.theta_ratio)}});
+  if (flow.result.status != kExitDone) return flow.result.status;
+  PhaseRequest rest_request = r;
+  rest_request.input = flow_out;
+  const Input flowed = read_input(flow_out);
+  SceneConfig rc = with_duration(phase_config(rest_request, flowed, fluid_keys(0.0, 0.0), rest_out), flowed.bed.time,
+                                 c.protocol.rest_cap);
+  RunResult rest;
+  if (phase_done(rest_out, "condition.rest")) {
+    StateFileMeta meta;
+    rest.bed = read_state_file(rest_out, &meta);
+    rest.outcome = record_field(meta.protocol.back(), "outcome");
+  } else {
+    RunOptions o = run_options(rest_request, "condition.rest", flowed);
+    o.creep_speed = c.protocol.creep_speed;
+    rest = integrate(rc, o);
+    if (rest.status != kExitDone) return rest.status;
+  }
+  // the conditioned bed: the rest state with its own surface set
+  Input conditioned = read_input(rest_out);
+  const double box = box_length_of(conditioned.meta, rest_out);
+  std::vector<Eigen::Index> surf;
+  const double height = probe_bed_height(conditioned.bed, box, &surf);
+  conditioned.bed.surface.assign(static_cast<std::size_t>(conditioned.bed.n_grains()), 0);
+  for (const Eigen::Index g : surf) conditioned.bed.surface[static_cast<std::size_t>(g)] = 1;
+  ProtocolRecord rec = static_record("condition", conditioned.bed.time, start);
+  rec.emplace_back("theta_c", record_number(theta_c));
+  rec.emplace_back("theta_p", record_number(theta_p));
+  rec.emplace_back("theta_ratio", record_number(c.protocol.theta_ratio));
+  rec.emplace_back("flow_outcome", flow.result.outcome);
+  rec.emplace_back("flow_f_p", record_number(flow.f_p));
+  rec.emplace_back("rest_outcome", rest.outcome);
+  rec.emplace_back("n_surface", std::to_string(surf.size()));
+  rec.emplace_back("bed_height", record_number(height));
+  check_output_path(r.output, {r.input});
+  write_with_record(r.output, conditioned.bed, conditioned.meta, rec);
+  std::printf("condition: Theta_p = %.4g (%.3g Theta_c): flow %s (f_p = %.3f), rest %s, %zu surface grains, wall "
+              "%.1f s; %s\n", theta_p, c.protocol.theta_ratio, flow.result.outcome.c_str(), flow.f_p,
+              rest.outcome.c_str(), surf.size(), seconds_since(start), r.output.c_str());
+  if (rest.outcome != "rest")
+    std::fprintf(stderr, "demark: warning: phase 'condition' rest ended '%s'\n", rest.outcome.c_str());
+  return kExitDone;
+}
+
+// P7: Θ = protocol.theta_ratio · Θ_c in direction α for T_w; u_g(t), f_e(t) as a time series, ⟨u_g⟩ (E35)
+int flow(const PhaseRequest& r, Input in) {
+  const SceneConfig c = phase_config(r, in, fluid_keys(0.0, 0.0), r.output);
+  const double theta_c = theta_c_of(c, in, r.input);
+  const double theta = c.protocol.theta_ratio * theta_c;
+  const double alpha = c.physics.fluid.flow_angle_deg;  // the only fluid key a flow phase takes from --set
+  const double window = c.protocol.window > 0 ? c.protocol.window : (c.physics.dim == 2 ? 1e4 : 5e4);
+  const std::string series = strip_h5(r.output) + ".series.csv";
+  ProtocolRecord fields{{"theta_c", record_number(theta_c)}, {"theta_ratio", record_number(c.protocol.theta_ratio)}};
+  FlowRun run = flow_run(r, in, "flow", r.output, theta, alpha, window, false, series, fields);
+  if (run.result.status != kExitDone) return run.result.status;
+  ProtocolRecord extra = flow_fields(run);
+  extra.emplace_back("series", fs::path(series).filename().string());
+  double star = std::nan("");
+  if (!c.protocol.reference.empty()) {  // ⟨u_g⟩* = ⟨u_g⟩(this bed, α) / ⟨u_g⟩(control, α = 0) at the same Θ
+    StateFileMeta ref;
+    read_state_file(c.protocol.reference, &ref);
+    const ProtocolRecord* control = nullptr;
+    for (const ProtocolRecord& rec : ref.protocol)
+      if (record_field(rec, "phase") == "flow") control = &rec;
+    if (!control || record_field(*control, "u_g_mean").empty())
+      throw FileError(error_message("protocol.reference '", shown_path(c.protocol.reference), "': no flow record "
+                                    "with u_g_mean (the control bed's flow phase output)"));
+    if (number_field(*control, "theta") != theta)
+      throw ConfigError(error_message("key 'protocol.reference' = '", c.protocol.reference, "': its flow ran at "
+                                      "Theta = ", number_field(*control, "theta"), ", this one at ", theta));
+    star = run.u_g_mean / number_field(*control, "u_g_mean");
+    extra.emplace_back("reference", c.protocol.reference);
+    extra.emplace_back("u_g_star", record_number(star));
+  }
+  add_fields(r.output, extra);
+  char buf[160];
+  std::snprintf(buf, sizeof buf, ", Theta = %.4g, alpha = %g: <u_g> = %.4e (%.4g v_f0), f_p = %.3f%s", theta, alpha,
+                run.u_g_mean, run.u_g_mean / c.physics.flow_speed(), run.f_p,
+                std::isnan(star) ? "" : (", <u_g>* = " + record_number(star)).c_str());
+  return report("flow", run.result, r.output, buf);
+}
+
+}  // namespace
+
+const std::vector<std::string>& phase_kinds() {
+  static const std::vector<std::string> kinds = {"vibrate",   "settle", "fix-base", "surface",   "theta-c",
+                                                 "condition", "flow",   "fgc",      "compaction"};
+  return kinds;
+}
+
+bool phase_done(const std::string& path, const std::string& kind) {
+  std::error_code ec;
+  if (!fs::is_regular_file(path, ec)) return false;
+  try {
+    StateFileMeta meta;
+    read_state_file(path, &meta);
+    if (meta.protocol.empty()) return false;
+    const ProtocolRecord& last = meta.protocol.back();
+    const std::string outcome = record_field(last, "outcome");
+    return record_field(last, "phase") == kind && !outcome.empty() && outcome != "running";
+  } catch (const FileError&) {
+    return false;  // damaged: run again
+  }
+}
+
+int run_phase(const PhaseRequest& r) {
+  const auto& kinds = phase_kinds();
+  if (std::find(kinds.begin(), kinds.end(), r.kind) == kinds.end()) {
+    std::string list;
+    for (const std::string& k : kinds) list += (list.empty() ? "" : ", ") + k;
+    throw ConfigError(error_message("unknown phase '", r.kind, "' (expected one of ", list, ")"));
+  }
+  if (r.input == "lattice" && r.kind != "vibrate" && r.kind != "settle")
+    throw ConfigError(error_message("phase '", r.kind, "' needs a state file as its input, not the lattice"));
+  Input in = read_input(r.input);
+  if (r.kind == "vibrate") return vibrate(r, in);
+  if (r.kind == "settle") return settle(r, in);
+  if (r.kind == "fix-base") return fix_base(r, std::move(in));
+  if (r.kind == "surface") return surface(r, std::move(in));
+  if (r.kind == "theta-c") return theta_c(r, std::move(in));
+  if (r.kind == "condition") return condition(r, std::move(in));
+  if (r.kind == "flow") return flow(r, std::move(in));
+  throw ConfigError(error_message("phase '", r.kind, "' is not built yet"));
+}
+
+}  // namespace dem::protocols
