@@ -1,4 +1,5 @@
-// inspect.cpp — `demark inspect FILE`: counts, bed height, packing fraction, energies, largest overlap.
+// inspect.cpp — `demark inspect FILE`: counts, bed height, packing fraction, energies, largest overlap, the
+// surface set and the /protocol history.
 #include "inspect.hpp"
 
 #include <cstdio>
@@ -46,6 +47,18 @@ int inspect_state(const std::string& path) {
   std::printf("at rest          %s\n", model->at_rest(bed.time, y.data(), tol) ? "yes: S(tol) holds" : "no: S(tol) fails");
   std::printf("%s", format_rest_report(d, tol).c_str());
   std::printf("%s", meta.stats.format().c_str());
+  if (!bed.surface.empty()) {
+    long long n = 0;
+    for (const auto f : bed.surface) n += f;
+    std::printf("surface set      %lld grains (P4)\n", n);
+  }
+  // how the bed was made: one line per phase, its fields as name=value
+  for (std::size_t k = 0; k < meta.protocol.size(); ++k) {
+    std::printf("protocol %03zu    ", k);
+    for (const auto& [name, value] : meta.protocol[k])
+      if (name.rfind("stats.", 0) != 0) std::printf(" %s=%s", name.c_str(), value.c_str());
+    std::printf("\n");
+  }
   return 0;
 }
 

@@ -1,8 +1,12 @@
-// main.cpp — the `demark` command line.
+// main.cpp — the `demark` command line: it parses and dispatches; the work is in src/protocols.
 //   demark run [CONFIG] [--set key=value]... [--resume FILE] [--quiet]
+//   demark phase KIND INPUT OUTPUT [--config FILE] [--set key=value]... [--quiet]
+//   demark chain CHAIN [--set key=value]... [--quiet]
+//   demark control-bed DIRECTORY [--config FILE] [--set key=value]... [--quiet]
 //   demark inspect FILE
-//   demark default-config
-// Errors: one line on stderr, exit status 1 (bad input) or 2 (integration failure; state saved).
+//   demark default-config | keys
+// Errors: one line on stderr, exit status 1 (bad input), 2 (integration failure; state saved), 3 (run.wall_limit;
+// checkpoint written), 128 + signal (SIGINT, SIGTERM; checkpoint written).
 #include <CLI/CLI.hpp>
 #include <cstdio>
 #include <filesystem>
@@ -10,10 +14,12 @@
 #include <fstream>
 #include <sstream>
 
+#include "chain.hpp"
 #include "config.hpp"
 #include "errors.hpp"
 #include "float_env.hpp"
 #include "inspect.hpp"
+#include "phases.hpp"
 #include "preflight.hpp"
 #include "run_scene.hpp"
 
@@ -90,6 +96,29 @@ int main(int argc, char** argv) {
   run->add_option("--resume", run_options.resume, "continue from this state file (checkpoint or output)");
   run->add_flag("--quiet", run_options.quiet, "no progress lines on stderr");
 
+  std::string kind, input, output, phase_config;
+  CLI::App* phase = app.add_subcommand("phase", "run one phase of the workflow on a state file (docs/workflow.md)");
+  phase->add_option("kind", kind, "vibrate, settle, fix-base, surface, theta-c, condition, flow, fgc, compaction")
+      ->required();
+  phase->add_option("input", input, "the state file the phase starts from (\"lattice\": the P0 lattice)")->required();
+  phase->add_option("output", output, "the phase's state file")->required();
+  phase->add_option("--config", phase_config, "base config (TOML); default: the input bed's own /config");
+  phase->add_option("--set", overrides, "override a config key after the phase's own (repeatable)");
+  phase->add_flag("--quiet", run_options.quiet, "no progress lines on stderr");
+
+  std::string chain_path;
+  CLI::App* chain = app.add_subcommand("chain", "run the phases of a chain file, resuming where it stopped");
+  chain->add_option("file", chain_path, "chain file (TOML: a scene config plus [chain])")->required();
+  chain->add_option("--set", overrides, "override a config key in every phase (repeatable)");
+  chain->add_flag("--quiet", run_options.quiet, "no progress lines on stderr");
+
+  std::string control_dir;
+  CLI::App* control = app.add_subcommand("control-bed", "P0-P4: vibrate, settle, fix the base, find the surface");
+  control->add_option("directory", control_dir, "where the phases' state files go")->required();
+  control->add_option("--config", phase_config, "scene config (TOML); default: the default scene");
+  control->add_option("--set", overrides, "override a config key in every phase (repeatable)");
+  control->add_flag("--quiet", run_options.quiet, "no progress lines on stderr");
+
   std::string state_path;
   CLI::App* inspect = app.add_subcommand("inspect", "summarise a state file");
   inspect->add_option("file", state_path, "HDF5 state file")->required();
@@ -100,8 +129,10 @@ int main(int argc, char** argv) {
   // CLI11 would report a mistyped subcommand as "A subcommand is required"; name it instead
   if (argc > 1 && argv[1][0] != '-') {
     const std::string first = argv[1];
-    if (first != "run" && first != "inspect" && first != "default-config" && first != "keys") {
-      std::fprintf(stderr, "demark: unknown command '%s' (expected run, inspect, default-config or keys; see demark --help)\n",
+    if (first != "run" && first != "phase" && first != "chain" && first != "control-bed" && first != "inspect" &&
+        first != "default-config" && first != "keys") {
+      std::fprintf(stderr, "demark: unknown command '%s' (expected run, phase, chain, control-bed, inspect, "
+                           "default-config or keys; see demark --help)\n",
                    dem::shown_path(first).c_str());
       return 1;
     }
@@ -131,6 +162,22 @@ int main(int argc, char** argv) {
           state_file_defaults(source, !run_options.resume.empty(), config, user_text, origin, overrides);
       if (!defaults.empty()) config = dem::parse_config(dem::apply_overrides(text, defaults, origin), origin);
       return dem::run_scene(std::move(config), run_options);
+    }
+    if (*phase) {
+      dem::protocols::PhaseRequest r;
+      r.kind = kind;
+      r.input = input;
+      r.output = output;
+      if (!phase_config.empty()) r.config_text = read_config_file(phase_config), r.config_origin = phase_config;
+      r.overrides = overrides;
+      r.quiet = run_options.quiet;
+      return dem::protocols::run_phase(r);
+    }
+    if (*chain) return dem::protocols::run_chain(chain_path, overrides, run_options.quiet);
+    if (*control) {
+      const std::string text = phase_config.empty() ? std::string() : read_config_file(phase_config);
+      return dem::protocols::make_control_bed(control_dir, text, phase_config.empty() ? "<default scene>" : phase_config,
+                                              overrides, run_options.quiet);
     }
     if (*inspect) return dem::inspect_state(state_path);
     if (*keys) {

@@ -552,6 +552,33 @@ int flow(const PhaseRequest& r, Input in) {
   return report("flow", run.result, r.output, buf);
 }
 
+// P10: Δ⟨φ⟩ (E40) of this bed's surface against the control bed's (protocol.reference), each over its own set
+int compaction(const PhaseRequest& r, Input in) {
+  const Clock::time_point start = Clock::now();
+  const SceneConfig c = phase_config(r, in, {}, r.output);
+  if (c.protocol.reference.empty())
+    throw ConfigError("key 'protocol.reference' = \"\": phase 'compaction' compares with the control bed; name its "
+                      "state file");
+  const Input control = read_input(c.protocol.reference);
+  PhysicsParams physics = c.physics;
+  physics.box_length = box_length_of(in.meta, r.input);
+  const std::vector<Eigen::Index> surf = surface_of(in.bed, physics.box_length);
+  const std::vector<Eigen::Index> surf_control = surface_of(control.bed, box_length_of(control.meta, c.protocol.reference));
+  const Eigen::VectorXd phi = packing_fractions(in.bed, physics), phi_control = packing_fractions(control.bed, physics);
+  const double delta = surface_compaction(phi, surf, phi_control, surf_control);
+  double mean = 0.0;
+  for (const Eigen::Index g : surf) mean += phi[g] / static_cast<double>(surf.size());
+  ProtocolRecord rec = static_record("compaction", in.bed.time, start);
+  rec.emplace_back("reference", c.protocol.reference);
+  rec.emplace_back("phi_surface_mean", record_number(mean));
+  rec.emplace_back("delta_phi", record_number(delta));
+  check_output_path(r.output, {r.input});
+  write_with_record(r.output, in.bed, in.meta, rec);
+  std::printf("compaction: <phi>_surf = %.5f, Delta<phi> = %+.5f against %s; %s\n", mean, delta,
+              c.protocol.reference.c_str(), r.output.c_str());
+  return kExitDone;
+}
+
 }  // namespace
 
 const std::vector<std::string>& phase_kinds() {
@@ -592,6 +619,7 @@ int run_phase(const PhaseRequest& r) {
   if (r.kind == "theta-c") return theta_c(r, std::move(in));
   if (r.kind == "condition") return condition(r, std::move(in));
   if (r.kind == "flow") return flow(r, std::move(in));
+  if (r.kind == "compaction") return compaction(r, std::move(in));
   throw ConfigError(error_message("phase '", r.kind, "' is not built yet"));
 }
 
