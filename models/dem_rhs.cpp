@@ -213,11 +213,17 @@ void DemSystem<D>::packing_fraction_terms(const double* y) {
 
 // Per-grain terms and the conversion of forces and torques to accelerations (E4–E6, E20, gravity).
 template <int D>
-void DemSystem<D>::body_forces(double /*t*/, const double* y, double* ydot, TermMask mask) {
+void DemSystem<D>::body_forces(double t, const double* y, double* ydot, TermMask mask) {
   const Eigen::Index nm = layout_.n_mobile;
   const Eigen::Index ox = layout_.x.offset, ov = layout_.v.offset, ow = layout_.w.offset;
   if (mask & kTermKinematics) std::copy(y + ov, y + ov + D * nm, ydot + ox);  // E4
   const bool gravity = mask & kTermGravity;
+  // P8's external force (E5), with gravity's term bit (y-independent): added to the contact force before the
+  // per-grain pass, so that whichever path runs (scalar or SIMD lanes) divides it by m with the rest
+  if (external_index_ >= 0 && gravity) {
+    const double ramp = physics_.external_force.ramp(t);
+    for (int a = 0; a < D; ++a) ydot[ov + D * external_index_ + a] += ramp * external_force_[a];
+  }
   const bool linear = drag_ && (mask & kTermDragLinear);
   const bool forcing = flow_ && (mask & kTermFluidForcing);
   const bool quadratic = drag_ && physics_.dim == 3 && (mask & kTermDragQuadratic);

@@ -44,6 +44,15 @@ DemSystem<D>::DemSystem(const PhysicsParams& physics, const Bed& bed, const Mode
   grain_law_ = {c.tangential_stiffness, c.stiffness, c.friction};
   plate_law_ = {c.tangential_stiffness, c.stiffness, c.mu_wall()};
 
+  if (physics.external_force.active()) {  // P8 (E5): one mobile grain, named by its global id
+    const ExternalForce& e = physics.external_force;
+    for (Eigen::Index g = 0; g < n; ++g)
+      if (bed.grain_id[g] == e.grain_id) external_index_ = state_index_[g];
+    if (external_index_ < 0)
+      throw ConfigError(error_message("external force on grain id ", e.grain_id, ": no mobile grain has that id"));
+    for (int a = 0; a < D; ++a) external_force_[a] = e.magnitude * e.direction[a];
+  }
+
   mass_.resize(nm), inv_mass_.resize(nm), inv_inertia_.resize(nm), drag_b1_.resize(nm), drag_b2_.resize(nm);
   drag_b3_.resize(nm);
   test_radius_.resize(nm);

@@ -169,6 +169,8 @@ class DemSystem final : public DemModel, public SecondOrderSystem {
   Vec flow_dir_ = Vec::Zero();                ///< r̂_f (E21)
   models::FlowProfile flow_profile_;          ///< f(φ) (E25, E26)
   double a_large_ = 0.0;
+  std::int32_t external_index_ = -1;          ///< mobile index of P8's pushed grain (E5), −1 if none
+  Vec external_force_ = Vec::Zero();          ///< its F·ê (times the ramp at t)
   models::TangentialCundallStrack<D> grain_law_, plate_law_;
 
   // per rebuild

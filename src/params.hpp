@@ -4,7 +4,9 @@
 // The structs only hold numbers; config.cpp fills and validates them (dem::ConfigError names the key).
 #pragma once
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <string>
 
 namespace dem {
@@ -99,6 +101,25 @@ struct GrainParams {
   double ratio(int dim) const { return size_ratio > 0 ? size_ratio : (dim == 2 ? 1.4 : 1.2); }
 };
 
+/// The external force of P8 (E5) on one grain: F_ext(t) = F·min(1, (t − t_start)/T_r)·ê, 0 before t_start. Set by
+/// the dislodging trial (src/protocols/dislodging_trial.hpp), not a config key. It is y-independent, so it rides
+/// on the gravity term (kTermGravity): in every integrator's rhs, the IMEX explicit part, Verlet's force pass and
+/// S(tol)'s |F| alike, with a zero Jacobian.
+struct ExternalForce {
+  std::int64_t grain_id = -1;         ///< global id of the (mobile) grain it acts on; < 0 = none
+  double magnitude = 0.0;             ///< F [Kσ_s]
+  double direction[3] = {1, 0, 0};    ///< ê in the model's components: (x, z) in 2D, (x, y, z) in 3D
+  double start = 0.0;                 ///< t_start
+  double ramp_time = 100.0;           ///< T_r (≤ 0: a step at t_start)
+
+  bool active() const { return grain_id >= 0; }
+  /// min(1, (t − t_start)/T_r), clamped at 0 before t_start
+  double ramp(double t) const {
+    if (t < start) return 0.0;
+    return ramp_time > 0 ? std::min(1.0, (t - start) / ramp_time) : 1.0;
+  }
+};
+
 /// Everything physical about a scene.
 struct PhysicsParams {
   int dim = 2;
@@ -107,6 +128,7 @@ struct PhysicsParams {
   FluidParams fluid;
   PlateParams plate;
   double box_length = 0.0;       ///< L_x (= L_y in 3D), periodic (E19)
+  ExternalForce external_force;  ///< P8 only (E5); unset by default
 
   /// E1: ρ_g = m_s/(πσ_s²/4) in 2D, m_s/(πσ_s³/6) in 3D. E2: ρ_f = (2/3)ρ_g.
   double fluid_density() const { return (2.0 / 3.0) * (dim == 2 ? 4.0 / M_PI : 6.0 / M_PI); }
