@@ -15,6 +15,8 @@
 #include "code_version.hpp"
 #include "config_schema.hpp"
 #include "errors.hpp"
+#include "dislodging_force.hpp"
+#include "dislodging_trial.hpp"
 #include "measures.hpp"
 #include "preflight.hpp"
 #include "run_scene.hpp"
@@ -552,6 +554,93 @@ int flow(const PhaseRequest& r, Input in) {
   return report("flow", run.result, r.output, buf);
 }
 
+// P8, §9, P9: per surface grain and direction F_gc⁰ (E41–E43), F_gc (trials of the grain alone), Θ_gc (E37);
+// then M_c(α) = M(Θ_c) (E38), the fit E39 and, against the control bed's fgc output, ΔM_c^± (T11)
+int fgc(const PhaseRequest& r, Input in) {
+  const Clock::time_point start = Clock::now();
+  const SceneConfig c = phase_config(r, in, fluid_keys(0.0, 0.0), r.output);
+  PhysicsParams physics = c.physics;
+  physics.box_length = box_length_of(in.meta, r.input);
+  const std::vector<Eigen::Index> surf = surface_of(in.bed, physics.box_length);
+  const bool has_theta_c = c.protocol.theta_c > 0 || !history_field(in.meta.protocol, "theta_c").empty();
+  const double theta_c = has_theta_c ? theta_c_of(c, in, r.input) : std::nan("");
+  std::vector<double> angles = {0.0, 180.0};
+  if (c.physics.dim == 3) angles = {0.0, 30.0, 60.0, 90.0, 120.0, 150.0, 180.0};
+  const Eigen::VectorXd phi = packing_fractions(in.bed, physics);
+  DislodgingSettings settings;
+  settings.integrator = c.integrator;
+  settings.neighbor = c.neighbor;
+  const std::string table = strip_h5(r.output) + ".fgc.csv";
+  std::unique_ptr<std::FILE, int (*)(std::FILE*)> f(std::fopen((table + ".tmp").c_str(), "w"), &std::fclose);
+  if (!f) throw FileError(error_message("cannot write '", shown_path(table), "'"));
+  std::fprintf(f.get(), "grain_id,alpha_deg,F0,F_gc,F_gc_over_F0_minus_1,phi,theta_gc,trials,creep,immovable,wall_s\n");
+  ProtocolRecord rec = static_record("fgc", in.bed.time, start);
+  std::vector<double> ratios, m_c;
+  long long n_creep = 0, n_immovable = 0, n_undefined = 0;
+  for (const double alpha : angles) {
+    std::vector<double> theta_gc;
+    for (const Eigen::Index g : surf) {
+      const double f0 = analytic_dislodging_force(in.bed, physics.box_length, physics.grains.gravity, g, alpha);
+      const std::int64_t id = in.bed.grain_id[static_cast<std::size_t>(g)];
+      const DislodgingResult d = dislodging_force(physics, in.bed, id, alpha, f0, settings);
+      PhysicsParams fluid = physics;
+      fluid.fluid.viscosity = 0.1;
+      const double tgc = grain_critical_shields(fluid, 2.0 * in.bed.radius[g], phi[g], d.force);
+      theta_gc.push_back(tgc);
+      const double ratio = d.force / f0 - 1.0;
+      if (std::isfinite(ratio)) ratios.push_back(ratio);
+      n_creep += d.creep, n_immovable += d.immovable, n_undefined += std::isnan(f0);
+      std::fprintf(f.get(), "%lld,%g,%.9e,%.9e,%.6e,%.6f,%.6e,%d,%d,%d,%.4f\n", static_cast<long long>(id), alpha, f0,
+                   d.force, ratio, phi[g], tgc, d.trials, d.creep ? 1 : 0, d.immovable ? 1 : 0, d.wall_seconds);
+    }
+    m_c.push_back(has_theta_c ? mobility(theta_gc, theta_c) : std::nan(""));
+    rec.emplace_back(error_message("M_c_", alpha), record_number(m_c.back()));
+    if (!r.quiet)
+      std::fprintf(stderr, "demark fgc: alpha = %g: %zu surface grains, M_c = %.4f, wall %.1f s\n", alpha, surf.size(),
+                   m_c.back(), seconds_since(start));
+  }
+  if (std::fflush(f.get()) != 0) throw FileError(error_message("cannot write '", shown_path(table), "'"));
+  f.reset();
+  fs::rename(table + ".tmp", table);
+  // F_gc/F⁰ − 1 over the grains and directions where both are finite
+  double mean = 0.0, sq = 0.0, worst = 0.0;
+  for (const double x : ratios) mean += x / static_cast<double>(ratios.size());
+  for (const double x : ratios) sq += (x - mean) * (x - mean), worst = std::max(worst, std::abs(x));
+  const double sd = ratios.size() > 1 ? std::sqrt(sq / static_cast<double>(ratios.size() - 1)) : std::nan("");
+  rec.emplace_back("n_surface", std::to_string(surf.size()));
+  rec.emplace_back("theta_c", record_number(theta_c));
+  rec.emplace_back("ratio_n", std::to_string(ratios.size()));
+  rec.emplace_back("ratio_mean", record_number(mean));
+  rec.emplace_back("ratio_sd", record_number(sd));
+  rec.emplace_back("ratio_max_abs", record_number(worst));
+  rec.emplace_back("n_creep", std::to_string(n_creep));
+  rec.emplace_back("n_immovable", std::to_string(n_immovable));
+  rec.emplace_back("n_f0_undefined", std::to_string(n_undefined));
+  if (has_theta_c) {
+    const CosineFit fit = fit_mobility_cosine(angles, m_c);
+    rec.emplace_back("M_ac", record_number(fit.m_ac));
+    rec.emplace_back("M_dc", record_number(fit.m_dc));
+  }
+  if (!c.protocol.reference.empty()) {  // ΔM_c^± = M_c(0°), M_c(180°) − M_c(control) (T11)
+    StateFileMeta ref;
+    read_state_file(c.protocol.reference, &ref);
+    const std::string control = history_field(ref.protocol, "M_c_0");
+    if (control.empty())
+      throw FileError(error_message("protocol.reference '", shown_path(c.protocol.reference), "': no fgc record with "
+                                    "M_c_0 (the control bed's fgc output)"));
+    const double m_control = std::strtod(control.c_str(), nullptr);
+    rec.emplace_back("reference", c.protocol.reference);
+    rec.emplace_back("delta_M_c_plus", record_number(m_c.front() - m_control));
+    rec.emplace_back("delta_M_c_minus", record_number(m_c.back() - m_control));
+  }
+  check_output_path(r.output, {r.input});
+  write_with_record(r.output, in.bed, in.meta, rec);
+  std::printf("fgc: %zu surface grains x %zu directions, F_gc/F0 - 1 = %.4f +- %.4f (max |.| %.4f, n = %zu), M_c(0) = "
+              "%.4f, wall %.1f s; %s, %s\n", surf.size(), angles.size(), mean, sd, worst, ratios.size(), m_c.front(),
+              seconds_since(start), table.c_str(), r.output.c_str());
+  return kExitDone;
+}
+
 // P10: Δ⟨φ⟩ (E40) of this bed's surface against the control bed's (protocol.reference), each over its own set
 int compaction(const PhaseRequest& r, Input in) {
   const Clock::time_point start = Clock::now();
@@ -620,7 +709,7 @@ int run_phase(const PhaseRequest& r) {
   if (r.kind == "condition") return condition(r, std::move(in));
   if (r.kind == "flow") return flow(r, std::move(in));
   if (r.kind == "compaction") return compaction(r, std::move(in));
-  throw ConfigError(error_message("phase '", r.kind, "' is not built yet"));
+  return fgc(r, std::move(in));
 }
 
 }  // namespace dem::protocols
