@@ -1,4 +1,4 @@
-#!/usr/bin/env python3
+#!/usr/bin/python3
 """Work-precision sweeps and stability maps (issue 8): runs bench_accuracy once per point (one process per
 point, so its peak RSS is that point's), repeats round-robin over all points of a scene (so the wall-time
 median of each point is taken over runs spread across the sweep, alternating methods), writes the CSVs.

@@ -1,4 +1,4 @@
-#!/usr/bin/env python3
+#!/usr/bin/python3
 """The README results table from the work-precision CSVs (accuracy.py): for each scene and target error
 (1e-2, 1e-4, 1e-6 of err1) the cheapest point in RHS evaluations with status ok and err1 <= target (and, for
 scenes with a reference, err1 >= 100x the reference disagreement, so that the error is resolved), and the

@@ -1,4 +1,4 @@
-#!/usr/bin/env python3
+#!/usr/bin/python3
 """Convert a demark state file (HDF5) into a LAMMPS data file and input script (gran/hooke/history).
 
     lammps_bed.py STATE.h5 OUTDIR [--steps N] [--skin S] [--newton on|off]
@@ -20,8 +20,11 @@ import math
 import os
 import sys
 
-import h5py
-import numpy as np
+try:  # Debian's /usr/bin/python3 has these (.ci/setup installs them); a pyenv python3 may not
+    import h5py
+    import numpy as np
+except ImportError as e:
+    sys.exit(f"lammps_bed.py: needs the Python module {e.name} (Debian packages: python3-h5py, python3-numpy); run it with /usr/bin/python3")
 
 
 def write_data(path, title, dim, box, atoms):

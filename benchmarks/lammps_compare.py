@@ -1,4 +1,4 @@
-#!/usr/bin/env python3
+#!/usr/bin/python3
 """Compare a demark state file with the last frame of a LAMMPS dump made from the same bed (lammps_bed.py --dump).
 
     lammps_compare.py DEMARK_FINAL.h5 LAMMPS_DUMP
@@ -9,8 +9,11 @@ x–z plane and ω_z = −ω_y (benchmarks/lammps_bed.py). Prints the largest |�
 """
 import sys
 
-import h5py
-import numpy as np
+try:  # Debian's /usr/bin/python3 has these (.ci/setup installs them); a pyenv python3 may not
+    import h5py
+    import numpy as np
+except ImportError as e:
+    sys.exit(f"lammps_compare.py: needs the Python module {e.name} (Debian packages: python3-h5py, python3-numpy); run it with /usr/bin/python3")
 
 
 def last_frame(path):

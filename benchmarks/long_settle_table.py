@@ -1,4 +1,4 @@
-#!/usr/bin/env python3
+#!/usr/bin/python3
 """long_settle_table.py OUTDIR — one CSV row per finished run of benchmarks/long_settle.sh (<name>.txt), with the
 integrator settings the run used read from its state file's /parameters (<name>.h5; h5py)."""
 import csv
@@ -7,7 +7,10 @@ import os
 import re
 import sys
 
-import h5py
+try:  # Debian's /usr/bin/python3 has these (.ci/setup installs them); a pyenv python3 may not
+    import h5py
+except ImportError as e:
+    sys.exit(f"long_settle_table.py: needs the Python module {e.name} (Debian packages: python3-h5py); run it with /usr/bin/python3")
 
 COUNTERS = ["steps", "attempted_steps", "error_test_failures", "rhs_evals_explicit", "rhs_evals_implicit", "force_evals",
             "jac_evals", "newton_iters", "newton_conv_failures", "step_solve_failures", "lin_setups", "klu_analyses",

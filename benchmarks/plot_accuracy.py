@@ -1,12 +1,12 @@
 #!/usr/bin/python3
-"""Charts of the accuracy benchmark (issue 8) from the CSVs of accuracy.py.
+"""Charts of the accuracy benchmark from the CSVs of accuracy.py.
 
     /usr/bin/python3 plot_accuracy.py OUTDIR      # every wp_*.csv and stability_*.csv in OUTDIR
 
 wp_<scene>.png: error vs RHS evaluations, error vs wall time (and the secondary error vs RHS evaluations),
 log-log; Verlet (E13a) as the black reference line; one colour per method family, one marker per table;
 dashed = root events, SPGMR or the reduced KLU; failed points as x on the top edge (reason in the CSV); points within 100x
-of the reference disagreement are dropped (counted in the title).
+of the reference's own error are not drawn (counted in the title).
 stability_<scene>.png: status of every fixed step (dt/t_c) and loose rtol."""
 import csv
 import glob
@@ -14,12 +14,15 @@ import math
 import os
 import sys
 
-import matplotlib
+try:  # the charts need matplotlib; the label tables below do not (accuracy_table.py, results_tables.py import them)
+    import matplotlib
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-from matplotlib.lines import Line2D  # noqa: E402
-from matplotlib.patches import Patch  # noqa: E402
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt  # noqa: E402
+    from matplotlib.lines import Line2D  # noqa: E402
+    from matplotlib.patches import Patch  # noqa: E402
+except ImportError:
+    matplotlib = None
 
 FAMILY_COLOUR = {"verlet": "black", "verlet_continuous": "0.55", "erk": "tab:blue", "imex": "tab:orange",
                  "dirk": "tab:green"}
@@ -33,12 +36,16 @@ SHORT = {"-": "", "ARKODE_HEUN_EULER_2_1_2": "Heun-Euler 2(1)", "ARKODE_BOGACKI_
          "ARKODE_DORMAND_PRINCE_7_4_5": "Dormand-Prince 5(4)", "ARKODE_VERNER_8_5_6": "Verner 6(5)",
          "ARKODE_ARK436L2SA_ERK_6_3_4": "ARK436 ERK", "ARK324L2SA": "ARK324", "ARK436L2SA": "ARK436",
          "ARK548L2SA": "ARK548", "ARKODE_ARK436L2SA_DIRK_6_3_4": "ARK436 DIRK", "ARKODE_KVAERNO_7_4_5": "Kvaerno 7(4)5"}
-ERR_LABEL = {"delta_traj_rel": "max |δ − E44| / δ_max", "restitution_rel": "|e − e_exact| / e",
-             "dvt_adw_rel": "max(Δv_t, aΔω) error / μ(1+e)v0", "rebound_rel": "|v_z − e v0| / (e v0)",
-             "sliding_rel": "E52 sliding error / v0", "rolling_speed_rel": "|v̄ − 5/7 v0| / v∞",
-             "pos_rms_max": "max_t RMS position error [σ_s]", "final_vel_rel": "final (v, aω) error, relative",
+ERR_LABEL = {"delta_traj_rel": "overlap error in contact, max |δ − δ_E44| / δ_max",
+             "restitution_rel": "restitution error |e − e_exact| / e",
+             "dvt_adw_rel": "tangential impulse error (E51) / μ(1+e)v0",
+             "rebound_rel": "rebound speed error |v_z − e v0| / (e v0)",
+             "sliding_rel": "sliding speed error (E52) / v0",
+             "rolling_speed_rel": "rolling speed error |v̄ − 5/7 v0| / v∞",
+             "pos_rms_max": "position error vs reference, max over t of RMS [σ_s]",
+             "final_vel_rel": "final velocity error (v, aω), relative",
              "final_ke_rel": "final kinetic energy error, relative",
-             "final_ug_rel": "final ⟨u_g⟩ error, relative"}
+             "final_ug_rel": "final mean grain velocity ⟨u_g⟩ error, relative"}
 
 
 TITLE = {"r1": "R1 head-on s–s collision (2D, e = 0.05)", "walton": "R4 Walton sliding impact (2D, μ = 0.5)",
@@ -81,12 +88,14 @@ def wp_chart(path):
     floor1 = max(floors) if floors else 0.0
     floor2 = max(floors2) if floors2 else 0.0
     fig, axes = plt.subplots(1, 3, figsize=(17, 6.2))
-    panels = [("rhs_total", "err1", floor1, "RHS evaluations (explicit + implicit)", e1n),
-              ("wall_s_median", "err1", floor1, "wall time [s], median of the repeats", e1n),
-              ("rhs_total", "err2", floor2, "RHS evaluations (explicit + implicit)", e2n)]
+    work = "work: right-hand-side evaluations (explicit + implicit)"
+    panels = [("rhs_total", "err1", floor1, work, e1n, "error against work"),
+              ("wall_s_median", "err1", floor1, "wall time [s] (median of the repeats)", e1n, "error against wall time"),
+              ("rhs_total", "err2", floor2, work, e2n, "second error measure against work")]
     dropped = 0
     handles = {}
-    for ax, (xk, ek, floor, xl, en) in zip(axes, panels):
+    for ax, (xk, ek, floor, xl, en, panel_title) in zip(axes, panels):
+        ax.set_title(panel_title, fontsize=10)
         groups = {}
         for r in rows:
             groups.setdefault(series_key(r), []).append(r)
@@ -121,21 +130,23 @@ def wp_chart(path):
         ax.grid(True, which="major", alpha=0.3)
         if floor > 0:
             ax.axhline(100 * floor, color="red", lw=0.8, ls=":")
-            ax.text(0.01, 100 * floor, " 100× reference disagreement", color="red", fontsize=7, va="bottom",
+            ax.text(0.01, 100 * floor, " 100× the reference's own error", color="red", fontsize=7, va="bottom",
                     transform=ax.get_yaxis_transform())
         if fails_x:
             y_top = ax.get_ylim()[1]
             for x, c in fails_x:
                 ax.plot([x], [y_top], "x", color=c, ms=8, mew=2, clip_on=False)
     nfail = sum(1 for r in rows if r["status"] != "ok")
-    fig.suptitle(f"{TITLE.get(scene, scene)} — work-precision "
-                 f"({len(rows)} points, {nfail} failed (x on top edge), {dropped} below 100× ref. floor dropped)",
-                 fontsize=11)
+    failed = (f"{nfail} failed runs marked x on the top edge" if nfail else "no run failed")
+    hidden = (f"{dropped} runs more accurate than 100× the reference's own error not shown" if dropped
+              else "every run shown")
+    fig.suptitle(f"{TITLE.get(scene, scene)}: error against cost for each integrator\n"
+                 f"{len(rows)} runs, lower left is better; {failed}; {hidden}", fontsize=11)
     labels = sorted(handles, key=lambda s: (not s.startswith("Verlet"), s))
     fails = Line2D([], [], marker="x", ls="none", color="k", mew=2, label="failed (see CSV)")
     fig.legend([handles[l] for l in labels] + [fails], labels + ["failed (see CSV)"], loc="lower center",
                ncol=6, fontsize=8, frameon=False)
-    fig.tight_layout(rect=(0, 0.16, 1, 0.95))
+    fig.tight_layout(rect=(0, 0.16, 1, 0.93))
     out = path[:-4] + ".png"
     fig.savefig(out, dpi=80)
     plt.close(fig)
@@ -160,8 +171,8 @@ def stability_chart(path):
     fixed = [r for r in rows if r["kind"] == "fixed"]
     adapt = [r for r in rows if r["kind"] == "adaptive"]
     fig, axes = plt.subplots(1, 2, figsize=(16, 5.2), gridspec_kw=dict(width_ratios=[1.6, 1]))
-    for ax, rs, xkey, xlab in ((axes[0], fixed, "dt_over_tc", "fixed step dt / t_c"),
-                               (axes[1], adapt, "setting", "rtol (adaptive)")):
+    for ax, rs, xkey, xlab in ((axes[0], fixed, "dt_over_tc", "fixed step size as a fraction of the contact time, dt / t_c"),
+                               (axes[1], adapt, "setting", "relative tolerance of the adaptive step, rtol")):
         names = []
         for r in rs:
             n = series_label(series_key(r)) + (" fixed" if r["kind"] == "fixed" and r["method"] == "erk" else "")
@@ -191,10 +202,11 @@ def stability_chart(path):
              "rhs-refused": " (stage overlap > 0.5 or moved > skin/2)"}
     legend = [Patch(color=c, label=s + extra.get(s, "")) for s, c in STATUS_COLOUR.items()]
     fig.legend(handles=legend, loc="lower center", ncol=5, fontsize=8, frameon=False)
-    what = ("rebound error |e − e_exact|/e" if scene == "r1" else "RMS position error at t = 14 t_c vs reference [σ_s]")
-    fig.suptitle(f"{TITLE.get(scene, scene)}: stability map (only the final state sampled) — cell text = {what}, "
-                 f"or the failure", fontsize=11)
-    fig.tight_layout(rect=(0, 0.13, 1, 0.95))
+    what = ("restitution error |e − e_exact| / e" if scene == "r1"
+            else "RMS position error at t = 14 t_c against the reference [σ_s]")
+    fig.suptitle(f"{TITLE.get(scene, scene)}: stability map, one cell per run (only the final state sampled)\n"
+                 f"colour = bounded and how accurate, or why it failed; text = {what}, or the failure", fontsize=11)
+    fig.tight_layout(rect=(0, 0.13, 1, 0.92))
     out = path[:-4] + ".png"
     fig.savefig(out, dpi=80)
     plt.close(fig)
@@ -202,6 +214,9 @@ def stability_chart(path):
 
 
 def main():
+    if matplotlib is None:
+        sys.exit("plot_accuracy.py: needs the Python module matplotlib (Debian package python3-matplotlib); "
+                 "run it with /usr/bin/python3")
     d = sys.argv[1]
     for p in sorted(glob.glob(os.path.join(d, "wp_*.csv"))):
         print(wp_chart(p))

@@ -3,8 +3,11 @@
 fixed grains dark. Usage: plot_bed.py STATE.h5 OUT.png"""
 import sys
 
-import h5py
-import matplotlib
+try:  # Debian's /usr/bin/python3 has these (.ci/setup installs them); a pyenv python3 may not
+    import h5py
+    import matplotlib
+except ImportError as e:
+    sys.exit(f"plot_bed.py: needs the Python module {e.name} (Debian packages: python3-h5py, python3-matplotlib); run it with /usr/bin/python3")
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt

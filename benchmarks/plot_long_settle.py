@@ -1,4 +1,4 @@
-#!/usr/bin/env python3
+#!/usr/bin/python3
 """The long-settle cost chart (issues 8 and 10): wall time per run of benchmarks/long_settle.sh, one panel per
 scene, Verlet (black) and the ARKODE settings (orange: IMEX, green: DIRK, purple: Verlet handing over to
 ARKODE), each bar labelled with its final observables (contacts + plate contacts, |v|max) so that agreement with
@@ -9,7 +9,10 @@ Verlet can be read beside the cost.
 import csv
 import sys
 
-import matplotlib
+try:  # Debian's /usr/bin/python3 has these (.ci/setup installs them); a pyenv python3 may not
+    import matplotlib
+except ImportError as e:
+    sys.exit(f"plot_long_settle.py: needs the Python module {e.name} (Debian packages: python3-matplotlib); run it with /usr/bin/python3")
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402

@@ -14,7 +14,10 @@ import math
 import os
 import sys
 
-import matplotlib
+try:  # Debian's /usr/bin/python3 has these (.ci/setup installs them); a pyenv python3 may not
+    import matplotlib
+except ImportError as e:
+    sys.exit(f"plot_rest.py: needs the Python module {e.name} (Debian packages: python3-matplotlib); run it with /usr/bin/python3")
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt

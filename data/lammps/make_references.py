@@ -1,4 +1,4 @@
-#!/usr/bin/env python3
+#!/usr/bin/python3
 """LAMMPS references for tests/regression/test_lammps_reference.cpp (demark's contact.convention = "lammps").
 
     cd data/lammps && /usr/bin/python3 make_references.py [--lmp lmp]
@@ -20,7 +20,10 @@ import os
 import subprocess
 import sys
 
-import numpy as np
+try:  # Debian's /usr/bin/python3 has these (.ci/setup installs them); a pyenv python3 may not
+    import numpy as np
+except ImportError as e:
+    sys.exit(f"make_references.py: needs the Python module {e.name} (Debian packages: python3-numpy); run it with /usr/bin/python3")
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "benchmarks"))
 from lammps_bed import write_data  # noqa: E402  (the data-file writer, shared)
