@@ -442,7 +442,7 @@ std::string escape_pipes(const std::string& s) {
   return out;
 }
 
-/// the README's "allowed" column: the range or choices, then the cross-key note
+/// the "allowed" column of docs/config-keys.md: the range or choices, then the cross-key note
 std::string allowed_text(const ConfigKey& k) {
   std::string text;
   switch (k.kind) {

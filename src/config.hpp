@@ -1,6 +1,6 @@
 // config.hpp — scene configuration: TOML text → validated SceneConfig.
 //
-// Every key has SPEC §1's default (see README "Config keys"). Unknown keys, wrong types and values out of
+// Every key has SPEC §1's default (see docs/config-keys.md). Unknown keys, wrong types and values out of
 // range throw dem::ConfigError naming the key and the value, e.g.
 //   config error: key 'contact.friction' = -1: must be >= 0
 #pragma once
@@ -124,7 +124,7 @@ std::vector<std::string> config_keys();
 bool config_sets(const std::string& text, const std::string& dotted, const std::string& origin = "<string>");
 /// The default scene of the README quick start, as TOML text: every key at its default, with its doc.
 std::string default_config_text();
-/// The README key table (markdown), generated from the key table; `demark keys` prints it.
+/// The key table of docs/config-keys.md (markdown), generated from the schema; `demark keys` prints it.
 std::string config_keys_markdown();
 /// Every key's value for the state file's /parameters group: numbers (floats and integers) ...
 std::vector<std::pair<std::string, double>> config_numbers(const SceneConfig& config);

@@ -244,7 +244,7 @@ std::vector<ConfigKey> make_schema() {
           "the handed-over method's relative tolerance; 0 = `integrator.rtol`", DEM_FIELD(integrator.handover_rtol)),
       key("integrator.handover_speed", "velocity", kPositive, "",
           "the hand-over threshold on the largest grain speed (falling grains move at ~1e-4, a creeping bed at "
-          "1e-8–1e-6; a 3D bed that rearranges in bursts can dip below 1e-5 early, README \"Long settles\")",
+          "1e-8–1e-6; a 3D bed that rearranges in bursts can dip below 1e-5 early, benchmarks/RESULTS.md \"Long settles\")",
           DEM_FIELD(integrator.handover_speed)),
       key("integrator.handover_hold", "time", kNonNegative, "",
           "hand over only once |v|max < `handover_speed` has held at every check for this long (0 = at the first "

@@ -2,7 +2,7 @@
 // documentation and the field of SceneConfig it sets (src/config_schema.cpp).
 //
 // Everything else about keys is generated from this table: parsing and range checks (config.cpp), the text
-// of `demark default-config`, the README key table (`demark keys`, compared by a test), and the
+// of `demark default-config`, the key table of docs/config-keys.md (`demark keys`, compared by a test), and the
 // /parameters group of state files. A key's default is the initial value of its field in config.hpp /
 // params.hpp, read through the same accessor.
 #pragma once

@@ -1,6 +1,6 @@
 // state_file.hpp — HDF5 state files: a Bed plus everything needed to know how it was made.
 //
-// Layout (documented in README "State files"):
+// Layout (documented in docs/state-files.md):
 //   /                      attrs: format="demark-state", format_version=2, code_version, dim, time,
 //                                 plate_height, plate_velocity
 //   /config                string dataset: the scene TOML text (after CLI overrides)

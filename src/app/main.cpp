@@ -95,7 +95,7 @@ int main(int argc, char** argv) {
   inspect->add_option("file", state_path, "HDF5 state file")->required();
 
   app.add_subcommand("default-config", "print the default scene config (TOML)");
-  CLI::App* keys = app.add_subcommand("keys", "print the table of config keys (markdown, as in the README)");
+  CLI::App* keys = app.add_subcommand("keys", "print the table of config keys (markdown, as in docs/config-keys.md)");
 
   // CLI11 would report a mistyped subcommand as "A subcommand is required"; name it instead
   if (argc > 1 && argv[1][0] != '-') {

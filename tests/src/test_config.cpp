@@ -400,44 +400,44 @@ BOOST_AUTO_TEST_CASE(malformed_overrides) {
                         (MessageHas{{"TOML syntax error at line 1"}}));
 }
 
-// The README's key table is the one `demark keys` generates from the key table (so it documents every key
+// docs/config-keys.md holds the key table that `demark keys` generates from the schema (so it documents every key
 // exactly once, with its default, unit and range), and `demark default-config` shows every key.
-BOOST_AUTO_TEST_CASE(readme_key_table_is_generated_from_the_key_table) {
-  std::ifstream in(std::string(DEM_TEST_DATA_DIR) + "/../README.md");
-  BOOST_REQUIRE(in);
-  std::string readme_table, line;
-  bool in_section = false, in_table = false;
-  while (std::getline(in, line)) {
-    if (line.rfind("### Config keys", 0) == 0) in_section = true;
-    else if (in_section && line.rfind("## ", 0) == 0) break;
-    if (in_section && line.rfind("|", 0) == 0) in_table = true;
-    else if (in_table) break;
-    if (in_table) readme_table += line + "\n";
-  }
-  BOOST_TEST(readme_table == dem::config_keys_markdown(),
-             "README \"Config keys\" table is out of date: replace it with the output of `demark keys`");
-}
-
-// The README's key table documents every key of the schema exactly once, and nothing else, and
-// `demark default-config` shows every key: a key added in one place fails here until the others have it.
-BOOST_AUTO_TEST_CASE(readme_and_default_config_list_every_key) {
-  std::ifstream in(std::string(DEM_TEST_DATA_DIR) + "/../README.md");
-  BOOST_REQUIRE(in);
-  std::vector<std::string> documented;
-  std::string line;
+namespace {
+/// The first markdown table of docs/config-keys.md: its lines, each with its newline.
+std::string key_table_of_docs() {
+  std::ifstream in(std::string(DEM_TEST_DATA_DIR) + "/../docs/config-keys.md");
+  BOOST_REQUIRE_MESSAGE(in, "docs/config-keys.md is missing");
+  std::string table, line;
   bool in_table = false;
   while (std::getline(in, line)) {
-    if (line.rfind("### Config keys", 0) == 0) in_table = true;
-    else if (in_table && line.rfind("## ", 0) == 0) break;
-    else if (in_table && line.rfind("| `", 0) == 0) documented.push_back(line.substr(3, line.find('`', 3) - 3));
+    if (line.rfind("|", 0) == 0) in_table = true;
+    else if (in_table) break;
+    if (in_table) table += line + "\n";
   }
+  return table;
+}
+}  // namespace
+
+BOOST_AUTO_TEST_CASE(docs_key_table_is_generated_from_the_key_table) {
+  BOOST_TEST(key_table_of_docs() == dem::config_keys_markdown(),
+             "docs/config-keys.md key table is out of date: replace it with the output of `demark keys`");
+}
+
+// The docs key table documents every key of the schema exactly once, and nothing else, and
+// `demark default-config` shows every key: a key added in one place fails here until the others have it.
+BOOST_AUTO_TEST_CASE(docs_and_default_config_list_every_key) {
+  std::vector<std::string> documented;
+  std::istringstream table(key_table_of_docs());
+  std::string line;
+  while (std::getline(table, line))
+    if (line.rfind("| `", 0) == 0) documented.push_back(line.substr(3, line.find('`', 3) - 3));
   const std::vector<std::string> keys = dem::config_keys();
   BOOST_TEST(documented.size() == keys.size());
   const std::string shown = dem::default_config_text();
   for (const std::string& key : keys) {
-    BOOST_TEST(std::count(documented.begin(), documented.end(), key) == 1, key << " in the README key table");
+    BOOST_TEST(std::count(documented.begin(), documented.end(), key) == 1, key << " in the docs/config-keys.md key table");
     BOOST_TEST(dem::config_sets(shown, key), key << " in demark default-config");
   }
   for (const std::string& d : documented)
-    BOOST_TEST(std::count(keys.begin(), keys.end(), d) == 1, d << " (README) is a config key");
+    BOOST_TEST(std::count(keys.begin(), keys.end(), d) == 1, d << " (docs/config-keys.md) is a config key");
 }
