@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""The README results table from the work-precision CSVs (accuracy.py): for each scene and target error
+"""The work-precision summary tables of benchmarks/RESULTS.md from the CSVs (accuracy.py): for each scene and target error
 (1e-2, 1e-4, 1e-6 of err1) the cheapest point in RHS evaluations with status ok and err1 <= target (and, for
 scenes with a reference, err1 >= 100x the reference disagreement, so that the error is resolved), and the
 cheapest Verlet (E13a) point reaching the same target, with the ratios of RHS evaluations and wall time. Where
@@ -7,7 +7,9 @@ no Verlet point of the grid (dt >= t_c/500) reaches the target, Verlet's cost is
 from its finest point (marked ≈).
 
     accuracy_table.py OUTDIR > table.md
-    accuracy_table.py OUTDIR --per-eval     (median wall time per RHS evaluation, µs, per method family)"""
+    accuracy_table.py OUTDIR --per-eval     (median wall time per RHS evaluation, µs, per method family)
+
+Standard library only. results_tables.py writes both tables into RESULTS.md (summary_lines, per_eval_lines)."""
 import csv
 import glob
 import math
@@ -39,14 +41,15 @@ def label(r):
     return s
 
 
-def main():
-    d = sys.argv[1]
+def summary_lines(d):
+    """The cheapest point per scene and target against the cheapest Verlet E13a point (markdown lines)."""
+    out = []
     order = ["r1", "walton", "r5", "oblique", "pile2d_mu0", "pile2d_mu1", "pile3d_mu0", "pile3d_mu1",
              "flow2d", "flow3d"]
     files = {os.path.basename(p)[3:-4]: p for p in glob.glob(os.path.join(d, "wp_*.csv"))}
-    print("| scene (err1) | target | cheapest method | RHS evals | wall s | cheapest Verlet E13a | RHS evals | wall s |"
-          " RHS ratio Verlet/method | wall ratio Verlet/method |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    out.append("| scene (err1) | target | cheapest method | RHS evals | wall s | cheapest Verlet E13a | RHS evals | wall s |"
+               " RHS ratio Verlet/method | wall ratio Verlet/method |")
+    out.append("|---|---|---|---|---|---|---|---|---|---|")
     for sc in [s for s in order if s in files]:
         rows = list(csv.DictReader(open(files[sc])))
         floor = max([fnum(r["ref_floor1"]) for r in rows if not math.isnan(fnum(r["ref_floor1"]))] or [0.0])
@@ -87,19 +90,15 @@ def main():
                         cells += ["–", "–"]
                 else:
                     cells += ["–"] * 5
-            print("| " + " | ".join(cells) + " |")
+            out.append("| " + " | ".join(cells) + " |")
+    return out
 
 
-if __name__ == "__main__" and len(sys.argv) == 2:
-    main()
-
-
-def per_eval_table(d):
+def per_eval_lines(d):
     """Median wall time per RHS evaluation (µs) of each method family per scene (ok points with wall > 1 ms)."""
     import statistics
     fams = ["verlet", "verlet_continuous", "erk", "imex", "dirk"]
-    print("| scene | " + " | ".join(FAMILY_LABEL[f] for f in fams) + " |")
-    print("|---|" + "---|" * len(fams))
+    out = ["| scene | " + " | ".join(FAMILY_LABEL[f] for f in fams) + " |", "|---|" + "---|" * len(fams)]
     for p in sorted(glob.glob(os.path.join(d, "wp_*.csv"))):
         rows = list(csv.DictReader(open(p)))
         cells = [rows[0]["scene"]]
@@ -108,8 +107,12 @@ def per_eval_table(d):
                  if r["method"] == f and r["status"] == "ok" and r.get("linsol", "-") != "spgmr" and r.get("roots") != "1"
                  and fnum(r["wall_s_median"]) > 1e-3]
             cells.append(f"{statistics.median(v):.3g}" if v else "–")
-        print("| " + " | ".join(cells) + " |")
+        out.append("| " + " | ".join(cells) + " |")
+    return out
 
 
-if __name__ == "__main__" and len(sys.argv) > 2 and sys.argv[2] == "--per-eval":
-    per_eval_table(sys.argv[1])
+if __name__ == "__main__":
+    if len(sys.argv) > 2 and sys.argv[2] == "--per-eval":
+        print("\n".join(per_eval_lines(sys.argv[1])))
+    else:
+        print("\n".join(summary_lines(sys.argv[1])))

@@ -65,3 +65,10 @@ set_property(TEST test_arkode_dem ${test_reduced_klu_tests} APPEND PROPERTY LABE
 set_tests_properties(${test_reduced_klu_tests} PROPERTIES COST 1000)
 set_tests_properties(test_arkode_dem PROPERTIES COST 500)
 set_tests_properties(test_check_interval PROPERTIES COST 200)
+
+# The tables of benchmarks/RESULTS.md are written by benchmarks/results_tables.py from the committed results;
+# this fails (printing the diff) when one differs from what the script prints now.
+add_test(NAME results_tables
+         COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/benchmarks/results_tables.py --check
+                 ${CMAKE_SOURCE_DIR}/benchmarks/RESULTS.md)
+set_tests_properties(results_tables PROPERTIES LABELS "docs;unit" TIMEOUT 60)

@@ -1,0 +1,383 @@
+#!/usr/bin/python3
+"""The tables of benchmarks/RESULTS.md, written from the committed files in benchmarks/results.
+
+Each table sits in RESULTS.md between `<!-- table:NAME -->` and `<!-- end -->`; this script is the only writer.
+
+    results_tables.py                  print every table (with its markers)
+    results_tables.py --write [MD]     rewrite the tables in MD (default benchmarks/RESULTS.md) in place
+    results_tables.py --check [MD]     exit 1, with a diff, if a table in MD differs from what this prints
+                                       (ctest `results_tables`)
+    results_tables.py --results DIR    read the results from DIR (default: benchmarks/results next to this file)
+
+Standard library only. A CSV may start with comment lines (`# ...`: the command that produced it)."""
+import csv
+import difflib
+import math
+import os
+import re
+import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+import accuracy_table  # noqa: E402
+from plot_accuracy import FAMILY_LABEL, SHORT  # noqa: E402  (labels only; matplotlib not needed)
+
+
+def fnum(s):
+    try:
+        return float(s)
+    except (TypeError, ValueError):
+        return math.nan
+
+
+def rows_of(path):
+    """The rows of a CSV, skipping leading comment lines."""
+    with open(path) as f:
+        lines = [line for line in f if not line.startswith("#")]
+    return list(csv.DictReader(lines))
+
+
+def md(header, rows, align=None):
+    """A markdown table: header cells, rows of cells; align = string of 'l'/'r' per column."""
+    align = align or "l" * len(header)
+    sep = "|" + "|".join("---:" if a == "r" else "---" for a in align) + "|"
+    return ["| " + " | ".join(header) + " |", sep] + ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+
+
+def g3(x):
+    return f"{x:,.0f}" if abs(x) >= 1000 else f"{x:.3g}"
+
+
+def thousands(x):
+    return f"{int(round(fnum(x))):,}"
+
+
+# --- accuracy against cost -------------------------------------------------------------------------------------
+
+def wp_summary(d):
+    return accuracy_table.summary_lines(d)
+
+
+def wp_per_eval(d):
+    return accuracy_table.per_eval_lines(d)
+
+
+# --- stability -------------------------------------------------------------------------------------------------
+
+def series(r):
+    lab = FAMILY_LABEL.get(r["method"], r["method"]) + (" " + SHORT.get(r["table"], r["table"]) if r["table"] != "-" else "")
+    return lab
+
+
+def stability(d, scene):
+    """Per method: the largest fixed step (or rtol) up to which every run stays bounded, and what happens next."""
+    rows = rows_of(os.path.join(d, f"stability_{scene}.csv"))
+    out = []
+    for kind, key, what in (("fixed", "dt_over_tc", "dt / t_c"), ("adaptive", "setting", "rtol")):
+        names = []
+        for r in rows:
+            if r["kind"] == kind and series(r) not in names:
+                names.append(series(r))
+        for n in names:
+            rs = sorted([r for r in rows if r["kind"] == kind and series(r) == n], key=lambda r: fnum(r[key]))
+            bounded, accurate, first_fail = None, None, None
+            still_accurate = True
+            for r in rs:
+                if r["status"] != "ok":
+                    first_fail = r
+                    break
+                bounded = r
+                still_accurate = still_accurate and fnum(r["err1"]) < 1e-2
+                if still_accurate:
+                    accurate = r
+            acc = f"{fnum(accurate[key]):g}" if accurate else "–"
+            last = (f"{fnum(bounded[key]):g} (error {fnum(bounded['err1']):.1e})" if bounded else "–")
+            fail = (f"{first_fail['status']} at {fnum(first_fail[key]):g}" if first_fail else "none in the grid")
+            fixed_erk = kind == "fixed" and rs[0]["method"] == "erk"
+            out.append([n + (" (fixed step)" if fixed_erk else ""), what, acc, last, fail])
+    return md(["method", "setting", "error < 1e-2 at every setting up to", "every run bounded up to", "first failure"], out)
+
+
+def stability_r1(d):
+    return stability(d, "r1")
+
+
+def stability_pile2d_mu1(d):
+    return stability(d, "pile2d_mu1")
+
+
+# --- long settles ----------------------------------------------------------------------------------------------
+
+def settle_label(r):
+    kv = dict(p.split("=", 1) for p in r.get("settings", "").split()) if r.get("settings") else {}
+    method = kv.get("method", r["integrator"].split(":")[0])
+    if method.startswith("verlet") and kv.get("handover_method", "none") == "none":
+        return "Verlet dt = t_c/50"
+
+    def rt(x):
+        m, e = f"{float(x):e}".split("e")
+        return f"{float(m):g}e{int(e)}"
+    tail = (f"IMEX {kv.get('handover_table') or kv.get('table')} rtol {rt(kv.get('handover_rtol') or kv['rtol'])}"
+            if kv.get("handover_method", "none") != "none" else f"IMEX {kv.get('table')} rtol {rt(kv['rtol'])}")
+    if kv.get("lsetup_frequency", "1") != "1":
+        tail += f", lsetup_frequency {kv['lsetup_frequency']}"
+    if kv.get("handover_method", "none") == "none":
+        return tail
+    first = ("Verlet dt = t_c/50" if method.startswith("verlet") else
+             f"ERK {SHORT.get(kv.get('table'), kv.get('table'))} rtol {rt(kv['rtol'])}")
+    return f"{first} → {tail} (hand-over at \\|v\\|max < {rt(kv['handover_speed'])})"
+
+
+def seed_of(r):
+    last = r["run"].rsplit("_", 1)[-1]
+    return last[1:] if last[:1] == "s" and last[1:].isdigit() else ""
+
+
+def settle_rows(d, csv_name, scene, verlet_ref=None):
+    rows = [r for r in rows_of(os.path.join(d, csv_name)) if r["run"].startswith(scene + "_")]
+    rows.sort(key=lambda r: (seed_of(r), r["integrator"] != "verlet", -fnum(r["wall_s"])))
+    verlet = {seed_of(r): fnum(r["wall_s"]) for r in rows if r["integrator"] == "verlet"}
+    out = []
+    for r in rows:
+        t = fnum(r["t_reached"])
+        reached = f"{t:,.0f} (at rest)" if r["at_rest"] == "True" else f"{t:,.0f} (cap)"
+        parts = ""
+        if r.get("verlet_wall_time_s"):
+            parts = f"Verlet to t = {fnum(r['handover_time']):,.0f} in {fnum(r['verlet_wall_time_s']):.1f} s, then "
+        elif r.get("erk_wall_time_s"):
+            parts = f"ERK to t = {fnum(r['handover_time']):,.0f} in {fnum(r['erk_wall_time_s']):.1f} s, then "
+        steps = thousands(r["steps"]) + " steps"
+        ref = verlet.get(seed_of(r))
+        ratio = f"{ref / fnum(r['wall_s']):.3g}" if ref and r["integrator"] != "verlet" else ("1" if r["integrator"] == "verlet" else "–")
+        out.append([settle_label(r), seed_of(r) or "–", reached, f"{fnum(r['wall_s']):.3g}", parts + steps,
+                    f"{r['contacts']} + {r['plate_contacts']}", r["H"], r["phi"], f"{fnum(r['v_max']):.3g}", ratio])
+    return md(["run", "seed", "t reached", "wall s", "work", "contacts + plate", "H", "φ", "\\|v\\|max",
+               "Verlet wall / this wall"], out, "llrrlrrrrr")
+
+
+def long_settle_c(d):
+    return settle_rows(d, "long_settle_v4.csv", "c")
+
+
+def long_settle_a(d):
+    return settle_rows(d, "long_settle_v4.csv", "a")
+
+
+def long_settle_a_erk(d):
+    return settle_rows(d, "long_settle_a_v5.csv", "a")
+
+
+def imex_tables(d):
+    """The table and rtol scan on the creep tail (quick span): steps and Newton failures per setting."""
+    rows = [r for r in rows_of(os.path.join(d, "long_settle_quick.csv"))
+            if r["run"].startswith("c_") and not r["run"].endswith("_run2")]
+    out = []
+    names = {"c_imex436": "IMEX ARK436L2SA rtol 1e-4", "c_imex_rtol1e-3": "IMEX ARK436L2SA rtol 1e-3",
+             "c_imex_ark324": "IMEX ARK324L2SA rtol 1e-4", "c_imex_ark437": "IMEX ARK437L2SA rtol 1e-4",
+             "c_imex_ark548": "IMEX ARK548L2SAb rtol 1e-4", "c_imex_ark548_rtol1e-5": "IMEX ARK548L2SAb rtol 1e-5",
+             "c_imex_ark548_rtol1e-6": "IMEX ARK548L2SAb rtol 1e-6",
+             "c_imex_ark548_1e-5_lsetup20": "IMEX ARK548L2SAb rtol 1e-5, lsetup_frequency 20",
+             "c_dirk": "DIRK ARK436L2SA rtol 1e-4", "c_dirk_ark548": "DIRK ARK548L2SAb rtol 1e-4",
+             "c_verlet": "Verlet dt = t_c/50"}
+    for r in rows:
+        if r["run"] not in names:
+            continue
+        v = r["integrator"] == "verlet"
+        out.append([names[r["run"]], thousands(r["steps"]), "–" if v else r["error_test_failures"],
+                    "–" if v else r["newton_conv_failures"], "–" if v else r["lin_setups"], f"{fnum(r['v_max']):.4g}"])
+    return md(["run", "steps", "error-test failures", "Newton convergence failures", "Newton matrices",
+               "\\|v\\|max at the end"], out, "lrrrrr")
+
+
+def time_to_rest(d):
+    out = []
+    for name, label in (("rest_unvibrated_2d", "2D P0 → P2"), ("rest_vibrated_2d", "2D P0 → P1 → P2"),
+                        ("rest_unvibrated_3d", "3D P0 → P2"), ("rest_vibrated_3d", "3D P0 → P1 → P2")):
+        last = rows_of(os.path.join(d, name + ".history.csv"))[-1]
+        rest = max(fnum(last[k]) for k in ("max_force", "max_torque", "max_speed", "max_spin")) < 1e-10
+        t = fnum(last["t"])
+        out.append([label, f"**{t:,.0f}** (at rest)" if rest else f"{t:g} (cap)", f"{fnum(last['max_speed']):.3g}",
+                    f"{fnum(last['max_spin']):.3g}", f"{fnum(last['max_force']):.3g}", last["at_cap"],
+                    f"{last['contacts']} + {last['plate_contacts']}", f"{fnum(last['bed_height']):.4g}",
+                    f"{fnum(last['packing_fraction']):.4g}"])
+    return md(["bed", "t at rest (or cap)", "\\|v\\|max", "\\|ω\\|max", "\\|F\\|max", "contacts at the Coulomb cap",
+               "contacts + plate", "H", "φ"], out, "lrrrrrrrr")
+
+
+# --- implicit solvers against N --------------------------------------------------------------------------------
+
+def scaling_rows(path):
+    """Rows of implicit_scaling.sh output: whitespace columns under a header line (numbers right-aligned to their
+    header; a column a solver does not have is blank), one header per block; '#' and blank lines end a block.
+    Returns the blocks, each a list of dicts."""
+    blocks, header, cur = [], None, []
+    for line in open(path):
+        if line.startswith("#") or not line.strip():
+            if cur:
+                blocks.append(cur)
+            cur, header = [], None
+            continue
+        tokens = [(m.group(), m.end()) for m in re.finditer(r"\S+", line)]
+        if tokens[0][0] == "bed":
+            if cur:
+                blocks.append(cur)
+            header, cur = tokens, []
+            continue
+        r = {header[i][0]: tokens[i][0] for i in range(4)}  # bed, dim, N, solver: left to right
+        for value, end in tokens[4:]:  # the rest by the header whose right edge is nearest
+            name = min(header[4:], key=lambda h: abs(h[1] - end))[0]
+            r[name] = value
+        cur.append(r)
+    if cur:
+        blocks.append(cur)
+    return blocks
+
+
+def steps_newton(k, g):
+    """steps / Newton iterations of the two solvers' runs, once where they agree"""
+    if k and g and (k["steps"], k["newton"]) != (g["steps"], g["newton"]):
+        return f"{k['steps']} / {k['newton']} (GMRES {g['steps']} / {g['newton']})"
+    r = k or g
+    return f"{r['steps']} / {r['newton']}"
+
+
+def implicit_scaling(d):
+    """klu_reduced and gmres_reduced per N: the first run of each (bed, solver) is the current build's."""
+    first = {}
+    for block in scaling_rows(os.path.join(d, "implicit_scaling_compiled_ops.txt")):
+        for r in block:
+            first.setdefault((r["bed"], r["solver"]), r)
+    beds = []
+    for (bed, _solver) in first:
+        if bed not in beds:
+            beds.append(bed)
+    beds.sort(key=lambda b: (int(first.get((b, "gmres_reduced"), first.get((b, "klu_reduced")))["dim"]),
+                             int(first.get((b, "gmres_reduced"), first.get((b, "klu_reduced")))["N"])))
+    out = []
+    for bed in beds:
+        k, g = first.get((bed, "klu_reduced")), first.get((bed, "gmres_reduced"))
+        any_r = k or g
+
+        def per_newton(r):
+            return fnum(r["step_ms"]) * fnum(r["steps"]) / fnum(r["newton"]) if r else math.nan
+
+        def cell(r, key, fmt):
+            return fmt(fnum(r[key])) if r else "not run"
+        out.append([any_r["dim"], f"{int(any_r['N']):,}",
+                     steps_newton(k, g),
+                     cell(k, "step_ms", g3), cell(g, "step_ms", g3),
+                     g3(per_newton(k)) if k else "–", g3(per_newton(g)) if g else "–",
+                     f"{fnum(k['lu_nnz_max']):,.0f}" if k else "–",
+                     f"{cell(k, 'rss_MB', lambda x: f'{x:,.0f}')} / {cell(g, 'rss_MB', lambda x: f'{x:,.0f}')}"])
+    return md(["dim", "N", "steps / Newton iterations", "`klu_reduced` ms/step", "`gmres_reduced` ms/step",
+               "`klu_reduced` ms/Newton", "`gmres_reduced` ms/Newton", "`klu_reduced` nnz(L+U)",
+               "peak RSS MB (klu / gmres)"], out, "rrrrrrrrr")
+
+
+def implicit_full_klu(d):
+    """The full-state KLU against the reduced one (first block of implicit_scaling.txt)."""
+    block = scaling_rows(os.path.join(d, "implicit_scaling.txt"))[0]
+    by = {}
+    for r in block:
+        by.setdefault(r["bed"], {})[r["solver"]] = r
+    out = []
+    for bed, s in sorted(by.items(), key=lambda kv: (int(next(iter(kv[1].values()))["dim"]),
+                                                      int(next(iter(kv[1].values()))["N"]))):
+        k, kr = s.get("klu"), s.get("klu_reduced")
+        if not (k and kr):
+            continue
+        out.append([k["dim"], f"{int(k['N']):,}", f"{fnum(k['lu_nnz_max']):,.0f}", f"{fnum(kr['lu_nnz_max']):,.0f}",
+                    f"{fnum(k['lu_nnz_max']) / fnum(kr['lu_nnz_max']):.2g}", g3(fnum(k["step_ms"])),
+                    g3(fnum(kr["step_ms"])), f"{fnum(k['step_ms']) / fnum(kr['step_ms']):.2g}"])
+    return md(["dim", "N", "`klu` nnz(L+U)", "`klu_reduced` nnz(L+U)", "fill ratio", "`klu` ms/step",
+               "`klu_reduced` ms/step", "time ratio"], out, "rrrrrrrr")
+
+
+# --- Verlet ----------------------------------------------------------------------------------------------------
+
+def lammps(d):
+    rows = rows_of(os.path.join(d, "lammps_side_by_side.csv"))
+    out = []
+    for r in rows:
+        a, b, c = fnum(r["demark_lammps_forms_ns"]), fnum(r["lammps_ns"]), fnum(r["demark_spec_forms_ns"])
+        out.append([f"{r['dim']}D", r["run"], f"{a:.1f}", f"{b:.1f}", f"**{r['ratio_lammps_forms']}**", f"{c:.1f}",
+                    r["ratio_spec_forms"],
+                    f"{r['demark_skin']}; {r['lammps_skin_newton']}"])
+    return md(["bed", "run", "demark, LAMMPS forms (ns)", "LAMMPS (ns)", "ratio", "demark, SPEC forms (ns)", "ratio",
+               "skin: demark; LAMMPS (newton)"], out, "lrrrrrrl")
+
+
+def verlet_scaling(d):
+    rows = rows_of(os.path.join(d, "verlet_scaling.csv"))
+    out = [[f"{r['dim']}D {r['bed']}", f"{int(r['N']):,}", f"{int(r['slots']):,}", r["ns_per_grain_step"],
+            r["instructions_per_grain_step"], r["peak_rss_mb"] + " MB"] for r in rows]
+    return md(["bed", "N", "slots", "ns per grain-step (median of 3)", "instructions per grain-step", "peak RSS"], out,
+              "lrrrrr")
+
+
+def flow_methods(d):
+    rows = rows_of(os.path.join(d, "flow_methods.csv"))
+    verlet = {r["dim"]: fnum(r["wall_s"]) for r in rows if r["method"] == "Verlet"}
+    out = [[f"{r['dim']}D, {r['span']} time units", f"{r['method']} {r['settings']}", f"{fnum(r['wall_s']):.3g}",
+            f"{int(r['work']):,} {r['work_kind']}", f"{verlet[r['dim']] / fnum(r['wall_s']):.3g}"] for r in rows]
+    return md(["bed, span", "method", "wall s", "work", "Verlet wall / this wall"], out, "llrlr")
+
+
+TABLES = {
+    "wp_summary": wp_summary, "wp_per_eval": wp_per_eval,
+    "stability_r1": stability_r1, "stability_pile2d_mu1": stability_pile2d_mu1,
+    "long_settle_c": long_settle_c, "long_settle_a": long_settle_a, "long_settle_a_erk": long_settle_a_erk,
+    "long_settle_imex_tables": imex_tables, "time_to_rest": time_to_rest,
+    "implicit_scaling": implicit_scaling, "implicit_full_klu": implicit_full_klu,
+    "lammps": lammps, "verlet_scaling": verlet_scaling, "flow_methods": flow_methods,
+}
+
+BLOCK = re.compile(r"(<!-- table:(\w+) -->\n)(.*?)(<!-- end -->)", re.S)
+
+
+def render(text, d):
+    """text with every marked table replaced by the current one; unknown table names are errors."""
+    def sub(m):
+        name = m.group(2)
+        if name not in TABLES:
+            sys.exit(f"results_tables.py: unknown table '{name}' in the markdown (known: {', '.join(TABLES)})")
+        return m.group(1) + "\n".join(TABLES[name](d)) + "\n" + m.group(4)
+    return BLOCK.sub(sub, text)
+
+
+def main(argv):
+    d = os.path.join(HERE, "results")
+    if "--results" in argv:
+        i = argv.index("--results")
+        d = argv[i + 1]
+        del argv[i:i + 2]
+    mode = argv[1] if len(argv) > 1 else None
+    target = argv[2] if len(argv) > 2 else os.path.join(HERE, "RESULTS.md")
+    if mode is None:
+        for name, f in TABLES.items():
+            print(f"<!-- table:{name} -->\n" + "\n".join(f(d)) + "\n<!-- end -->\n")
+        return 0
+    if mode not in ("--write", "--check"):
+        sys.exit(__doc__)
+    text = open(target).read()
+    found = {m.group(2) for m in BLOCK.finditer(text)}
+    new = render(text, d)
+    if mode == "--write":
+        if new != text:
+            open(target, "w").write(new)
+        print(f"{target}: {len(found)} tables written")
+        return 0
+    missing = sorted(set(TABLES) - found)
+    if new != text or missing:
+        sys.stdout.writelines(difflib.unified_diff(text.splitlines(True), new.splitlines(True), target,
+                                                   "results_tables.py"))
+        if missing:
+            print(f"{target}: no markers for {', '.join(missing)}")
+        print(f"{target}: tables differ from the committed results; run benchmarks/results_tables.py --write")
+        return 1
+    print(f"{target}: {len(found)} tables as generated")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv))
