@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Two demark binaries on the same ARKODE runs, alternated ROUNDS times in one script (median wall times and
 # whether the state files are bitwise identical): an ERK settle from P0 and the IMEX creep tail with klu_reduced and
-# with klu. Used for the compiled vector and matrix operations (README "Compiled vector and matrix operations").
+# with klu. Used for the compiled vector and matrix operations (benchmarks/RESULTS.md "Compiled vector operations").
 # Usage: benchmarks/arkode_ab.sh OLD_DEMARK NEW_DEMARK [ROUNDS]
 set -euo pipefail
 cd "$(dirname "$0")/.."

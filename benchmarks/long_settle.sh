@@ -32,7 +32,7 @@ read -r -a scenes <<< "${SCENES:-a b c}"
 mkdir -p "$out"
 
 # the settings compared (name: --set ...), default atols, S tested every 100 time units. The ARKODE settings are the
-# best found on scene c (README "Implicit stepping"): the 8-stage ARK548L2SAb pair, klu_reduced; imex436 is
+# best found on scene c (benchmarks/RESULTS.md "Long settles"): the 8-stage ARK548L2SAb pair, klu_reduced; imex436 is
 # the landed default pair for reference. handover: Verlet through the collapse, then that imex setting from the first
 # check with |v|max < 1e-5 (integrator.handover_method); erk_handover: the same from ERK BS3(2) rtol 1e-3.
 declare -A methods=(

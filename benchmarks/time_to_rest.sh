@@ -7,7 +7,7 @@
 # checkpoint every 5 wall minutes; running the script again resumes an unfinished run from its checkpoint.
 # Usage: benchmarks/time_to_rest.sh [build] [outdir] [quick|full] [jobs]
 #   quick: cap 2e4 (a few minutes); full: cap 1e6 (2D ~45–60 min, 3D ~25–50 min per bed with two runs sharing
-#   the 2 cores; the README's figures)
+#   the 2 cores; the figures of benchmarks/RESULTS.md "Time to rest")
 set -euo pipefail
 cd "$(dirname "$0")/.."
 demark=${1:-build}/src/app/demark

@@ -10,7 +10,7 @@ out=${2:-runs/bench}
 mkdir -p "$out"
 for dim in 2 3; do
   bed="$out/noise_${dim}d.h5"
-  t_end=$([ $dim = 2 ] && echo 2e5 || echo 1e5)  # time caps: neither bed reaches S(1e-10) (see README)
+  t_end=$([ $dim = 2 ] && echo 2e5 || echo 1e5)  # time caps: neither bed reaches S(1e-10) (benchmarks/RESULTS.md "Time to rest")
   [ -f "$bed" ] || "$build/src/app/demark" run --quiet --set scene.dim=$dim --set bed.velocity_noise=1e-3 \
     --set run.t_end=$t_end --set "run.output=\"$bed\"" > "$out/noise_${dim}d.txt"
   "$build/benchmarks/bench_verlet" "$bed" --repeats 5 --steps 20000 | tail -n 2

@@ -24,7 +24,7 @@
 // is the same, so the residual of the full system is zero on the x and ζ rows and equals S's residual on the
 // v | w rows: the GMRES stopping test ‖W(r̃ − SΔ)‖₂ < δ with ARKODE's weights W and tolerance δ is ARKODE's test
 // for an iterative linear solver on the full system. Why: in 3D the direct factor of S fills in like a dense
-// front (§2 of the README's implicit scaling), while S = I + γM⁻¹C + γ²M⁻¹K (+ the tangential terms) has
+// front (benchmarks/RESULTS.md, "Implicit solvers against N"), while S = I + γM⁻¹C + γ²M⁻¹K (+ the tangential terms) has
 // eigenvalues bounded away from 0 by the identity and above by the local stiffness, independent of N: the
 // GMRES iterations, and with them the cost per Newton iteration, do not grow with N.
 #pragma once

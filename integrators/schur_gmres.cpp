@@ -13,7 +13,7 @@
 namespace dem::arkode {
 
 namespace {
-// Krylov space per restart and restarts: at most 50 × (1 + 2) iterations. Measured (README, "gmres_reduced"):
+// Krylov space per restart and restarts: at most 50 × (1 + 2) iterations. Measured (benchmarks/RESULTS.md, "Implicit solvers against N"):
 // 2–4 iterations per solve at the steps of a settled bed with rtol 1e-4; ~50 on the 2D creep tail, where the
 // steps are ~100 time units and S is a stiff elastic operator. A solve that stops short is a recoverable
 // failure: ARKODE retries with a smaller step, where S is closer to I.

@@ -5,7 +5,7 @@
 // (grain–grain, grain–fixed grain) and the grains within skin of the plate's highest position; their order
 // is the sorted PairKey order, so ζ follows global ids, not array positions (contact_store.hpp).
 //
-// Model choices written down here (see README "Model choices"):
+// Model choices written down here (see docs/model-choices.md):
 //  - a slot whose pair is not in contact (δ ≤ 0) has dζ/dt = 0 and applies no force inside a step; its ζ
 //    is deleted (E14) at the end of the step in which the pair separated: by the Verlet update itself, and
 //    for ARKODE by delete_separated_history() followed by an integrator reset. So the trajectory does not

@@ -1,5 +1,5 @@
 // config_schema.cpp — the key table (see config_schema.hpp). A new key is one entry here plus its field
-// in config.hpp / params.hpp and its use; parsing, default-config, the README table and /parameters follow.
+// in config.hpp / params.hpp and its use; parsing, default-config, the table of docs/config-keys.md and /parameters follow.
 // Units are those of MODEL.md §1 (σ_s = m_s = K = 1); equation numbers are MODEL.md's (= SPEC's).
 #include "config_schema.hpp"
 

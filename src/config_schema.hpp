@@ -37,7 +37,7 @@ struct Range {
 struct ConfigKey {
   const char* dotted;   ///< "table.key"
   KeyKind kind;
-  const char* unit;     ///< README units column ("–" for none)
+  const char* unit;     ///< units column of docs/config-keys.md ("–" for none)
   Range range;          ///< numbers only
   const char* note;     ///< allowed values beyond the range (cross-key rules), or ""
   const char* doc;      ///< one line: the symbol, its meaning, the SPEC/MODEL equation

@@ -379,7 +379,7 @@ BOOST_AUTO_TEST_CASE(verlet_hands_over_to_arkode) {
 }
 
 // An ERK run hands over to IMEX in the same way, with the hand-over's own table and rtol (the collapse is cheaper
-// in ERK than in Verlet, the creep in IMEX: README "Long settles"); its counters go on as erk_*.
+// in ERK than in Verlet, the creep in IMEX: benchmarks/RESULTS.md "Long settles"); its counters go on as erk_*.
 BOOST_AUTO_TEST_CASE(erk_hands_over_to_imex) {
   TempDir dir;
   const std::string out = dir.file("erk_imex.h5");
