@@ -31,17 +31,20 @@ def main(path, out):
     top = max(x[:, up] + r) + 0.5
     zoom = box is not None and box > 60  # a wide 2D bed: add a close-up of its left end
     fig, axes = plt.subplots(2 if zoom else 1, 1, figsize=(14, 6 if zoom else 4), squeeze=False)
-    for ax, right in zip(axes[:, 0], [box if box else xs.max() + 1, 40.0]):
+    for ax, right, panel in zip(axes[:, 0], [box if box else xs.max() + 1, 40.0],
+                                ["whole periodic box" if box else "whole bed", "close-up of its left end"]):
         patches = [Circle((a, z), rad) for a, z, rad in zip(xs, x[:, up], r)]
         ax.add_collection(PatchCollection(patches, facecolor=colours, edgecolor="k", linewidth=0.2))
         ax.axhline(0.0, color="k", linewidth=1)
         ax.set_xlim(0, right)
         ax.set_ylim(-0.5, top)
         ax.set_aspect("equal")
-        ax.set_xlabel("x / σ_s")
-        ax.set_ylabel("z / σ_s")
-    axes[0, 0].set_title(f"{path}: {dim}D, N = {len(r)}, t = {t:.6g}" + (" (side view)" if dim == 3 else "")
-                         + "; small blue, large orange, fixed dark")
+        ax.set_xlabel("horizontal position x / σ_s (small-grain diameters)")
+        ax.set_ylabel("height z / σ_s")
+        if zoom:
+            ax.set_title(panel, fontsize=10)
+    fig.suptitle(f"{dim}D bed of N = {len(r)} grains at time t = {t:.6g}" + (" (side view)" if dim == 3 else "")
+                 + "; small grains blue, large orange, fixed grains dark; the plate at z = 0")
     fig.tight_layout()
     fig.savefig(out, dpi=150)
 

@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Time to rest (issue 6): plot the rest reports of benchmarks/time_to_rest.sh and extrapolate the decay.
+"""Time to rest: plot the rest reports of benchmarks/time_to_rest.sh and extrapolate the decay.
 
 Usage: plot_rest.py OUTDIR [PNG_PREFIX]
 Reads OUTDIR/{unvibrated,vibrated}_{2,3}d.h5.history.csv and writes PNG_PREFIX_2d.png and PNG_PREFIX_3d.png
@@ -99,12 +99,12 @@ def main(outdir, prefix):
             continue
         ax.axhline(TOL, color="k", linewidth=0.8)
         ax.text(0.01, TOL * 1.5, "S tolerance 1e-10", transform=ax.get_yaxis_transform(), fontsize=8)
-        ax.set_ylabel("largest |v|, |ω|, |F| over mobile grains\n(units σ_s = m_s = K = 1)")
+        ax.set_ylabel("largest speed |v|, spin |ω| and force |F|\nover the mobile grains (σ_s = m_s = K = 1)")
         ax.set_title(f"{dim}D, N = 800, μ = 1, Verlet t_c/50: settling in fluid at rest (ν = 0.1)")
         ax.legend(fontsize=7, ncol=2)
         ax.grid(True, which="major", alpha=0.3)
-        axc.set_ylabel("contacts at the cap")
-        axc.set_xlabel("t (time units √(m_s/K))")
+        axc.set_ylabel("contacts at the\nCoulomb cap (sliding)")
+        axc.set_xlabel("time t (units of √(m_s/K))")
         axc.legend(fontsize=7)
         axc.grid(True, alpha=0.3)
         fig.tight_layout()
