@@ -1,5 +1,5 @@
 // config_schema.cpp — the key table (see config_schema.hpp). A new key is one entry here plus its field
-// in config.hpp / params.hpp and its use; parsing, default-config, the README table and /parameters follow.
+// in config.hpp / params.hpp and its use; parsing, default-config, the table of docs/config-keys.md and /parameters follow.
 // Units are those of MODEL.md §1 (σ_s = m_s = K = 1); equation numbers are MODEL.md's (= SPEC's).
 #include "config_schema.hpp"
 
@@ -248,7 +248,7 @@ std::vector<ConfigKey> make_schema() {
           "the handed-over method's relative tolerance; 0 = `integrator.rtol`", DEM_FIELD(integrator.handover_rtol)),
       key("integrator.handover_speed", "velocity", kPositive, "",
           "the hand-over threshold on the largest grain speed (falling grains move at ~1e-4, a creeping bed at "
-          "1e-8–1e-6; a 3D bed that rearranges in bursts can dip below 1e-5 early, README \"Long settles\")",
+          "1e-8–1e-6; a 3D bed that rearranges in bursts can dip below 1e-5 early, benchmarks/RESULTS.md \"Long settles\")",
           DEM_FIELD(integrator.handover_speed)),
       key("integrator.handover_hold", "time", kNonNegative, "",
           "hand over only once |v|max < `handover_speed` has held at every check for this long (0 = at the first "

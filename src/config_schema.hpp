@@ -2,7 +2,7 @@
 // documentation and the field of SceneConfig it sets (src/config_schema.cpp).
 //
 // Everything else about keys is generated from this table: parsing and range checks (config.cpp), the text
-// of `demark default-config`, the README key table (`demark keys`, compared by a test), and the
+// of `demark default-config`, the key table of docs/config-keys.md (`demark keys`, compared by a test), and the
 // /parameters group of state files. A key's default is the initial value of its field in config.hpp /
 // params.hpp, read through the same accessor.
 #pragma once
@@ -37,7 +37,7 @@ struct Range {
 struct ConfigKey {
   const char* dotted;   ///< "table.key"
   KeyKind kind;
-  const char* unit;     ///< README units column ("–" for none)
+  const char* unit;     ///< units column of docs/config-keys.md ("–" for none)
   Range range;          ///< numbers only
   const char* note;     ///< allowed values beyond the range (cross-key rules), or ""
   const char* doc;      ///< one line: the symbol, its meaning, the SPEC/MODEL equation
