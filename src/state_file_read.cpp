@@ -297,7 +297,7 @@ Bed read_contents(const FileContext& ctx, hid_t file, StateFileMeta& meta) {
   if (has_link(ctx, file, "protocol", "/protocol")) {  // the bed's history, groups 000, 001, … in order
     const Handle g = open_group(ctx, file, "protocol", "/protocol");
     for (std::size_t k = 0;; ++k) {
-      char name[16];
+      char name[32];
       std::snprintf(name, sizeof name, "%03zu", k);
       if (!has_link(ctx, g.get(), name, "/protocol/" + std::string(name))) break;
       const std::string path = std::string("/protocol/") + name;

@@ -151,7 +151,7 @@ void write_contents(const FileContext& ctx, hid_t file, const Bed& bed, const St
   if (!meta.protocol.empty()) {  // the bed's history: one group per phase, fields in order
     const Handle g = create_group(ctx, file, "protocol", "/protocol");
     for (std::size_t k = 0; k < meta.protocol.size(); ++k) {
-      char name[16];
+      char name[32];
       std::snprintf(name, sizeof name, "%03zu", k);
       const std::string path = std::string("/protocol/") + name;
       const Handle r = create_group(ctx, g.get(), name, path);

@@ -527,7 +527,7 @@ int flow(const PhaseRequest& r, Input in) {
   ProtocolRecord fields{{"theta_c", record_number(theta_c)}, {"theta_ratio", record_number(c.protocol.theta_ratio)}};
   FlowRun run = flow_run(r, in, "flow", r.output, theta, alpha, window, false, series, fields);
   if (run.result.status != kExitDone) return run.result.status;
-  ProtocolRecord extra = flow_fields(run);
+  ProtocolRecord extra;  // flow_run recorded the measurements (flow_fields)
   extra.emplace_back("series", fs::path(series).filename().string());
   double star = std::nan("");
   if (!c.protocol.reference.empty()) {  // ⟨u_g⟩* = ⟨u_g⟩(this bed, α) / ⟨u_g⟩(control, α = 0) at the same Θ
