@@ -7,13 +7,19 @@
 // instead, so the two share no algorithm.
 
 #include <Eigen/Dense>
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <random>
 #include <stdexcept>
+#include <string>
 #include <vector>
 
+#include "config.hpp"
 #include "dislodging_force.hpp"
+#include "measures.hpp"
+#include "scene.hpp"
+#include "state_file.hpp"
 #include "test_support.hpp"
 
 namespace tt = boost::test_tools;
@@ -356,6 +362,56 @@ BOOST_AUTO_TEST_CASE(bed_normals) {
   BOOST_TEST(contact_normals(flat, L, h).cols() == 2);
   BOOST_TEST(analytic_dislodging_force(flat, L, 1e-4, h, 30.0) == kInf);
   BOOST_TEST(analytic_dislodging_force(flat, L, 1e-4, h, 150.0) == 0.0);
+}
+
+BOOST_AUTO_TEST_SUITE_END()
+
+// The settled N = 800 beds of data/beds (P2 with μ = 1), turned into control beds by P3 (every grain touching
+// the plate fixed): for every surface grain (P4) and direction, F⁰ from the bed equals the brute-force balance
+// on the same contact normals, and the counts of the classes are reported. In 2D the jams that E41's printed
+// rule (a downstream contact with n·ẑ ≤ 0) does not see are counted too: the code's cone test finds them.
+BOOST_AUTO_TEST_SUITE(settled_beds)
+
+BOOST_AUTO_TEST_CASE(surface_grains_against_balance) {
+  for (int dim : {2, 3}) {
+    const std::string path = std::string(DEM_TEST_DATA_DIR) + "/beds/settled_" + std::to_string(dim) + "d.h5";
+    StateFileMeta meta;
+    Bed bed = read_state_file(path, &meta);
+    const SceneConfig config = parse_config(meta.config_text, path);
+    const double L = resolve_box_length(config, &meta), gravity = config.physics.grains.gravity;
+    BOOST_REQUIRE(bed.dim == dim);
+    for (Eigen::Index g = 0; g < bed.n_grains(); ++g) bed.fixed[g] = bed.radius[g] - bed.x(dim - 1, g) > 0;  // P3
+    const std::vector<Eigen::Index> surface = surface_grains(bed, L);
+    int n_nan = 0, n_inf = 0, n_zero = 0, n_positive = 0, n_hidden_jam = 0;
+    std::vector<double> ratio;  // F⁰/(m g') of the finite, positive cases
+    for (Eigen::Index g : surface) {
+      const Eigen::MatrixXd n = contact_normals(bed, L, g);
+      const double W = bed.mass[g] * gravity;
+      for (double alpha : dim == 2 ? std::vector<double>{0, 180} : std::vector<double>{0, 60, 120, 180}) {
+        const double a = alpha * M_PI / 180;
+        const double f = analytic_dislodging_force(bed, L, gravity, g, alpha);
+        const Eigen::VectorXd e = dim == 2 ? vec({std::cos(a), 0}) : vec({std::cos(a), std::sin(a), 0});
+        const double ref = brute_force(n, e, W);
+        BOOST_TEST(same_force(f, ref, W, 1e-8), "dim " << dim << " grain " << g << " alpha " << alpha << ": " << f
+                                                        << " vs " << ref);
+        if (dim == 2 && std::isinf(f)) {
+          bool printed_rule = false;
+          for (Eigen::Index k = 0; k < n.cols(); ++k) printed_rule = printed_rule || (n(1, k) <= 0 && n.col(k).dot(e) < 0);
+          n_hidden_jam += !printed_rule;
+        }
+        if (std::isnan(f)) ++n_nan;
+        else if (std::isinf(f)) ++n_inf;
+        else if (f == 0) ++n_zero;
+        else ++n_positive, ratio.push_back(f / W);
+      }
+    }
+    std::sort(ratio.begin(), ratio.end());
+    BOOST_TEST_MESSAGE("  " << dim << "D: " << surface.size() << " surface grains; F0 NaN " << n_nan << ", inf "
+                            << n_inf << ", 0 " << n_zero << ", > 0 " << n_positive << "; median F0/(m g') "
+                            << (ratio.empty() ? 0.0 : ratio[ratio.size() / 2]));
+    if (dim == 2) BOOST_TEST_MESSAGE("  2D jams E41's printed rule misses: " << n_hidden_jam);
+    BOOST_TEST(n_positive > 0);
+  }
 }
 
 BOOST_AUTO_TEST_SUITE_END()
