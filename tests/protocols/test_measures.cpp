@@ -10,10 +10,14 @@
 #include <limits>
 #include <random>
 #include <stdexcept>
+#include <string>
 #include <vector>
 
+#include "config.hpp"
 #include "fluid_drag.hpp"
 #include "measures.hpp"
+#include "scene.hpp"
+#include "state_file.hpp"
 #include "test_support.hpp"
 
 namespace tt = boost::test_tools;
@@ -397,3 +401,60 @@ BOOST_AUTO_TEST_CASE(cosine_fit_e39) {
 }
 
 BOOST_AUTO_TEST_SUITE_END()
+
+// The settled N = 800 beds of data/beds made control beds by P3 (grains touching the plate fixed):
+// - the surface set is about one layer: a row of grains of mean diameter σ̄ = (1 + σ_l)/2 holds 1/σ̄ grains per
+//   unit length (0.83 in 2D), a close-packed plane 2/(√3 σ̄²) per unit area (0.95 in 3D); the set must be within
+//   a factor 1.5 of that, and hold mobile grains only;
+// - the surface is looser than the bulk: ⟨φ⟩ over the surface < ⟨φ⟩ over the other mobile grains;
+// - φ_i of packing_fractions drives the model's drag (E20) on the bed at Θ = 0.8 exactly (as on the pile above).
+BOOST_AUTO_TEST_CASE(settled_beds) {
+  for (int dim : {2, 3}) {
+    const std::string path = std::string(DEM_TEST_DATA_DIR) + "/beds/settled_" + std::to_string(dim) + "d.h5";
+    StateFileMeta meta;
+    Bed bed = read_state_file(path, &meta);
+    SceneConfig config = parse_config(meta.config_text, path);
+    PhysicsParams p = config.physics;
+    p.box_length = resolve_box_length(config, &meta);
+    p.fluid.viscosity = 0.1, p.fluid.shields = 0.8;
+    bed.v.setZero();
+    for (Eigen::Index g = 0; g < bed.n_grains(); ++g) bed.fixed[g] = bed.radius[g] - bed.x(dim - 1, g) > 0;  // P3
+    const std::vector<Eigen::Index> surface = surface_grains(bed, p.box_length);
+    const double s_bar = 0.5 * (1 + p.grains.ratio(dim));
+    const double layer = dim == 2 ? p.box_length / s_bar : p.box_length * p.box_length * 2 / (std::sqrt(3.0) * s_bar * s_bar);
+    BOOST_TEST_MESSAGE("  " << dim << "D: " << surface.size() << " surface grains, one layer ~ " << layer);
+    BOOST_TEST(surface.size() > layer / 1.5);
+    BOOST_TEST(surface.size() < layer * 1.5);
+    for (Eigen::Index g : surface) BOOST_TEST(!bed.fixed[g]);
+
+    const Eigen::VectorXd phi = packing_fractions(bed, p);
+    std::vector<bool> on_surface(static_cast<std::size_t>(bed.n_grains()), false);
+    for (Eigen::Index g : surface) on_surface[g] = true;
+    double bulk = 0;
+    int n_bulk = 0;
+    for (Eigen::Index g = 0; g < bed.n_grains(); ++g)
+      if (!bed.fixed[g] && !on_surface[g]) bulk += phi[g], ++n_bulk;
+    bulk /= n_bulk;
+    double top = 0;
+    for (Eigen::Index g : surface) top += phi[g] / static_cast<double>(surface.size());
+    BOOST_TEST_MESSAGE("  <phi> surface " << top << ", bulk " << bulk);
+    BOOST_TEST(top < bulk);
+
+    auto model = DemModel::create(p, bed, ModelOptions{});
+    const std::vector<double> y = model->initial_state();
+    std::vector<double> ydot(y.size());
+    BOOST_REQUIRE_EQUAL(model->rhs_terms(0.0, y.data(), ydot.data(), kTermFluidForcing | kTermDragQuadratic), 0);
+    const models::FlowProfile f(dim, p.fluid);
+    Eigen::Index k = 0;
+    double worst = 0;
+    for (Eigen::Index g = 0; g < bed.n_grains(); ++g) {
+      if (bed.fixed[g]) continue;
+      const double sigma = 2 * bed.radius[g], u = p.flow_speed() * f(phi[g]);
+      const double acc = (p.drag_linear(sigma) * u + p.drag_quadratic(sigma) * u * u) / bed.mass[g];
+      const double got = ydot[static_cast<std::size_t>(model->layout().v.offset + dim * k)];
+      worst = std::max(worst, std::abs(got - acc) / acc);
+      ++k;
+    }
+    BOOST_TEST(worst <= 1e-12);
+  }
+}
