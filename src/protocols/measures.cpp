@@ -105,6 +105,7 @@ Eigen::VectorXd packing_fractions(const Bed& bed, const PhysicsParams& physics) 
 }
 
 std::vector<Eigen::Index> surface_grains(const Bed& bed, double box_length) {
+  if (!(box_length > 0)) throw std::invalid_argument("surface_grains: the box length must be positive");
   std::vector<Eigen::Index> surface;
   probe_bed_height(bed, box_length, &surface);  // P4: sorted, distinct, mobile maximisers
   return surface;
