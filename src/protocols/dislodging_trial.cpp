@@ -5,6 +5,7 @@
 #include <limits>
 #include <memory>
 #include <stdexcept>
+#include <vector>
 
 #include "dem_model.hpp"
 #include "errors.hpp"
@@ -111,20 +112,20 @@ PhysicsParams DislodgingTrial::physics(double force) const {
   return p;
 }
 
-TrialResult DislodgingTrial::run(double force, Bed* final) const {
+TrialResult DislodgingTrial::run(double force, Bed* end_state) const {
   const Clock::time_point start = Clock::now();
   const PhysicsParams p = physics(force);
   ModelOptions options;
   options.skin = settings_.neighbor.skin;
   options.overlap_limit = settings_.overlap_limit;
   const std::unique_ptr<DemModel> model = DemModel::create(p, bed_, options);
+  const std::vector<double> y0 = model->initial_state();
   IntegratorSettings s = settings_.integrator;
   if (!(s.dt > 0)) s.dt = default_time_step(p);
-  const std::unique_ptr<Integrator> integrator =
-      make_integrator(*model, s, settings_.neighbor, 0.0, model->initial_state());
+  const std::unique_ptr<Integrator> integrator = make_integrator(*model, s, settings_.neighbor, 0.0, y0);
   const int dim = p.dim;
   // g is the only mobile grain: its position is the whole x block
-  const Eigen::VectorXd x0 = Eigen::Map<const Eigen::VectorXd>(model->initial_state().data() + model->layout().x.offset, dim);
+  const Eigen::VectorXd x0 = Eigen::Map<const Eigen::VectorXd>(y0.data() + model->layout().x.offset, dim);
   const double t_max = settings_.max_time, dt_chk = settings_.check_interval;
   TrialResult r;
   long long checks_done = 0;
@@ -151,7 +152,7 @@ TrialResult DislodgingTrial::run(double force, Bed* final) const {
       break;
     }
   }
-  if (final) *final = model->bed_at(integrator->time(), integrator->state().data());
+  if (end_state) *end_state = model->bed_at(integrator->time(), integrator->state().data());
   r.steps = static_cast<long long>(integrator->stats().get("steps"));
   r.wall_seconds = std::chrono::duration<double>(Clock::now() - start).count();
   return r;

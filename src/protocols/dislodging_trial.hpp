@@ -61,8 +61,8 @@ class DislodgingTrial {
  public:
   DislodgingTrial(const PhysicsParams& physics, const Bed& rest, std::int64_t grain_id, double alpha_deg,
                   const DislodgingSettings& settings = {});
-  /// Trial(F), from the rest state every time; final, if given, receives the trial bed at the deciding check.
-  TrialResult run(double force, Bed* final = nullptr) const;
+  /// Trial(F), from the rest state every time; end_state, if given, receives the trial bed at the deciding check.
+  TrialResult run(double force, Bed* end_state = nullptr) const;
   /// The trial's physics with F_ext of magnitude `force` (ν_trial, Θ = 0, plate at rest, fixed grains of ∞ mass).
   PhysicsParams physics(double force) const;
   const Bed& bed() const { return bed_; }

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <tuple>
 #include <vector>
 
@@ -263,23 +264,52 @@ BOOST_AUTO_TEST_CASE(pocket_2d_threshold) {
     BOOST_TEST_MESSAGE("2D alpha " << alpha << ": tan beta = " << f0 / kG);
     const DislodgingTrial trial(p, rest, 7, alpha);
     BOOST_TEST(trial.bed().n_grains() == 3);
-    Bed final;
-    const protocols::TrialResult held = trial.run(0.99 * f0, &final);
+    Bed end;
+    const protocols::TrialResult held = trial.run(0.99 * f0, &end);
     BOOST_TEST_MESSAGE("  Trial(0.99 F0): t = " << held.time << ", displacement " << held.displacement << ", "
                                                 << held.steps << " steps, " << held.wall_seconds << " s");
     BOOST_TEST((held.outcome == TrialOutcome::Held));
     BOOST_TEST(!held.creep);
     BOOST_TEST(held.time > 100.0);
     BOOST_TEST(held.displacement < 1e-2);
-    const std::unique_ptr<DemModel> check = DemModel::create(trial.physics(0.99 * f0), final, ModelOptions{});
-    BOOST_TEST(check->at_rest(final.time, check->initial_state().data(), 1e-10));
+    const std::unique_ptr<DemModel> check = DemModel::create(trial.physics(0.99 * f0), end, ModelOptions{});
+    BOOST_TEST(check->at_rest(end.time, check->initial_state().data(), 1e-10));
     const protocols::TrialResult out = trial.run(1.01 * f0);
     BOOST_TEST_MESSAGE("  Trial(1.01 F0): t = " << out.time << ", displacement " << out.displacement << ", "
                                                 << out.steps << " steps, " << out.wall_seconds << " s");
     BOOST_TEST((out.outcome == TrialOutcome::Out));
     BOOST_TEST(out.displacement >= 1.4);
+    // the same outcomes with the ARKODE methods
+    for (const char* method : {"erk", "imex"}) {
+      DislodgingSettings s;
+      s.integrator.method = method_named(method);
+      const DislodgingTrial other(p, rest, 7, alpha, s);
+      const protocols::TrialResult h = other.run(0.99 * f0), o = other.run(1.01 * f0);
+      BOOST_TEST_MESSAGE("  " << method << ": Trial(0.99 F0) t = " << h.time << ", Trial(1.01 F0) t = " << o.time
+                              << " (" << h.steps + o.steps << " steps, " << h.wall_seconds + o.wall_seconds << " s)");
+      BOOST_TEST((h.outcome == TrialOutcome::Held));
+      BOOST_TEST(!h.creep);
+      BOOST_TEST(h.displacement < 1e-2);
+      BOOST_TEST((o.outcome == TrialOutcome::Out));
+      BOOST_TEST(std::abs(o.time - out.time) <= 20.0);  // the same escape, to within two checks
+    }
     check_bisection(p, rest, 7, alpha, f0);
   }
+}
+
+// The 2D pocket with friction (μ = μ_wall = 0.3): rolling over the downstream grain needs no friction (at the
+// threshold the upstream contact carries no force, and the grain rolls without slip), so F_gc is still E41's F⁰;
+// the trials start from the rest state's ζ (non-zero: the settling loaded the tangential springs).
+BOOST_AUTO_TEST_CASE(pocket_2d_threshold_with_friction) {
+  PhysicsParams p = pocket_physics(2);
+  p.contact.friction = 0.3;
+  p.contact.wall_friction = 0.3;
+  const Bed rest = settle(p, pocket_2d());
+  BOOST_TEST(rest.contacts.size() == 2);
+  BOOST_TEST(rest.contacts.xi.norm() > 1e-6);
+  BOOST_TEST((DislodgingTrial(p, rest, 7, 0.0).bed().contacts.keys == rest.contacts.keys));
+  for (const auto& [alpha, j, ex] : {std::tuple{0.0, 5, 1.0}, std::tuple{180.0, 3, -1.0}})
+    check_bisection(p, rest, 7, alpha, f0_2d(rest, j, ex));
 }
 
 // 3D frictionless pocket on three spheres, R8: the same for ê = x̂ (over the pair at 50° and 290°) and −x̂ (over the
@@ -302,4 +332,27 @@ BOOST_AUTO_TEST_CASE(pocket_3d_threshold) {
     BOOST_TEST(out.displacement >= 1.2);
     check_bisection(p, rest, 9, alpha, f0);
   }
+}
+
+// P8 step 2: from a low start (F_hi = 1.02·0.1 F⁰) the bracket doubles while held and the bisection still ends
+// within ±0.5% of F⁰; with a fixed grain beside g at its height (downstream, n·ẑ = 0: F⁰ = ∞ by E41) and f0 = ∞
+// (so F_hi starts at 1.02 m g'), every doubling is held until F_hi > 100 m g': immovable, F_gc = ∞.
+BOOST_AUTO_TEST_CASE(bracket_doubling_and_immovable) {
+  const PhysicsParams p = pocket_physics(2);
+  Bed rest = settle(p, pocket_2d());
+  const double f0 = f0_2d(rest, 5, 1.0), weight = 1.0 * kG;
+  const protocols::DislodgingResult low = protocols::dislodging_force(p, rest, 7, 0.0, 0.1 * f0);
+  BOOST_TEST_MESSAGE("start at 0.102 F0: F_gc/F0 - 1 = " << low.force / f0 - 1 << ", " << low.trials << " trials");
+  BOOST_TEST(std::abs(low.force / f0 - 1) <= 5e-3);
+  BOOST_TEST(low.trials > 14);  // four doublings held before the bracket closes
+  const Eigen::VectorXd xg = position_of(rest, 7);
+  add_grain(rest, 1.0, vec({xg[0] + 1.0, xg[1]}), vec({0, 0}), true, 8);  // touching at δ = 0
+  const protocols::DislodgingResult caged =
+      protocols::dislodging_force(p, rest, 7, 0.0, std::numeric_limits<double>::infinity());
+  BOOST_TEST_MESSAGE("caged: F_gc = " << caged.force << ", F_lo/(m g') = " << caged.lower / weight << ", "
+                                      << caged.trials << " trials, " << caged.wall_seconds << " s");
+  BOOST_TEST(caged.immovable);
+  BOOST_TEST(std::isinf(caged.force));
+  BOOST_TEST(caged.lower / weight == 1.02 * 64, tt::tolerance(1e-12));  // the last held F_hi: 1.02·2⁶ m g'
+  BOOST_TEST(caged.trials == 7);
 }
