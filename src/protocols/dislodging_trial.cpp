@@ -31,7 +31,7 @@ Bed make_trial_bed(const Bed& rest, std::int64_t grain_id, double reach, double 
   const Eigen::Index g = index_of(rest, grain_id);
   if (rest.fixed[g]) throw std::invalid_argument(error_message("P8: grain ", grain_id, " is fixed"));
   const int dim = rest.dim;
-  // kept: g and every grain it can touch while it moves `reach` − (skin) ≥ σ_l (minimum image along x, y)
+  // kept: g and every grain j with |x_j − x_g| < a_g + a_j + reach (minimum image along x, y, E19)
   std::vector<Eigen::Index> kept;
   for (Eigen::Index j = 0; j < rest.n_grains(); ++j) {
     if (j == g) {
@@ -96,7 +96,7 @@ DislodgingTrial::DislodgingTrial(const PhysicsParams& physics, const Bed& rest, 
   } else {
     direction_[0] = std::cos(alpha), direction_[1] = std::sin(alpha);
   }
-  // the reach: g may move σ_l before a trial ends; the skin covers the last check interval's motion
+  // the reach: g may move σ_l before a trial is out, plus the neighbour skin as margin
   bed_ = make_trial_bed(rest, grain_id, sigma_l_ + settings.neighbor.skin, physics.box_length);
   weight_ = bed_.mass[index_of(bed_, grain_id)] * physics.grains.gravity;
 }
