@@ -5,6 +5,7 @@
 #include <limits>
 #include <memory>
 #include <stdexcept>
+#include <vector>
 
 #include "dem_model.hpp"
 #include "errors.hpp"
@@ -30,7 +31,7 @@ Bed make_trial_bed(const Bed& rest, std::int64_t grain_id, double reach, double 
   const Eigen::Index g = index_of(rest, grain_id);
   if (rest.fixed[g]) throw std::invalid_argument(error_message("P8: grain ", grain_id, " is fixed"));
   const int dim = rest.dim;
-  // kept: g and every grain it can touch while it moves `reach` − (skin) ≥ σ_l (minimum image along x, y)
+  // kept: g and every grain j with |x_j − x_g| < a_g + a_j + reach (minimum image along x, y, E19)
   std::vector<Eigen::Index> kept;
   for (Eigen::Index j = 0; j < rest.n_grains(); ++j) {
     if (j == g) {
@@ -95,7 +96,7 @@ DislodgingTrial::DislodgingTrial(const PhysicsParams& physics, const Bed& rest, 
   } else {
     direction_[0] = std::cos(alpha), direction_[1] = std::sin(alpha);
   }
-  // the reach: g may move σ_l before a trial ends; the skin covers the last check interval's motion
+  // the reach: g may move σ_l before a trial is out, plus the neighbour skin as margin
   bed_ = make_trial_bed(rest, grain_id, sigma_l_ + settings.neighbor.skin, physics.box_length);
   weight_ = bed_.mass[index_of(bed_, grain_id)] * physics.grains.gravity;
 }
@@ -111,20 +112,20 @@ PhysicsParams DislodgingTrial::physics(double force) const {
   return p;
 }
 
-TrialResult DislodgingTrial::run(double force, Bed* final) const {
+TrialResult DislodgingTrial::run(double force, Bed* end_state) const {
   const Clock::time_point start = Clock::now();
   const PhysicsParams p = physics(force);
   ModelOptions options;
   options.skin = settings_.neighbor.skin;
   options.overlap_limit = settings_.overlap_limit;
   const std::unique_ptr<DemModel> model = DemModel::create(p, bed_, options);
+  const std::vector<double> y0 = model->initial_state();
   IntegratorSettings s = settings_.integrator;
   if (!(s.dt > 0)) s.dt = default_time_step(p);
-  const std::unique_ptr<Integrator> integrator =
-      make_integrator(*model, s, settings_.neighbor, 0.0, model->initial_state());
+  const std::unique_ptr<Integrator> integrator = make_integrator(*model, s, settings_.neighbor, 0.0, y0);
   const int dim = p.dim;
   // g is the only mobile grain: its position is the whole x block
-  const Eigen::VectorXd x0 = Eigen::Map<const Eigen::VectorXd>(model->initial_state().data() + model->layout().x.offset, dim);
+  const Eigen::VectorXd x0 = Eigen::Map<const Eigen::VectorXd>(y0.data() + model->layout().x.offset, dim);
   const double t_max = settings_.max_time, dt_chk = settings_.check_interval;
   TrialResult r;
   long long checks_done = 0;
@@ -151,7 +152,7 @@ TrialResult DislodgingTrial::run(double force, Bed* final) const {
       break;
     }
   }
-  if (final) *final = model->bed_at(integrator->time(), integrator->state().data());
+  if (end_state) *end_state = model->bed_at(integrator->time(), integrator->state().data());
   r.steps = static_cast<long long>(integrator->stats().get("steps"));
   r.wall_seconds = std::chrono::duration<double>(Clock::now() - start).count();
   return r;
