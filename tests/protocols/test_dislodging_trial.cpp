@@ -336,19 +336,23 @@ BOOST_AUTO_TEST_CASE(pocket_3d_threshold) {
 
 // P8 step 2: from a low start (F_hi = 1.02·0.1 F⁰) the bracket doubles while held and the bisection still ends
 // within ±0.5% of F⁰; with a fixed grain beside g at its height (downstream, n·ẑ = 0: F⁰ = ∞ by E41) and f0 = ∞
-// (so F_hi starts at 1.02 m g'), every doubling is held until F_hi > 100 m g': immovable, F_gc = ∞.
+// (so F_hi starts at 1.02 m g'), every doubling is held until F_hi > 100 m g': immovable, F_gc = ∞. The trials run
+// with IMEX here (any integrator is accepted; its steps are few where the grain creeps out).
 BOOST_AUTO_TEST_CASE(bracket_doubling_and_immovable) {
   const PhysicsParams p = pocket_physics(2);
   Bed rest = settle(p, pocket_2d());
   const double f0 = f0_2d(rest, 5, 1.0), weight = 1.0 * kG;
-  const protocols::DislodgingResult low = protocols::dislodging_force(p, rest, 7, 0.0, 0.1 * f0);
-  BOOST_TEST_MESSAGE("start at 0.102 F0: F_gc/F0 - 1 = " << low.force / f0 - 1 << ", " << low.trials << " trials");
+  DislodgingSettings imex;
+  imex.integrator.method = IntegratorMethod::Imex;
+  const protocols::DislodgingResult low = protocols::dislodging_force(p, rest, 7, 0.0, 0.1 * f0, imex);
+  BOOST_TEST_MESSAGE("start at 0.102 F0: F_gc/F0 - 1 = " << low.force / f0 - 1 << ", " << low.trials << " trials, "
+                                                         << low.wall_seconds << " s");
   BOOST_TEST(std::abs(low.force / f0 - 1) <= 5e-3);
   BOOST_TEST(low.trials > 14);  // four doublings held before the bracket closes
   const Eigen::VectorXd xg = position_of(rest, 7);
   add_grain(rest, 1.0, vec({xg[0] + 1.0, xg[1]}), vec({0, 0}), true, 8);  // touching at δ = 0
   const protocols::DislodgingResult caged =
-      protocols::dislodging_force(p, rest, 7, 0.0, std::numeric_limits<double>::infinity());
+      protocols::dislodging_force(p, rest, 7, 0.0, std::numeric_limits<double>::infinity(), imex);
   BOOST_TEST_MESSAGE("caged: F_gc = " << caged.force << ", F_lo/(m g') = " << caged.lower / weight << ", "
                                       << caged.trials << " trials, " << caged.wall_seconds << " s");
   BOOST_TEST(caged.immovable);
