@@ -8,6 +8,7 @@ add_library(dem_core
   state_file_check.cpp
   state_file_read.cpp
   state_file_write.cpp
+  snapshot_file.cpp    # a run's states at simulated-time intervals (run.snapshot_interval)
   lattice.cpp
   scene.cpp
   ${DEM_CODE_VERSION_CPP}

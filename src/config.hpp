@@ -97,6 +97,7 @@ struct RunSettings {
   double checkpoint_interval = 600.0;  ///< wall seconds between checkpoints (0 = never)
   double progress_interval = 10.0;     ///< wall seconds between progress lines on stderr
   double history_interval = 0.0;       ///< simulated time between rows of <output>.history.csv (0 = none)
+  double snapshot_interval = 0.0;      ///< simulated time between states in <output>.snapshots.h5 (0 = none)
   double overlap_warn = 0.1;       ///< warn when the largest overlap exceeds this [σ_s] (SPEC §12.1)
   double overlap_limit = 0.5;      ///< rhs returns "recoverable" above this overlap [σ_s]
   double wall_limit = 0.0;         ///< wall seconds after which the run checkpoints and exits (status 3); 0 = none

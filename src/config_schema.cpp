@@ -283,6 +283,10 @@ std::vector<ConfigKey> make_schema() {
           "simulated time between rows of `<output>.history.csv` (the rest report as a time series); 0 = none; "
           "appended on `--resume`",
           DEM_FIELD(run.history_interval)),
+      key("run.snapshot_interval", "time", kNonNegative, "",
+          "simulated time between states in `<output>.snapshots.h5` (x, v, ω, φ_i per grain, the surface flag), "
+          "counted from the run's start, at the first check at or after each; 0 = none",
+          DEM_FIELD(run.snapshot_interval)),
       key("run.overlap_warn", "σ_s", kPositive, "", "warn when the largest overlap exceeds this (§12.1)",
           DEM_FIELD(run.overlap_warn)),
       key("run.overlap_limit", "σ_s", kPositive, "",

@@ -198,6 +198,22 @@ inline Handle scalar_space(const FileContext& ctx) {
 }
 
 
+// ---- writing (state_file_write.cpp; also used by snapshot_file.cpp)
+
+/// A group whose attributes remember their creation order.
+Handle create_group(const FileContext& ctx, hid_t loc, const char* name, const std::string& path);
+void write_string_attribute(const FileContext& ctx, hid_t loc, const std::string& loc_path, const std::string& name,
+                            const std::string& value);
+void write_double_attribute(const FileContext& ctx, hid_t loc, const std::string& loc_path, const std::string& name,
+                            double value);
+void write_int_attribute(const FileContext& ctx, hid_t loc, const std::string& loc_path, const std::string& name,
+                         int value);
+/// A chunked, checksummed dataset of the given shape (row-major); `data` holds product(shape) elements.
+void write_array(const FileContext& ctx, hid_t group, const char* name, const std::string& path,
+                 const std::vector<hsize_t>& shape, hid_t file_type, hid_t mem_type, const void* data);
+/// fsync a file or directory; false (errno set) on failure.
+bool sync_path(const std::string& path, bool directory);
+
 /// Why `bed` cannot be stored (or was read inconsistent), or "" if it is consistent.
 std::string bed_problem(const Bed& bed);
 /// Why `meta` cannot be stored, or "" if it can.

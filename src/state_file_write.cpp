@@ -20,9 +20,8 @@
 #include "state_file_hdf5.hpp"
 
 namespace dem {
-namespace {
+namespace state_file_detail {  // the writing helpers are shared with snapshot_file.cpp (state_file_hdf5.hpp)
 
-using namespace state_file_detail;
 namespace fs = std::filesystem;
 
 // ---- writing
@@ -199,7 +198,10 @@ bool sync_path(const std::string& path, bool directory) {
   return ok;
 }
 
-}  // namespace
+}  // namespace state_file_detail
+
+using namespace state_file_detail;
+namespace fs = std::filesystem;
 
 void write_state_file(const std::string& path, const Bed& bed, const StateFileMeta& meta) {
   const FileContext ctx(path);

@@ -188,8 +188,9 @@ DislodgingResult dislodging_force(const PhysicsParams& physics, const Bed& rest,
     lo = hi;
     hi *= 2.0;
   }
-  // step 3: bisect
-  while (hi - lo > settings.bisection_tolerance * hi) {
+  // step 3: bisect. A grain that is out at every force (not stable at F = 0: F⁰ undefined) never raises lo; stop
+  // once hi is below the tolerance times its weight, with F_gc = hi (the bisection cannot tell it from 0)
+  while (hi - lo > settings.bisection_tolerance * hi && hi > settings.bisection_tolerance * weight) {
     const double mid = 0.5 * (lo + hi);
     (out(mid) ? hi : lo) = mid;
   }

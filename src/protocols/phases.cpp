@@ -342,7 +342,11 @@ FlowRun flow_run(const PhaseRequest& r, const Input& in, const std::string& phas
     std::error_code ec;
     const bool resume = fs::exists(output + ".checkpoint.h5", ec) && fs::exists(series, ec);
     double t_resume = -1.0;
-    if (resume) t_resume = read_resume_state(output + ".checkpoint.h5", nullptr, nullptr, false).time;
+    if (resume) {
+      StateFileMeta meta;
+      std::string used;
+      t_resume = read_resume_state(output + ".checkpoint.h5", &meta, &used, false).time;
+    }
     std::vector<std::string> rows;
     if (resume) {
       std::ifstream old(series);

@@ -18,7 +18,9 @@
 #include "integrator.hpp"
 #include "lattice.hpp"
 #include "scene.hpp"
+#include "measures.hpp"
 #include "preflight.hpp"
+#include "snapshot_file.hpp"
 
 namespace dem {
 
@@ -322,7 +324,9 @@ int run_scene(SceneConfig config, const RunOptions& options) {
   std::string hook_outcome;  // set when options.stop_when ends the run
   bool at_rest = false;
   const double tol = config.run.stop_tolerance, dt_check = config.run.check_interval;
-  long long checks_done = 0;  // check times are t0 + k·Δt_chk (§8.0)
+  // check times are t_s + k·Δt_chk from the phase's start t_s (§8.0), so a resumed run checks where the
+  // uninterrupted one does (its checkpoint was written at one of them)
+  long long checks_done = static_cast<long long>(std::floor((t0 - phase_start) / dt_check));
   // the rest report as a time series: one row at the first check at or after each multiple of history_interval
   const std::string history_path = output + ".history.csv";
   std::unique_ptr<std::FILE, int (*)(std::FILE*)> history(nullptr, &std::fclose);
@@ -335,6 +339,22 @@ int run_scene(SceneConfig config, const RunOptions& options) {
       std::fprintf(history.get(), "t,wall_s,kinetic_energy,max_force,max_torque,max_speed,max_spin,contacts,"
                                   "plate_contacts,at_cap,max_slip_speed,single_contact_spinners,bed_height,"
                                   "packing_fraction,max_overlap\n");
+  }
+  // snapshots at phase_start + k·snapshot_interval (the first check at or after each), and the final state
+  std::unique_ptr<SnapshotFile> snapshots;
+  const double h_snap = config.run.snapshot_interval;
+  double next_snapshot = std::numeric_limits<double>::infinity();
+  auto write_snapshot = [&](double t, const double* y) {
+    const Bed now = model->bed_at(t, y);
+    snapshots->append(now, protocols::packing_fractions(now, config.physics));
+    next_snapshot = phase_start + (std::floor((t - phase_start) / h_snap) + 1.0) * h_snap;
+  };
+  if (h_snap > 0) {
+    const bool resumed = !options.resume.empty();
+    snapshots = std::make_unique<SnapshotFile>(output + ".snapshots.h5", bed,
+                                               resumed ? t0 : std::numeric_limits<double>::quiet_NaN());
+    if (resumed) next_snapshot = phase_start + (std::floor((t0 - phase_start) / h_snap) + 1.0) * h_snap;
+    else write_snapshot(t0, integrator->state().data());
   }
   auto write_history = [&](double t, const BedDiagnostics& d) {
     std::fprintf(history.get(), "%.9g,%.4f,%.6e,%.6e,%.6e,%.6e,%.6e,%lld,%lld,%lld,%.6e,%lld,%.6f,%.6f,%.6e\n", t,
@@ -352,12 +372,12 @@ int run_scene(SceneConfig config, const RunOptions& options) {
       const double t_now = integrator->time();
       const double t_stop = plate.active(t_now) && plate.vibration_end < t_end ? plate.vibration_end : t_end;
       // checks_done counts the check times at or before t_now, so this is the next one (one step may pass several)
-      const double t_check = t0 + static_cast<double>(checks_done + 1) * dt_check;
+      const double t_check = phase_start + static_cast<double>(checks_done + 1) * dt_check;
       if (!(t_check > t_now))
         throw ConfigError(error_message("key 'run.check_interval' = ", dt_check, ": does not advance t = ", t_now));
       integrator->advance_past(std::min(t_check, t_stop), t_stop);
       const double t = integrator->time();
-      checks_done = static_cast<long long>(std::floor((t - t0) / dt_check));
+      checks_done = static_cast<long long>(std::floor((t - phase_start) / dt_check));
       const double* y = integrator->state().data();
       // backstop of the finiteness invariant (the integrators check every step): never test or save NaN
       const std::vector<double>& state = integrator->state();
@@ -365,6 +385,7 @@ int run_scene(SceneConfig config, const RunOptions& options) {
         throw IntegrationError(error_message("non-finite state at t = ", t, " after an accepted step"));
       const bool was_at_rest = at_rest;
       at_rest = model->at_rest(t, y, tol);
+      if (snapshots && (t >= next_snapshot || t >= t_end)) write_snapshot(t, y);
       if (options.stop_when || options.on_check) {
         const Bed now = model->bed_at(t, y);
         if (options.stop_when) hook_outcome = options.stop_when(t, now);

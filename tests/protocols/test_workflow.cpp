@@ -15,6 +15,7 @@
 #include "measures.hpp"
 #include "phases.hpp"
 #include "run_scene.hpp"
+#include "snapshot_file.hpp"
 #include "state_file.hpp"
 
 namespace {
@@ -249,4 +250,54 @@ BOOST_AUTO_TEST_CASE(requests_that_cannot_take_effect) {
   const robust::Result kind = demark("phase shake lattice '" + tmp.file("z.h5") + "'");
   BOOST_TEST(kind.status == 1);
   BOOST_TEST(kind.err.find("unknown phase 'shake'") != std::string::npos, kind.err);
+}
+
+// run.snapshot_interval: the run's states at the first check at or after each multiple of the interval from the
+// phase's start, plus the start and the end; the last one is the output's state, and u_g from a snapshot's
+// velocities (E34) is the series' value at that time. A run stopped and resumed writes the same times.
+BOOST_AUTO_TEST_CASE(snapshots_at_simulated_time_intervals) {
+  TempDir tmp;
+  const std::string bed = std::string(DEM_TEST_DATA_DIR) + "/beds/settled_2d.h5";
+  BOOST_TEST_REQUIRE(demark("phase fix-base '" + bed + "' '" + tmp.file("base.h5") + "'").status == 0);
+  BOOST_TEST_REQUIRE(demark("phase surface '" + tmp.file("base.h5") + "' '" + tmp.file("control.h5") + "'").status == 0);
+  const std::string flow = "phase flow '" + tmp.file("control.h5") + "' '%s' --quiet --set protocol.theta_c=0.6 "
+                           "--set protocol.window=300.0 --set run.snapshot_interval=50.0";
+  auto command = [&](const std::string& out) {
+    std::string c = flow;
+    c.replace(c.find("%s"), 2, out);
+    return c;
+  };
+  BOOST_TEST_REQUIRE(demark(command(tmp.file("a.h5"))).status == 0);
+  const dem::SnapshotSeries s = dem::read_snapshots(tmp.file("a.h5.snapshots.h5"));
+  dem::StateFileMeta meta;
+  const dem::Bed end = dem::read_state_file(tmp.file("a.h5"), &meta), start = dem::read_state_file(tmp.file("control.h5"));
+  BOOST_TEST_REQUIRE(s.time.size() == 7u);  // t0, then the 6 multiples of 50 (the last is the end, t0 + 300)
+  BOOST_TEST(s.time.front() == start.time);
+  for (std::size_t k = 1; k + 1 < s.time.size(); ++k) {
+    BOOST_TEST(s.time[k] >= start.time + 50.0 * double(k));
+    BOOST_TEST(s.time[k] < start.time + 50.0 * double(k) + 10.0 + 1e-9);  // within one check interval
+  }
+  BOOST_TEST(s.time.back() == end.time);
+  BOOST_TEST((s.x.back().array() == end.x.array()).all());
+  // u_g (E34) of the snapshot at k = 3 against the series row of the same time
+  std::vector<Eigen::Index> surf;
+  for (Eigen::Index g = 0; g < start.n_grains(); ++g)
+    if (start.surface[static_cast<std::size_t>(g)]) surf.push_back(g);
+  dem::Bed at = start;
+  at.v = s.v[3];
+  const double u_g = dem::protocols::surface_velocity(at, surf, dem::protocols::flow_direction(2, 0.0));
+  std::ifstream csv(tmp.file("a.series.csv"));
+  std::string line;
+  double series_u_g = std::nan("");
+  while (std::getline(csv, line))
+    if (std::abs(std::strtod(line.c_str(), nullptr) - (s.time[3] - start.time)) < 1e-9)
+      series_u_g = std::strtod(line.substr(line.find(',') + 1).c_str(), nullptr);
+  BOOST_TEST(u_g == series_u_g, boost::test_tools::tolerance(1e-8));
+
+  // stopped and resumed: the same snapshot times
+  const robust::Result stopped = demark(command(tmp.file("b.h5")) + " --set run.wall_limit=0.2");
+  BOOST_TEST_REQUIRE((stopped.status == 3 || stopped.status == 0));
+  if (stopped.status == 3) BOOST_TEST_REQUIRE(demark(command(tmp.file("b.h5"))).status == 0);
+  const dem::SnapshotSeries r = dem::read_snapshots(tmp.file("b.h5.snapshots.h5"));
+  BOOST_TEST(r.time == s.time, boost::test_tools::tolerance(1e-14) << boost::test_tools::per_element());
 }
