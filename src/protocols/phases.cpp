@@ -580,9 +580,11 @@ int fgc(const PhaseRequest& r, Input in) {
   std::fprintf(f.get(), "grain_id,alpha_deg,F0,F_gc,F_gc_over_F0_minus_1,phi,theta_gc,trials,creep,immovable,wall_s\n");
   ProtocolRecord rec = static_record("fgc", in.bed.time, start);
   std::vector<double> ratios, m_c;
+  std::vector<std::vector<double>> theta_gc_of(angles.size());  // per direction, per surface grain
   long long n_creep = 0, n_immovable = 0, n_undefined = 0;
-  for (const double alpha : angles) {
-    std::vector<double> theta_gc;
+  for (std::size_t a = 0; a < angles.size(); ++a) {
+    const double alpha = angles[a];
+    std::vector<double>& theta_gc = theta_gc_of[a];
     for (const Eigen::Index g : surf) {
       const double f0 = analytic_dislodging_force(in.bed, physics.box_length, physics.grains.gravity, g, alpha);
       const std::int64_t id = in.bed.grain_id[static_cast<std::size_t>(g)];
@@ -606,6 +608,24 @@ int fgc(const PhaseRequest& r, Input in) {
   if (std::fflush(f.get()) != 0) throw FileError(error_message("cannot write '", shown_path(table), "'"));
   f.reset();
   fs::rename(table + ".tmp", table);
+  {  // M(Θ) (E38) per direction, Θ in steps of protocol.theta_refine (or theta_step) up to protocol.theta_max
+    const std::string mobility_table = strip_h5(r.output) + ".mobility.csv";
+    std::unique_ptr<std::FILE, int (*)(std::FILE*)> m(std::fopen((mobility_table + ".tmp").c_str(), "w"), &std::fclose);
+    if (!m) throw FileError(error_message("cannot write '", shown_path(mobility_table), "'"));
+    std::fprintf(m.get(), "theta");
+    for (const double alpha : angles) std::fprintf(m.get(), ",M_%g", alpha);
+    std::fprintf(m.get(), "\n");
+    const double step = c.protocol.theta_refine > 0 ? c.protocol.theta_refine : c.protocol.theta_step;
+    const long n_theta = std::lround(c.protocol.theta_max / step);
+    for (long k = 1; k <= n_theta; ++k) {
+      std::fprintf(m.get(), "%.6g", static_cast<double>(k) * step);
+      for (const auto& theta_gc : theta_gc_of) std::fprintf(m.get(), ",%.6f", mobility(theta_gc, static_cast<double>(k) * step));
+      std::fprintf(m.get(), "\n");
+    }
+    if (std::fflush(m.get()) != 0) throw FileError(error_message("cannot write '", shown_path(mobility_table), "'"));
+    m.reset();
+    fs::rename(mobility_table + ".tmp", mobility_table);
+  }
   // F_gc/F⁰ − 1 over the grains and directions where both are finite
   double mean = 0.0, sq = 0.0, worst = 0.0;
   for (const double x : ratios) mean += x / static_cast<double>(ratios.size());

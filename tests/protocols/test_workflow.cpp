@@ -120,16 +120,15 @@ void check_chain(int dim) {
 BOOST_AUTO_TEST_CASE(chain_from_the_lattice_2d) { check_chain(2); }
 BOOST_AUTO_TEST_CASE(chain_from_the_lattice_3d) { check_chain(3); }
 
-// P5 on a bed whose answer is bracketed by hand: a 2D layer of small grains, each in the pocket of two fixed
-// grains of a touching row below (β = 30°, F⁰ = m g' tan 30° = 5.77e-5). The flow's drag on a top grain,
-// B1 v_f0 f(φ) = 0.8 · 1.875e-4 Θ · f(φ), passes F⁰ near Θ ≈ 0.4 / f(φ): low Θ comes to rest in its pocket, high Θ
-// rolls the layer over. So Θ_c lies strictly inside the grid, and every Θ's record agrees with its outcome.
-BOOST_AUTO_TEST_CASE(theta_c_of_a_layer_in_pockets) {
-  TempDir tmp;
-  const int n = 16;
+/// A 2D layer of small grains in the pockets of a touching row of n fixed grains (β = 30°), one in every
+/// `every`-th pocket, in a periodic box of length n, written to `path`. With every = 3 a grain rolled over its
+/// downstream support finds two empty pockets (it is out, σ_l = 1.4, before it meets the next grain); with
+/// every = 1 its neighbours touch it (δ = 0) and, held fixed in a P8 trial, block it.
+void write_pocket_layer(const std::string& path, int n, int every = 1) {
   dem::Bed bed;
   bed.dim = 2;
-  const Eigen::Index total = 2 * n;
+  const int n_top = n / every;
+  const Eigen::Index total = n + n_top;
   bed.grain_id.resize(total);
   bed.species.assign(total, static_cast<std::int32_t>(dem::Species::Small));
   bed.fixed.assign(total, 0);
@@ -140,17 +139,25 @@ BOOST_AUTO_TEST_CASE(theta_c_of_a_layer_in_pockets) {
   bed.v = Eigen::MatrixXd::Zero(2, total);
   bed.w = Eigen::MatrixXd::Zero(1, total);
   bed.contacts.xi.resize(2, 0);
-  for (int k = 0; k < n; ++k) {
-    bed.grain_id[k] = k, bed.fixed[k] = 1, bed.x.col(k) << k + 0.5, 0.5;                   // the fixed row
-    bed.grain_id[n + k] = n + k, bed.x.col(n + k) << k + 1.0, 0.5 + std::sqrt(0.75) - 1e-4;  // in its pocket
-  }
+  for (int k = 0; k < n; ++k) bed.grain_id[k] = k, bed.fixed[k] = 1, bed.x.col(k) << k + 0.5, 0.5;  // the fixed row
+  for (int k = 0; k < n_top; ++k)  // in its pocket, at about the static overlap
+    bed.grain_id[n + k] = n + k, bed.x.col(n + k) << every * k + 1.0, 0.5 + std::sqrt(0.75) - 1e-4;
   dem::SceneConfig config = dem::parse_config(dem::default_config_text() + "\n", "<test>");
-  config = dem::parse_config(dem::apply_overrides(config.text, {"scene.box_length=16.0"}), "<test>");
+  config = dem::parse_config(dem::apply_overrides(config.text, {"scene.box_length=" + std::to_string(n) + ".0"}), "<test>");
   dem::StateFileMeta meta;
   meta.config_text = config.text;
   dem::record_parameters(config, &meta);
-  dem::write_state_file(tmp.file("layer.h5"), bed, meta);
+  dem::write_state_file(path, bed, meta);
 
+}
+
+// P5 on a bed whose answer is bracketed by hand: a 2D layer of small grains, each in the pocket of two fixed
+// grains of a touching row below (β = 30°, F⁰ = m g' tan 30° = 5.77e-5). The flow's drag on a top grain,
+// B1 v_f0 f(φ) = 0.8 · 1.875e-4 Θ · f(φ), passes F⁰ near Θ ≈ 0.4 / f(φ): low Θ comes to rest in its pocket, high Θ
+// rolls the layer over. So Θ_c lies strictly inside the grid, and every Θ's record agrees with its outcome.
+BOOST_AUTO_TEST_CASE(theta_c_of_a_layer_in_pockets) {
+  TempDir tmp;
+  write_pocket_layer(tmp.file("layer.h5"), 16);
   dem::protocols::PhaseRequest r;
   r.kind = "theta-c";
   r.input = tmp.file("layer.h5");
@@ -300,4 +307,44 @@ BOOST_AUTO_TEST_CASE(snapshots_at_simulated_time_intervals) {
   if (stopped.status == 3) BOOST_TEST_REQUIRE(demark(command(tmp.file("b.h5"))).status == 0);
   const dem::SnapshotSeries r = dem::read_snapshots(tmp.file("b.h5.snapshots.h5"));
   BOOST_TEST(r.time == s.time, boost::test_tools::tolerance(1e-14) << boost::test_tools::per_element());
+}
+
+// P8, §9, P9 as a phase on frictionless pockets (MODEL.md R8): for every surface grain and both directions the
+// DEM F_gc brackets the analytical F⁰ = m g' tan 30° within +0.5%; the table and the record agree with E37 and E38.
+BOOST_AUTO_TEST_CASE(fgc_phase_on_frictionless_pockets) {
+  TempDir tmp;
+  write_pocket_layer(tmp.file("layer.h5"), 6, 3);  // two free pockets downstream of each grain, both ways
+  dem::protocols::PhaseRequest surface{"surface", tmp.file("layer.h5"), tmp.file("control.h5"), "", "", {}, true};
+  BOOST_TEST_REQUIRE(dem::protocols::run_phase(surface) == 0);
+  dem::protocols::PhaseRequest r{"fgc", tmp.file("control.h5"), tmp.file("fgc.h5"), "", "",
+                                 {"contact.friction=0.0", "contact.wall_friction=0.0", "protocol.theta_c=0.5"}, true};
+  BOOST_TEST_REQUIRE(dem::protocols::run_phase(r) == 0);
+  std::ifstream csv(tmp.file("fgc.fgc.csv"));
+  std::string line;
+  std::getline(csv, line);
+  int rows = 0;
+  std::vector<double> theta_gc_0;
+  const double f0 = 1e-4 * std::tan(M_PI / 6);
+  while (std::getline(csv, line)) {
+    std::vector<std::string> c;
+    std::stringstream ss(line);
+    for (std::string v; std::getline(ss, v, ',');) c.push_back(v);
+    BOOST_TEST_REQUIRE(c.size() == 11u);
+    const double F0 = std::stod(c[2]), F_gc = std::stod(c[3]), phi = std::stod(c[5]), theta_gc = std::stod(c[6]);
+    BOOST_TEST(F0 == f0, boost::test_tools::tolerance(2e-3));  // the static overlaps tilt the pocket slightly
+    BOOST_TEST(F_gc / F0 - 1 >= 0.0, line);
+    BOOST_TEST(F_gc / F0 - 1 <= 0.005, line);
+    // E37 in 2D: Θ_gc = (2/3)(σ_s/σ_i) F_gc/(f(φ) m_s g') for the small grain (σ_i = 1)
+    BOOST_TEST(theta_gc == (2.0 / 3.0) * F_gc / (std::exp(-9.0 * (phi - 0.5)) * 1e-4),
+               boost::test_tools::tolerance(1e-5));  // the table's digits
+    if (std::stod(c[1]) == 0.0) theta_gc_0.push_back(theta_gc);
+    ++rows;
+  }
+  BOOST_TEST(rows == 4);  // 2 surface grains x 2 directions
+  dem::StateFileMeta meta;
+  dem::read_state_file(tmp.file("fgc.h5"), &meta);
+  const dem::ProtocolRecord& rec = meta.protocol.back();
+  BOOST_TEST(std::stod(dem::record_field(rec, "M_c_0")) == dem::protocols::mobility(theta_gc_0, 0.5));
+  BOOST_TEST(std::stod(dem::record_field(rec, "ratio_max_abs")) <= 0.005);
+  BOOST_TEST(std::filesystem::exists(tmp.file("fgc.mobility.csv")));
 }
