@@ -16,6 +16,7 @@
 
 #include "chain.hpp"
 #include "config.hpp"
+#include "config_schema.hpp"
 #include "errors.hpp"
 #include "float_env.hpp"
 #include "inspect.hpp"
@@ -157,6 +158,12 @@ int main(int argc, char** argv) {
       const std::string user_text = config_path.empty() ? std::string() : text;
       if (!overrides.empty()) text = dem::apply_overrides(text, overrides, origin);
       dem::SceneConfig config = dem::parse_config(text, origin);
+      // the [protocol] keys belong to the phases; a run would ignore them, so a changed one is refused
+      const dem::SceneConfig default_config;
+      for (const dem::ConfigKey& k : dem::config_schema())
+        if (std::string(k.dotted).rfind("protocol.", 0) == 0 && !(k.get(config) == k.get(default_config)))
+          throw dem::ConfigError(std::string("key '") + k.dotted + "' = " + dem::toml_text(k.get(config)) +
+                                 ": used by `demark phase` and `demark chain`, not by `demark run`");
       const std::string source = run_options.resume.empty() ? config.bed.source : run_options.resume;
       const std::vector<std::string> defaults =
           state_file_defaults(source, !run_options.resume.empty(), config, user_text, origin, overrides);

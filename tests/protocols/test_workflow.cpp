@@ -254,6 +254,10 @@ BOOST_AUTO_TEST_CASE(requests_that_cannot_take_effect) {
                                      robust::output_to(tmp.file("y.h5")));
   BOOST_TEST(past.status == 1);
   BOOST_TEST(past.err.find("plate.vibration_end") != std::string::npos, past.err);
+  const robust::Result ignored = demark("run --set protocol.window=5.0 " + robust::output_to(tmp.file("w.h5")));
+  BOOST_TEST(ignored.status == 1);
+  BOOST_TEST(ignored.err.find("protocol.window") != std::string::npos, ignored.err);
+  BOOST_TEST(!std::filesystem::exists(tmp.file("w.h5")));
   const robust::Result kind = demark("phase shake lattice '" + tmp.file("z.h5") + "'");
   BOOST_TEST(kind.status == 1);
   BOOST_TEST(kind.err.find("unknown phase 'shake'") != std::string::npos, kind.err);
