@@ -123,10 +123,15 @@ int run(const Chain& chain, const std::vector<std::string>& overrides, bool quie
       r.overrides.push_back("protocol.reference=" + toml_quote(output_of(chain, earlier(chain, k, p.reference, "reference"))));
     r.overrides.insert(r.overrides.end(), overrides.begin(), overrides.end());
     r.quiet = quiet;
-    if (phase_done(r.output, p.kind)) {
+    const PhaseOutput before = phase_output(r.output, p.kind, request_key(r));
+    if (before == PhaseOutput::Done) {
       std::printf("%s: done before (%s)\n", p.name.c_str(), r.output.c_str());
       continue;
     }
+    if (before == PhaseOutput::Other)
+      throw FileError(error_message("chain phase ", k + 1, " ('", p.name, "'): '", shown_path(r.output), "' was made "
+                                    "with other settings (the chain file, its input or --set changed); remove it and "
+                                    "the outputs after it to run it again"));
     std::fflush(stdout);
     if (const int status = run_phase(r); status != kExitDone) {
       std::fprintf(stderr, "demark: chain stopped in phase %zu ('%s'); run the same command to resume\n", k + 1,

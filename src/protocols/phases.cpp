@@ -139,9 +139,25 @@ void write_with_record(const std::string& path, const Bed& bed, StateFileMeta me
   write_state_file(path, bed, meta);
 }
 
-ProtocolRecord static_record(const std::string& phase, double t, Clock::time_point start) {
-  return {{"phase", phase}, {"outcome", "done"}, {"t_start", record_number(t)}, {"t_end", record_number(t)},
-          {"wall_s", record_number(seconds_since(start))}};
+ProtocolRecord static_record(const PhaseRequest& r, double t, Clock::time_point start) {
+  return {{"phase", r.kind}, {"outcome", "done"}, {"t_start", record_number(t)}, {"t_end", record_number(t)},
+          {"wall_s", record_number(seconds_since(start))}, {"request", request_key(r)}};
+}
+
+/// The key of a sub-run (P5's runs, P6's two parts): its resolved config with the run-control keys at their
+/// defaults (request_key leaves them out too)
+std::string run_key(const SceneConfig& c) {
+  const RunSettings d;
+  return text_key(apply_overrides(c.text, {"run.wall_limit=" + toml_number(d.wall_limit),
+                                           "run.progress_interval=" + toml_number(d.progress_interval),
+                                           "run.checkpoint_interval=" + toml_number(d.checkpoint_interval)},
+                                  "<phase>"));
+}
+
+/// A finished output of another request is never overwritten: the user removes it to rerun.
+[[noreturn]] void refuse_other(const std::string& path) {
+  throw FileError(error_message("'", shown_path(path), "' is the finished output of this phase with other settings "
+                                "(input, config or --set); remove it, and what was made from it, to run it again"));
 }
 
 /// Θ_c for the phases after P5: protocol.theta_c, or the value P5 recorded in the bed's history.
@@ -162,11 +178,13 @@ std::vector<std::string> fluid_keys(double theta, double alpha_deg) {
           "fluid.flow_angle_deg=" + toml_number(alpha_deg), "run.stop_at_rest=true"};
 }
 
-RunOptions run_options(const PhaseRequest& r, const std::string& phase, const Input& in) {
+/// Options of one integration; `key` identifies it in its record (request_key, or text_key of a sub-run's config).
+RunOptions run_options(const PhaseRequest& r, const std::string& phase, const Input& in, const std::string& key) {
   RunOptions o;
   o.quiet = r.quiet;
   o.phase = phase;
   o.history = &in.meta.protocol;
+  o.record = {{"request", key}};
   return o;
 }
 
@@ -189,9 +207,9 @@ int vibrate(const PhaseRequest& r, const Input& in) {
                                 "run.stop_at_rest=false"},
                                r.output);
   c = with_duration(c, t0, c.physics.plate.vibration_end - t0);  // the zero crossing after T_b (P1)
-  RunOptions o = run_options(r, "vibrate", in);
-  o.record = {{"T_b", record_number(c.physics.plate.duration)}, {"z0", record_number(c.physics.plate.amplitude)},
-              {"omega_b", record_number(c.physics.plate.frequency)}};
+  RunOptions o = run_options(r, "vibrate", in, request_key(r));
+  o.record.insert(o.record.end(), {{"T_b", record_number(c.physics.plate.duration)}, {"z0", record_number(c.physics.plate.amplitude)},
+              {"omega_b", record_number(c.physics.plate.frequency)}});
   return report("vibrate", integrate(c, o), r.output, "");
 }
 
@@ -199,9 +217,9 @@ int settle(const PhaseRequest& r, const Input& in) {
   const double t0 = in.lattice ? 0.0 : in.bed.time;
   SceneConfig c = phase_config(r, in, fluid_keys(0.0, 0.0), r.output);
   c = with_duration(c, t0, c.protocol.rest_cap);
-  RunOptions o = run_options(r, "settle", in);
+  RunOptions o = run_options(r, "settle", in, request_key(r));
   o.creep_speed = c.protocol.creep_speed;
-  o.record = {{"rest_cap", record_number(c.protocol.rest_cap)}};
+  o.record.emplace_back("rest_cap", record_number(c.protocol.rest_cap));
   return report("settle", integrate(c, o), r.output, "");
 }
 
@@ -241,7 +259,7 @@ int fix_base(const PhaseRequest& r, Input in) {
   kept.xi.conservativeResize(bed.dim, m);
   bed.contacts = std::move(kept);
   bed.surface.clear();  // the surface set belongs to a state: identify it again (P4)
-  ProtocolRecord rec = static_record("fix-base", bed.time, start);
+  ProtocolRecord rec = static_record(r, bed.time, start);
   rec.emplace_back("n_fixed_new", std::to_string(n_new));
   rec.emplace_back("n_fixed", std::to_string(bed.n_grains() - bed.n_mobile()));
   rec.emplace_back("n_mobile", std::to_string(bed.n_mobile()));
@@ -260,7 +278,7 @@ int surface(const PhaseRequest& r, Input in) {
   const double height = probe_bed_height(in.bed, box, &surf);
   in.bed.surface.assign(static_cast<std::size_t>(in.bed.n_grains()), 0);
   for (const Eigen::Index g : surf) in.bed.surface[static_cast<std::size_t>(g)] = 1;
-  ProtocolRecord rec = static_record("surface", in.bed.time, start);
+  ProtocolRecord rec = static_record(r, in.bed.time, start);
   rec.emplace_back("n_surface", std::to_string(surf.size()));
   rec.emplace_back("bed_height", record_number(height));
   check_output_path(r.output, {r.input});
@@ -314,7 +332,10 @@ FlowRun flow_run(const PhaseRequest& r, const Input& in, const std::string& phas
     run.u_g_final = surface_velocity(end, surf, dir);
     run.f_e_final = entrained_fraction(end, surf, dir, v_f0);
   };
-  if (phase_done(output, phase)) {  // finished before (a resumed P5 or P6)
+  const std::string key = phase == "flow" ? request_key(r) : run_key(c);
+  const PhaseOutput before = phase_output(output, phase, key);
+  if (before == PhaseOutput::Other) refuse_other(output);
+  if (before == PhaseOutput::Done) {  // finished before (a resumed P5 or P6)
     StateFileMeta meta;
     const Bed end = read_state_file(output, &meta);
     const ProtocolRecord& last = meta.protocol.back();
@@ -326,10 +347,11 @@ FlowRun flow_run(const PhaseRequest& r, const Input& in, const std::string& phas
     measure(end);
     return run;
   }
-  RunOptions o = run_options(r, phase, in);
+  RunOptions o = run_options(r, phase, in, key);
   o.creep_speed = c.protocol.creep_speed;
-  o.record = {{"theta", record_number(theta)}, {"v_f0", record_number(v_f0)}, {"alpha_deg", record_number(alpha_deg)},
-              {"duration", record_number(duration)}, {"n_surface", std::to_string(surf.size())}};
+  o.record.insert(o.record.end(), {{"theta", record_number(theta)}, {"v_f0", record_number(v_f0)},
+                                   {"alpha_deg", record_number(alpha_deg)}, {"duration", record_number(duration)},
+                                   {"n_surface", std::to_string(surf.size())}});
   for (const auto& f : fields) o.record.push_back(f);
   const double erosion = c.protocol.erosion_fraction;
   if (stop_on_erosion)
@@ -449,7 +471,7 @@ int theta_c(const PhaseRequest& r, Input in) {
             (row.passes ? "pass" : "fail");
     n_creep_decided += row.passes && row.run.result.outcome == "creep";
   }
-  ProtocolRecord rec = static_record("theta-c", in.bed.time, start);
+  ProtocolRecord rec = static_record(r, in.bed.time, start);
   rec.emplace_back("theta_c", record_number(theta_c));
   rec.emplace_back("theta_c_coarse", record_number(coarse_c));
   rec.emplace_back("first_failing", record_number(first_failing));
@@ -484,12 +506,14 @@ int condition(const PhaseRequest& r, Input in) {
   SceneConfig rc = with_duration(phase_config(rest_request, flowed, fluid_keys(0.0, 0.0), rest_out), flowed.bed.time,
                                  c.protocol.rest_cap);
   RunResult rest;
-  if (phase_done(rest_out, "condition.rest")) {
+  const PhaseOutput rested = phase_output(rest_out, "condition.rest", run_key(rc));
+  if (rested == PhaseOutput::Other) refuse_other(rest_out);
+  if (rested == PhaseOutput::Done) {
     StateFileMeta meta;
     rest.bed = read_state_file(rest_out, &meta);
     rest.outcome = record_field(meta.protocol.back(), "outcome");
   } else {
-    RunOptions o = run_options(rest_request, "condition.rest", flowed);
+    RunOptions o = run_options(rest_request, "condition.rest", flowed, run_key(rc));
     o.creep_speed = c.protocol.creep_speed;
     rest = integrate(rc, o);
     if (rest.status != kExitDone) return rest.status;
@@ -501,7 +525,7 @@ int condition(const PhaseRequest& r, Input in) {
   const double height = probe_bed_height(conditioned.bed, box, &surf);
   conditioned.bed.surface.assign(static_cast<std::size_t>(conditioned.bed.n_grains()), 0);
   for (const Eigen::Index g : surf) conditioned.bed.surface[static_cast<std::size_t>(g)] = 1;
-  ProtocolRecord rec = static_record("condition", conditioned.bed.time, start);
+  ProtocolRecord rec = static_record(r, conditioned.bed.time, start);
   rec.emplace_back("theta_c", record_number(theta_c));
   rec.emplace_back("theta_p", record_number(theta_p));
   rec.emplace_back("theta_ratio", record_number(c.protocol.theta_ratio));
@@ -578,7 +602,7 @@ int fgc(const PhaseRequest& r, Input in) {
   std::unique_ptr<std::FILE, int (*)(std::FILE*)> f(std::fopen((table + ".tmp").c_str(), "w"), &std::fclose);
   if (!f) throw FileError(error_message("cannot write '", shown_path(table), "'"));
   std::fprintf(f.get(), "grain_id,alpha_deg,F0,F_gc,F_gc_over_F0_minus_1,phi,theta_gc,trials,creep,immovable,wall_s\n");
-  ProtocolRecord rec = static_record("fgc", in.bed.time, start);
+  ProtocolRecord rec = static_record(r, in.bed.time, start);
   std::vector<double> ratios, m_c;
   std::vector<std::vector<double>> theta_gc_of(angles.size());  // per direction, per surface grain
   long long n_creep = 0, n_immovable = 0, n_undefined = 0;
@@ -681,7 +705,7 @@ int compaction(const PhaseRequest& r, Input in) {
   const double delta = surface_compaction(phi, surf, phi_control, surf_control);
   double mean = 0.0;
   for (const Eigen::Index g : surf) mean += phi[g] / static_cast<double>(surf.size());
-  ProtocolRecord rec = static_record("compaction", in.bed.time, start);
+  ProtocolRecord rec = static_record(r, in.bed.time, start);
   rec.emplace_back("reference", c.protocol.reference);
   rec.emplace_back("phi_surface_mean", record_number(mean));
   rec.emplace_back("delta_phi", record_number(delta));
@@ -713,6 +737,36 @@ bool phase_done(const std::string& path, const std::string& kind) {
   } catch (const FileError&) {
     return false;  // damaged: run again
   }
+}
+
+std::string text_key(const std::string& text) {
+  std::uint64_t h = 1469598103934665603ull;  // FNV-1a, 64 bits
+  for (const unsigned char ch : text) h = (h ^ ch) * 1099511628211ull;
+  char buf[20];
+  std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(h));
+  return buf;
+}
+
+std::string request_key(const PhaseRequest& r) {
+  // --set of the keys that do not change results (progress, checkpoints, a batch job's limit) leaves the key
+  // alone, so a phase stopped by run.wall_limit is the same request when rerun without it
+  static const std::vector<std::string> kRunControl = {"run.wall_limit", "run.progress_interval",
+                                                       "run.checkpoint_interval"};
+  std::string text = r.kind + '\0' + r.input + '\0' + r.config_text;
+  for (const std::string& o : r.overrides) {
+    std::string key = o.substr(0, o.find('='));
+    key.erase(0, key.find_first_not_of(" \t"));
+    key.erase(key.find_last_not_of(" \t") + 1);
+    if (std::find(kRunControl.begin(), kRunControl.end(), key) == kRunControl.end()) text += '\0' + o;
+  }
+  return text_key(text);
+}
+
+PhaseOutput phase_output(const std::string& path, const std::string& kind, const std::string& key) {
+  if (!phase_done(path, kind)) return PhaseOutput::Missing;
+  StateFileMeta meta;
+  read_state_file(path, &meta);
+  return record_field(meta.protocol.back(), "request") == key ? PhaseOutput::Done : PhaseOutput::Other;
 }
 
 int run_phase(const PhaseRequest& r) {

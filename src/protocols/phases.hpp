@@ -42,4 +42,16 @@ int run_phase(const PhaseRequest& request);
 /// Whether `path` is a finished output of a phase of this kind (its last /protocol record says so).
 bool phase_done(const std::string& path, const std::string& kind);
 
+/// The identity of a request (kind, input, config text, overrides) as hex text: every phase records it in its
+/// /protocol record ("request"), so a rerun can tell a finished output of the same request from one made with
+/// other settings.
+std::string request_key(const PhaseRequest& request);
+/// The same of any text (the sub-runs of P5 and P6 key their resolved config).
+std::string text_key(const std::string& text);
+
+enum class PhaseOutput { Missing, Done, Other };
+/// Missing (absent, damaged or unfinished), Done (finished by a phase of this kind with this request key), or
+/// Other (finished by this kind with another key: made with other settings).
+PhaseOutput phase_output(const std::string& path, const std::string& kind, const std::string& key);
+
 }  // namespace dem::protocols

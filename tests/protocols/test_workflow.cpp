@@ -240,6 +240,10 @@ BOOST_AUTO_TEST_CASE(kill_and_resume_inside_a_phase_and_across_phases) {
   BOOST_TEST_REQUIRE(resumed.status == 0, resumed.err);
   BOOST_TEST(resumed.out.find("vibrate: done before") != std::string::npos, resumed.out);
   BOOST_TEST(std::filesystem::exists(dir + "/08_compaction.h5"));
+  // a finished output of other settings is never overwritten: the rerun names it and stops
+  const robust::Result changed = demark(c + " --set protocol.window=50.0");
+  BOOST_TEST(changed.status == 1);
+  BOOST_TEST(changed.err.find("01_vibrate.h5' was made with other settings") != std::string::npos, changed.err);
 }
 
 // Requests that cannot take effect are errors naming the key: a phase's own keys, a vibration in the past.
