@@ -107,6 +107,9 @@ RunResult integrate(const SceneConfig& config, RunOptions options) {
     if (phase != options.phase)
       throw FileError(error_message("checkpoint '", shown_path(used), "' belongs to phase '", phase, "', not '",
                                     options.phase, "': remove it to start the phase afresh"));
+    if (record_field(meta.protocol.back(), "request") != record_field(options.record, "request"))
+      throw FileError(error_message("checkpoint '", shown_path(used), "' was written by this phase with other "
+                                    "settings (input, config or --set): remove it to start the phase afresh"));
     if (!options.quiet) std::fprintf(stderr, "demark %s: resuming from %s\n", options.phase.c_str(), used.c_str());
     options.resume = checkpoint;
   }
