@@ -342,7 +342,11 @@ FlowRun flow_run(const PhaseRequest& r, const Input& in, const std::string& phas
     std::error_code ec;
     const bool resume = fs::exists(output + ".checkpoint.h5", ec) && fs::exists(series, ec);
     double t_resume = -1.0;
-    if (resume) t_resume = read_resume_state(output + ".checkpoint.h5", nullptr, nullptr, false).time;
+    if (resume) {
+      StateFileMeta meta;  // read_resume_state fills both
+      std::string used;
+      t_resume = read_resume_state(output + ".checkpoint.h5", &meta, &used, false).time;
+    }
     std::vector<std::string> rows;
     if (resume) {
       std::ifstream old(series);
@@ -633,6 +637,8 @@ int fgc(const PhaseRequest& r, Input in) {
     rec.emplace_back("delta_M_c_plus", record_number(m_c.front() - m_control));
     rec.emplace_back("delta_M_c_minus", record_number(m_c.back() - m_control));
   }
+  for (auto& [key, value] : rec)
+    if (key == "wall_s") value = record_number(seconds_since(start));  // the record was begun before the trials
   check_output_path(r.output, {r.input});
   write_with_record(r.output, in.bed, in.meta, rec);
   std::printf("fgc: %zu surface grains x %zu directions, F_gc/F0 - 1 = %.4f +- %.4f (max |.| %.4f, n = %zu), M_c(0) = "

@@ -234,6 +234,30 @@ BOOST_AUTO_TEST_CASE(kill_and_resume_inside_a_phase_and_across_phases) {
   BOOST_TEST(std::filesystem::exists(dir + "/08_compaction.h5"));
 }
 
+// A flow phase stopped by the wall limit resumes from its checkpoint and appends to its u_g(t) series (reading the
+// checkpoint's time for the series once crashed the resumed process).
+BOOST_AUTO_TEST_CASE(a_flow_phase_resumes_with_its_series) {
+  TempDir tmp;
+  const std::string flow = "phase flow '" + std::string(DEM_TEST_DATA_DIR) + "/beds/settled_2d.h5' '" +
+                           tmp.file("f.h5") + "' --quiet --set protocol.theta_c=0.5 --set protocol.window=500.0";
+  BOOST_TEST_REQUIRE(demark(flow + " --set run.wall_limit=0.05").status == 3);
+  BOOST_TEST_REQUIRE(std::filesystem::exists(tmp.file("f.h5.checkpoint.h5")));
+  const robust::Result resumed = demark(flow);
+  BOOST_TEST_REQUIRE(resumed.status == 0, resumed.err);
+  std::istringstream series(robust::read_text(tmp.file("f.series.csv")));
+  std::string line;
+  std::getline(series, line);
+  BOOST_TEST(line == "t,u_g,f_e,f_p");
+  double t_prev = -1.0;
+  int rows = 0;
+  while (std::getline(series, line)) {
+    const double t = std::strtod(line.c_str(), nullptr);
+    BOOST_TEST(t > t_prev, "series rows in time order: " << t << " after " << t_prev);
+    t_prev = t, ++rows;
+  }
+  BOOST_TEST(rows == 50);  // one row per check (every 10 time units) over T_w = 500, none twice
+}
+
 // Requests that cannot take effect are errors naming the key: a phase's own keys, a vibration in the past.
 BOOST_AUTO_TEST_CASE(requests_that_cannot_take_effect) {
   TempDir tmp;
