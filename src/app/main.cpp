@@ -3,6 +3,8 @@
 //   demark phase KIND INPUT OUTPUT [--config FILE] [--set key=value]... [--quiet]
 //   demark chain CHAIN [--set key=value]... [--quiet]
 //   demark control-bed DIRECTORY [--config FILE] [--set key=value]... [--quiet]
+//   demark sweep SWEEP [-j N] [--status | --aggregate | --snakemake DIR] [--quiet]
+//   demark export STATE [--xyz FILE] [--vtk FILE]
 //   demark inspect FILE
 //   demark default-config | keys
 // Errors: one line on stderr, exit status 1 (bad input), 2 (integration failure; state saved), 3 (run.wall_limit;
@@ -17,11 +19,13 @@
 #include "chain.hpp"
 #include "config.hpp"
 #include "errors.hpp"
+#include "export.hpp"
 #include "float_env.hpp"
 #include "inspect.hpp"
 #include "phases.hpp"
 #include "preflight.hpp"
 #include "run_scene.hpp"
+#include "sweep.hpp"
 
 namespace {
 
@@ -119,6 +123,27 @@ int main(int argc, char** argv) {
   control->add_option("--set", overrides, "override a config key in every phase (repeatable)");
   control->add_flag("--quiet", run_options.quiet, "no progress lines on stderr");
 
+  std::string sweep_path, snakemake_dir;
+  int processes = 0;
+  bool sweep_status = false, sweep_aggregate = false;
+  CLI::App* sweep = app.add_subcommand("sweep", "run every job of a sweep file (a chain per point of its axes)");
+  sweep->add_option("file", sweep_path, "sweep file (TOML: a scene config plus [sweep] and [chain])")->required();
+  sweep->add_option("-j,--jobs", processes, "jobs at a time (default: sweep.processes, else the cores)");
+  CLI::Option* status_flag = sweep->add_flag("--status", sweep_status, "list the jobs and their states; run nothing");
+  CLI::Option* aggregate_flag =
+      sweep->add_flag("--aggregate", sweep_aggregate, "write the tables from the jobs' outputs; run nothing");
+  sweep->add_option("--snakemake", snakemake_dir, "write a Snakemake workflow (DIR/Snakefile); run nothing")
+      ->excludes(status_flag)
+      ->excludes(aggregate_flag);
+  status_flag->excludes(aggregate_flag);
+  sweep->add_flag("--quiet", run_options.quiet, "no progress lines on stderr");
+
+  std::string export_path, xyz_path, vtk_path;
+  CLI::App* exporter = app.add_subcommand("export", "write a state file as extended XYZ (OVITO) and legacy VTK (ParaView)");
+  exporter->add_option("file", export_path, "HDF5 state file")->required();
+  exporter->add_option("--xyz", xyz_path, "extended XYZ output (default: the state's name with .xyz)");
+  exporter->add_option("--vtk", vtk_path, "legacy VTK output (default: the state's name with .vtk)");
+
   std::string state_path;
   CLI::App* inspect = app.add_subcommand("inspect", "summarise a state file");
   inspect->add_option("file", state_path, "HDF5 state file")->required();
@@ -130,9 +155,10 @@ int main(int argc, char** argv) {
   if (argc > 1 && argv[1][0] != '-') {
     const std::string first = argv[1];
     if (first != "run" && first != "phase" && first != "chain" && first != "control-bed" && first != "inspect" &&
+        first != "sweep" && first != "export" &&
         first != "default-config" && first != "keys") {
-      std::fprintf(stderr, "demark: unknown command '%s' (expected run, phase, chain, control-bed, inspect, "
-                           "default-config or keys; see demark --help)\n",
+      std::fprintf(stderr, "demark: unknown command '%s' (expected run, phase, chain, control-bed, sweep, "
+                           "export, inspect, default-config or keys; see demark --help)\n",
                    dem::shown_path(first).c_str());
       return 1;
     }
@@ -179,6 +205,13 @@ int main(int argc, char** argv) {
       return dem::protocols::make_control_bed(control_dir, text, phase_config.empty() ? "<default scene>" : phase_config,
                                               overrides, run_options.quiet);
     }
+    if (*sweep) {
+      if (sweep_status) return dem::protocols::sweep_status(sweep_path);
+      if (sweep_aggregate) return dem::protocols::aggregate_sweep(sweep_path);
+      if (!snakemake_dir.empty()) return dem::protocols::write_snakemake(sweep_path, snakemake_dir);
+      return dem::protocols::run_sweep(sweep_path, processes, run_options.quiet);
+    }
+    if (*exporter) return dem::protocols::export_state(export_path, xyz_path, vtk_path);
     if (*inspect) return dem::inspect_state(state_path);
     if (*keys) {
       std::printf("%s", dem::config_keys_markdown().c_str());

@@ -144,6 +144,14 @@ int run_chain(const std::string& path, const std::vector<std::string>& overrides
   return run(read_chain(path), overrides, quiet);
 }
 
+std::vector<ChainOutput> chain_outputs(const std::string& path) {
+  const Chain chain = read_chain(path);
+  std::vector<ChainOutput> out;
+  for (std::size_t k = 0; k < chain.phases.size(); ++k)
+    out.push_back({chain.phases[k].name, chain.phases[k].kind, output_of(chain, k)});
+  return out;
+}
+
 int make_control_bed(const std::string& directory, const std::string& config_text, const std::string& origin,
                      const std::vector<std::string>& overrides, bool quiet) {
   Chain chain;

@@ -23,6 +23,13 @@ namespace dem::protocols {
 /// of the first phase that did not finish, or 0.
 int run_chain(const std::string& path, const std::vector<std::string>& overrides, bool quiet);
 
+/// One phase of a chain file: its name, kind and output (the path the chain writes, <directory>/<NN>_<name>.h5).
+struct ChainOutput {
+  std::string name, kind, output;
+};
+/// The phases of the chain file in `path`, in order, after the same checks as run_chain (nothing runs).
+std::vector<ChainOutput> chain_outputs(const std::string& path);
+
 /// P0–P4 into `directory`: vibrate, settle, fix-base, surface from the P0 lattice of the config (or the default
 /// scene), resumed like a chain. The control bed is <directory>/04_surface.h5.
 int make_control_bed(const std::string& directory, const std::string& config_text, const std::string& origin,
