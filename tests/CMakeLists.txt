@@ -72,3 +72,8 @@ add_test(NAME results_tables
          COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/benchmarks/results_tables.py --check
                  ${CMAKE_SOURCE_DIR}/benchmarks/RESULTS.md)
 set_tests_properties(results_tables PROPERTIES LABELS "docs;unit" TIMEOUT 60)
+
+# `demark export`: the extended XYZ and VTK files read back with ASE and meshio match the state file column by
+# column (tests/app/export_check.py; python3-ase, python3-meshio, python3-h5py).
+add_test(NAME export_readback COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/app/export_check.py $<TARGET_FILE:demark>)
+set_tests_properties(export_readback PROPERTIES LABELS "app;unit" TIMEOUT 300)
