@@ -5,4 +5,5 @@
 file(GLOB DEM_PROTOCOL_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_library(dem_protocols ${DEM_PROTOCOL_SOURCES})
 target_include_directories(dem_protocols PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(dem_protocols PUBLIC dem_core dem_models dem_integrators PRIVATE tomlplusplus::tomlplusplus dem_warnings)
+target_link_libraries(dem_protocols PUBLIC dem_core dem_models dem_integrators PRIVATE tomlplusplus::tomlplusplus ${HDF5_C_LIBRARIES} dem_warnings)
+target_include_directories(dem_protocols PRIVATE ${HDF5_C_INCLUDE_DIRS})  # the sweep tables (sweep.cpp)

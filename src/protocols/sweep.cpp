@@ -2,6 +2,7 @@
 #include "sweep.hpp"
 
 #include <fcntl.h>
+#include <hdf5.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -286,6 +287,61 @@ struct Table {
   }
 };
 
+/// The tables as one HDF5 file, a group per table and a dataset per column: float64 where every value is a number
+/// (NaN for none), else variable-length strings. Written as <path>.tmp and renamed.
+void write_tables_h5(const std::string& path, const std::vector<std::pair<std::string, const Table*>>& tables) {
+  const std::string tmp = path + ".tmp";
+  H5E_auto2_t old_func = nullptr;
+  void* old_data = nullptr;
+  H5Eget_auto2(H5E_DEFAULT, &old_func, &old_data);
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  bool ok = true;
+  const hid_t file = H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT);
+  ok = file >= 0;
+  const hid_t strings = H5Tcopy(H5T_C_S1);
+  H5Tset_size(strings, H5T_VARIABLE);
+  H5Tset_cset(strings, H5T_CSET_UTF8);
+  for (const auto& [name, table] : tables) {
+    if (!ok) break;
+    const hid_t group = H5Gcreate2(file, name.c_str(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
+    ok = group >= 0;
+    const hsize_t n = table->rows.size();
+    const hid_t space = H5Screate_simple(1, &n, nullptr);
+    for (const std::string& c : table->columns) {
+      if (!ok) break;
+      std::vector<double> x(n, std::nan(""));
+      std::vector<std::string> text(n);
+      bool numeric = true;
+      for (std::size_t r = 0; r < n; ++r) {
+        const auto it = table->rows[r].find(c);
+        if (it == table->rows[r].end() || it->second.empty()) continue;
+        text[r] = it->second;
+        numeric = numeric && parse_number(it->second, &x[r]);
+      }
+      const bool as_numbers = numeric && c != "job";
+      const hid_t set = H5Dcreate2(group, c.c_str(), as_numbers ? H5T_IEEE_F64LE : strings, space, H5P_DEFAULT,
+                                   H5P_DEFAULT, H5P_DEFAULT);
+      std::vector<const char*> ptrs;
+      for (const std::string& t : text) ptrs.push_back(t.c_str());
+      ok = set >= 0 && (n == 0 || H5Dwrite(set, as_numbers ? H5T_NATIVE_DOUBLE : strings, H5S_ALL, H5S_ALL,
+                                           H5P_DEFAULT, as_numbers ? static_cast<const void*>(x.data())
+                                                                   : static_cast<const void*>(ptrs.data())) >= 0);
+      if (set >= 0) H5Dclose(set);
+    }
+    H5Sclose(space);
+    if (group >= 0) H5Gclose(group);
+  }
+  H5Tclose(strings);
+  if (file >= 0) ok = H5Fclose(file) >= 0 && ok;
+  H5Eset_auto2(H5E_DEFAULT, old_func, old_data);
+  std::error_code ec;
+  if (!ok) {
+    fs::remove(tmp, ec);
+    throw FileError(error_message("cannot write '", shown_path(path), "'"));
+  }
+  fs::rename(tmp, path);
+}
+
 /// Record fields that are no measurement: the phase and its times, paths.
 bool is_bookkeeping(const std::string& field) {
   return field == "phase" || field == "t_start" || field == "wall_s" || field == "reference" || field == "series" ||
@@ -376,9 +432,10 @@ int aggregate(const Sweep& s, bool quiet) {
   write_text((d / "table.csv").string(), table.csv());
   write_text((d / "wall.csv").string(), wall.csv());
   write_text((d / "means.csv").string(), means.csv());
+  write_tables_h5((d / "tables.h5").string(), {{"table", &table}, {"means", &means}, {"wall", &wall}});
   if (!quiet)
-    std::printf("sweep tables: %s (%zu jobs), %s, %s (%zu groups)\n", (d / "table.csv").c_str(), s.jobs.size(),
-                (d / "wall.csv").c_str(), (d / "means.csv").c_str(), groups.size());
+    std::printf("sweep tables: %s (%zu jobs), %s, %s (%zu groups), %s\n", (d / "table.csv").c_str(), s.jobs.size(),
+                (d / "wall.csv").c_str(), (d / "means.csv").c_str(), groups.size(), (d / "tables.h5").c_str());
   return 0;
 }
 
@@ -594,7 +651,7 @@ int write_snakemake(const std::string& path, const std::string& directory) {
     << "    shell: " << py(job_cmd) << "\n\n"
     << "rule table:\n"
     << "    input: expand(ROOT + " << py("/{job}/" + last) << ", job=JOBS)\n"
-    << "    output: ROOT + \"/table.csv\", ROOT + \"/wall.csv\", ROOT + \"/means.csv\"\n"
+    << "    output: ROOT + \"/table.csv\", ROOT + \"/wall.csv\", ROOT + \"/means.csv\", ROOT + \"/tables.h5\"\n"
     << "    shell: " << py(table_cmd) << "\n";
   write_text((fs::path(directory) / "Snakefile").string(), f.str());
   std::printf("snakemake workflow: %s (%zu jobs); run it with snakemake -s %s -j N\n",

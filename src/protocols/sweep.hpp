@@ -16,7 +16,8 @@
 // (<job>/chain.toml), so a job whose configuration did not change keeps its directory and its results. The
 // sweep's directory holds manifest.csv (job, the axis values, directory, hash) and, once the jobs ran, the tables
 // table.csv (one row per job: the measurements of the last /protocol record of every phase's output), wall.csv (its
-// wall seconds) and means.csv (the means and standard errors over the seeds, grouped by the other axes).
+// wall seconds), means.csv (the means and standard errors over the seeds, grouped by the other axes) and all three
+// in tables.h5 (a group per table, a dataset per column).
 #pragma once
 
 #include <string>
@@ -31,7 +32,7 @@ int run_sweep(const std::string& path, int processes, bool quiet);
 /// Print every job with its state (done, failed, running, started, pending) and directory. Returns 0.
 int sweep_status(const std::string& path);
 
-/// Write table.csv, wall.csv and means.csv from the jobs' outputs (jobs not done get their state and no
+/// Write table.csv, wall.csv, means.csv and tables.h5 from the jobs' outputs (jobs not done get their state and no
 /// measurements). Returns 0.
 int aggregate_sweep(const std::string& path);
 

@@ -59,6 +59,24 @@ double number(const std::vector<std::vector<std::string>>& t, std::size_t row, c
   return std::strtod(field(t, row, column).c_str(), nullptr);
 }
 
+/// A numeric column of the sweep's tables.h5 (group `table`, `means` or `wall`).
+std::vector<double> h5_column(const std::string& path, const std::string& dataset) {
+  const hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+  BOOST_TEST_REQUIRE(f >= 0, path);
+  const hid_t d = H5Dopen2(f, dataset.c_str(), H5P_DEFAULT);
+  std::vector<double> x;
+  if (d >= 0) {
+    const hid_t space = H5Dget_space(d);
+    x.resize(static_cast<std::size_t>(H5Sget_simple_extent_npoints(space)));
+    if (H5Dread(d, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, x.data()) < 0) x.clear();
+    H5Sclose(space);
+    H5Dclose(d);
+  }
+  H5Fclose(f);
+  BOOST_TEST_REQUIRE(!x.empty(), dataset);
+  return x;
+}
+
 int shell(const std::string& cmd) {
   const int raw = std::system(cmd.c_str());
   return raw != -1 && WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
@@ -108,6 +126,14 @@ BOOST_AUTO_TEST_CASE(a_sweep_runs_skips_extends_and_matches_snakemake) {
   BOOST_TEST_REQUIRE(wall.size() == 3u);
   BOOST_TEST(number(wall, 1, "total_wall_s") > 0.0);
   BOOST_TEST(robust::read_text(tmp.file("a/runs/table.csv")).find("wall_s") == std::string::npos);
+  // tables.h5 holds the same numbers
+  const std::string h5 = tmp.file("a/runs/tables.h5");
+  const std::vector<double> u = h5_column(h5, "table/flow_0.u_g_mean");
+  BOOST_TEST_REQUIRE(u.size() == 2u);
+  BOOST_TEST(u[0] == number(table, 1, "flow_0.u_g_mean"));
+  BOOST_TEST(u[1] == number(table, 2, "flow_0.u_g_mean"));
+  BOOST_TEST(h5_column(h5, "means/flow_0.u_g_mean.mean")[0] == number(means, 1, "flow_0.u_g_mean.mean"));
+  BOOST_TEST(h5_column(h5, "wall/total_wall_s")[0] == number(wall, 1, "total_wall_s"));
 
   // done jobs are skipped
   const auto written = fs::last_write_time(field(manifest, 1, "directory") + "/02_settle.h5");
