@@ -30,12 +30,12 @@ void finish(File f, const std::string& path) {
   fs::rename(path + ".tmp", path);
 }
 
-/// Column `c` of a dim × N (or spin) matrix as three components (2D: in the x–y plane).
-Eigen::Vector3d vec3(const Eigen::MatrixXd& m, Eigen::Index g, int dim) {
+/// Column g of a position, velocity (dim × N) or spin (1 or 3 × N) matrix as three components: 2D vectors in the
+/// x–y plane, a 2D spin about z.
+Eigen::Vector3d vec3(const Eigen::MatrixXd& m, Eigen::Index g) {
   if (m.rows() == 3) return m.col(g);
   if (m.rows() == 2) return {m(0, g), m(1, g), 0.0};
-  return {0.0, 0.0, m(0, g)};  // 2D spin about the axis normal to the plane
-  (void)dim;
+  return {0.0, 0.0, m(0, g)};
 }
 
 }  // namespace
@@ -79,7 +79,7 @@ int export_state(const std::string& state, std::string xyz, std::string vtk) {
                         "spin:R:3:surface:I:1:phi:R:1 Time=%.17g dim=%d\n", bed.time, bed.dim);
   for (Eigen::Index g = 0; g < n; ++g) {
     const auto k = static_cast<std::size_t>(g);
-    const Eigen::Vector3d x = vec3(bed.x, g, bed.dim), v = vec3(bed.v, g, bed.dim), w = vec3(bed.w, g, bed.dim);
+    const Eigen::Vector3d x = vec3(bed.x, g), v = vec3(bed.v, g), w = vec3(bed.w, g);
     std::fprintf(f.get(), "%s %.17g %.17g %.17g %lld %d %.17g %d %.17g %.17g %.17g %.17g %.17g %.17g %d %.17g\n",
                  bed.species[k] == 0 ? "H" : "He", x[0], x[1], x[2], static_cast<long long>(bed.grain_id[k]),
                  bed.species[k], bed.radius[g], bed.fixed[k], v[0], v[1], v[2], w[0], w[1], w[2], surface[k], phi[g]);
@@ -91,7 +91,7 @@ int export_state(const std::string& state, std::string xyz, std::string vtk) {
                         "DATASET UNSTRUCTURED_GRID\nPOINTS %lld double\n",
                fs::path(state).filename().c_str(), bed.time, bed.dim, static_cast<long long>(n));
   for (Eigen::Index g = 0; g < n; ++g) {
-    const Eigen::Vector3d x = vec3(bed.x, g, bed.dim);
+    const Eigen::Vector3d x = vec3(bed.x, g);
     std::fprintf(h.get(), "%.17g %.17g %.17g\n", x[0], x[1], x[2]);
   }
   std::fprintf(h.get(), "CELLS %lld %lld\n", static_cast<long long>(n), static_cast<long long>(2 * n));
@@ -112,7 +112,7 @@ int export_state(const std::string& state, std::string xyz, std::string vtk) {
   auto vectors = [&](const char* name, const Eigen::MatrixXd& m) {
     std::fprintf(h.get(), "VECTORS %s double\n", name);
     for (Eigen::Index g = 0; g < n; ++g) {
-      const Eigen::Vector3d u = vec3(m, g, bed.dim);
+      const Eigen::Vector3d u = vec3(m, g);
       std::fprintf(h.get(), "%.17g %.17g %.17g\n", u[0], u[1], u[2]);
     }
   };

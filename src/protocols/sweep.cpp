@@ -464,10 +464,9 @@ std::string tail(const std::string& path, std::uintmax_t offset, int n) {
   const std::string part = offset < text.size() ? text.substr(offset) : "";
   std::size_t start = part.size();
   while (start > 0 && part[start - 1] == '\n') --start;  // trailing newlines
-  for (int k = 0; k < n && start > 0; ++k) {
+  for (int k = 0; k < n && start > 0; ++k) {  // back over n newlines, or to the start
     const std::size_t nl = part.rfind('\n', start - 1);
     start = nl == std::string::npos ? 0 : nl;
-    if (k + 1 < n && start > 0) continue;
   }
   return part.substr(start > 0 ? start + 1 : 0);
 }
