@@ -309,6 +309,13 @@ void add_fields(const std::string& output, const ProtocolRecord& fields) {
   write_state_file(output, bed, meta);
 }
 
+/// The last /protocol record of a state file.
+ProtocolRecord run_record(const std::string& path) {
+  StateFileMeta meta;
+  read_state_file(path, &meta);
+  return meta.protocol.back();
+}
+
 ProtocolRecord flow_fields(const FlowRun& run) {
   return {{"f_p", record_number(run.f_p)}, {"u_g_mean", record_number(run.u_g_mean)},
           {"u_g_final", record_number(run.u_g_final)}, {"f_e_final", record_number(run.f_e_final)}};
@@ -580,7 +587,7 @@ int flow(const PhaseRequest& r, Input in) {
   add_fields(r.output, extra);
   char buf[160];
   std::snprintf(buf, sizeof buf, ", Theta = %.4g, alpha = %g: <u_g> = %.4e (%.4g v_f0), f_p = %.3f%s", theta, alpha,
-                run.u_g_mean, run.u_g_mean / c.physics.flow_speed(), run.f_p,
+                run.u_g_mean, run.u_g_mean / number_field(run_record(r.output), "v_f0"), run.f_p,
                 std::isnan(star) ? "" : (", <u_g>* = " + record_number(star)).c_str());
   return report("flow", run.result, r.output, buf);
 }
