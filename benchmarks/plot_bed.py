@@ -24,6 +24,7 @@ def main(path, out):
         t = f.attrs["time"]
         dim = int(f.attrs["dim"])
         box = f["parameters"].attrs.get("scene.box_length", None)
+        surface = f["grains/surface"][:] if "surface" in f["grains"] else None  # P4's set, if identified
     up = dim - 1
     xs = x[:, 0] % box if box else x[:, 0]
     colours = ["#4c72b0" if s == 0 else "#dd8452" for s in species]
@@ -35,6 +36,9 @@ def main(path, out):
                                 ["whole periodic box" if box else "whole bed", "close-up of its left end"]):
         patches = [Circle((a, z), rad) for a, z, rad in zip(xs, x[:, up], r)]
         ax.add_collection(PatchCollection(patches, facecolor=colours, edgecolor="k", linewidth=0.2))
+        if surface is not None:  # the surface grains ringed
+            ring = [Circle((a, z), rad) for a, z, rad, s in zip(xs, x[:, up], r, surface) if s]
+            ax.add_collection(PatchCollection(ring, facecolor="none", edgecolor="#c00000", linewidth=1.5))
         ax.axhline(0.0, color="k", linewidth=1)
         ax.set_xlim(0, right)
         ax.set_ylim(-0.5, top)
@@ -44,7 +48,8 @@ def main(path, out):
         if zoom:
             ax.set_title(panel, fontsize=10)
     fig.suptitle(f"{dim}D bed of N = {len(r)} grains at time t = {t:.6g}" + (" (side view)" if dim == 3 else "")
-                 + "; small grains blue, large orange, fixed grains dark; the plate at z = 0")
+                 + "; small grains blue, large orange, fixed grains dark"
+                 + (", surface grains (P4) ringed red" if surface is not None else "") + "; the plate at z = 0")
     fig.tight_layout()
     fig.savefig(out, dpi=150)
 

@@ -342,10 +342,10 @@ void write_tables_h5(const std::string& path, const std::vector<std::pair<std::s
   fs::rename(tmp, path);
 }
 
-/// Record fields that are no measurement: the phase and its times, paths.
+/// Record fields that are no measurement: the phase and its times, paths, the request key.
 bool is_bookkeeping(const std::string& field) {
   return field == "phase" || field == "t_start" || field == "wall_s" || field == "reference" || field == "series" ||
-         field == "integrator" || field.rfind("stats.", 0) == 0;
+         field == "integrator" || field == "request" || field.rfind("stats.", 0) == 0;
 }
 
 int aggregate(const Sweep& s, bool quiet) {
