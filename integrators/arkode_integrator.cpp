@@ -447,6 +447,12 @@ void ArkodeIntegrator::reinitialize_after_rebuild() {
   ++resizes_;
 }
 
+ResumeState ArkodeIntegrator::resume_state() const {
+  realtype h_next = 0;
+  api_->get_current_step(mem(), &h_next);
+  return ResumeState{{{"arkode.h_next", h_next}}, {}};
+}
+
 void ArkodeIntegrator::fail(const std::string& call_name, int flag, const std::string& extra) {
   realtype h_last = 0, h_try = 0, t_ark = t_;
   api_->get_last_step(mem(), &h_last);

@@ -104,6 +104,7 @@ class ArkodeIntegrator final : public Integrator {
   double time() const override { return t_; }
   const std::vector<double>& state() const override { return y_; }
   RunStats stats() const override;
+  ResumeState resume_state() const override;
 
  private:
   // setup pieces (also re-run after a rebuild)

@@ -10,6 +10,7 @@
 #include "config.hpp"
 #include "ode_system.hpp"
 #include "run_stats.hpp"
+#include "state_file.hpp"
 
 namespace dem {
 
@@ -27,13 +28,18 @@ class Integrator {
   /// The state at time(); its size follows system.size() (rebuilds may change it).
   virtual const std::vector<double>& state() const = 0;
   virtual RunStats stats() const = 0;
+  /// What the next step needs beyond (t, y), for a checkpoint (state_file.hpp ResumeState): given back to
+  /// make_integrator, a resumed run takes the steps the uninterrupted one would have taken.
+  virtual ResumeState resume_state() const = 0;
 };
 
 /// Check the settings of an ARKODE method before a run needs them (ConfigError naming the key); Verlet: nothing.
 void check_integrator_settings(const IntegratorSettings& settings);
 
-/// Build the integrator named by settings.method for system, starting from (t0, y0).
+/// Build the integrator named by settings.method for system, starting from (t0, y0); `resume` (a checkpoint's,
+/// or null) continues the steps of the integrator that wrote it (Verlet: bit for bit; ARKODE: its next step size).
 std::unique_ptr<Integrator> make_integrator(OdeSystem& system, const IntegratorSettings& settings,
-                                            const NeighborSettings& neighbor, double t0, std::vector<double> y0);
+                                            const NeighborSettings& neighbor, double t0, std::vector<double> y0,
+                                            const ResumeState* resume = nullptr);
 
 }  // namespace dem

@@ -10,9 +10,15 @@ void check_integrator_settings(const IntegratorSettings& settings) {
 }
 
 std::unique_ptr<Integrator> make_integrator(OdeSystem& system, const IntegratorSettings& settings,
-                                            const NeighborSettings& neighbor, double t0, std::vector<double> y0) {
-  if (is_verlet(settings.method)) return make_verlet_integrator(system, settings, neighbor, t0, std::move(y0));
-  return make_arkode_integrator(system, settings, neighbor, t0, std::move(y0));
+                                            const NeighborSettings& neighbor, double t0, std::vector<double> y0,
+                                            const ResumeState* resume) {
+  if (is_verlet(settings.method))
+    return make_verlet_integrator(system, settings, neighbor, t0, std::move(y0), resume);
+  // ARKODE goes on with the step size it would have tried next (not its own estimate of a first step); its
+  // error-controller history and FSAL stage are not carried, so a resumed run differs at roundoff level
+  IntegratorSettings s = settings;
+  if (resume && s.h_init <= 0) s.h_init = resume->number("arkode.h_next", 0.0);
+  return make_arkode_integrator(system, s, neighbor, t0, std::move(y0));
 }
 
 }  // namespace dem

@@ -7,6 +7,11 @@
 //   5. v += (h/2) a_v, ω += (h/2) a_ω
 // The velocity-dependent terms (dashpot, drag, ζ rate) see v_{n+½}: first order in them, as in LAMMPS.
 // The neighbour list is rebuilt after step 5 when the model asks for it (or every rebuild_every steps).
+// Resuming bit for bit (resume_state): the first kick uses the forces of the previous step, computed with
+// v_{n+½} and ζ updated in that step — forces recomputed at the saved state (full-step v, ζ projected again)
+// differ at roundoff — and t = t_origin + n·dt is a grid that a resumed run must keep. Both go into the
+// checkpoint. The neighbour list is not needed: the trajectory does not depend on when it is rebuilt (slots
+// sorted by key, test_invariance).
 #include "velocity_verlet.hpp"
 
 #include <algorithm>
@@ -24,7 +29,7 @@ namespace {
 class VelocityVerlet final : public Integrator {
  public:
   VelocityVerlet(OdeSystem& system, const IntegratorSettings& settings, const NeighborSettings& neighbor, double t0,
-                 std::vector<double> y0)
+                 std::vector<double> y0, const ResumeState* resume)
       : system_(system), second_order_(dynamic_cast<SecondOrderSystem*>(&system)),
         discrete_(settings.method == IntegratorMethod::Verlet), dt_(settings.dt),
         rebuild_every_(neighbor.rebuild_every), t_origin_(t0), t_(t0), y_(std::move(y0)) {
@@ -39,8 +44,15 @@ class VelocityVerlet final : public Integrator {
     stats_.integrator = method_name(settings.method);
     for (const char* c : {"steps", "force_evals", "rebuilds", "wall_time_s"}) stats_.set(c, 0.0);
     a_.resize(y_.size());
-    // forces at the initial state (h = 0: ζ is only projected and, for E13a, clipped)
-    forces(0.0);
+    const Eigen::Index v0 = system_.layout().v.offset, n_vw = system_.layout().w.end() - v0;
+    if (resume && resume->number("verlet.dt", 0.0) == dt_ && static_cast<Eigen::Index>(resume->data.size()) == n_vw) {
+      std::copy(resume->data.begin(), resume->data.end(), a_.begin() + v0);  // the forces of the last step
+      t_origin_ = resume->number("verlet.t_origin", t0);
+      n_since_origin_ = static_cast<long long>(resume->number("verlet.steps_since_origin", 0.0));
+      n_steps_ = static_cast<long long>(resume->number("verlet.steps", 0.0));
+    } else {
+      forces(0.0);  // forces at the initial state (h = 0: ζ is only projected and, for E13a, clipped)
+    }
     good_y_ = y_;
     good_t_ = t_;
   }
@@ -66,6 +78,16 @@ class VelocityVerlet final : public Integrator {
   double time() const override { return t_; }
   const std::vector<double>& state() const override { return y_; }
   RunStats stats() const override { return stats_; }
+  ResumeState resume_state() const override {
+    const StateLayout& l = system_.layout();
+    ResumeState r;
+    r.numbers = {{"verlet.dt", dt_},
+                 {"verlet.t_origin", t_origin_},
+                 {"verlet.steps_since_origin", static_cast<double>(n_since_origin_)},
+                 {"verlet.steps", static_cast<double>(n_steps_)}};
+    r.data.assign(a_.begin() + l.v.offset, a_.begin() + l.w.end());
+    return r;
+  }
 
  private:
   void step(double h, double t_new) {
@@ -184,8 +206,8 @@ class VelocityVerlet final : public Integrator {
 
 std::unique_ptr<Integrator> make_verlet_integrator(OdeSystem& system, const IntegratorSettings& settings,
                                                    const NeighborSettings& neighbor, double t0,
-                                                   std::vector<double> y0) {
-  return std::make_unique<VelocityVerlet>(system, settings, neighbor, t0, std::move(y0));
+                                                   std::vector<double> y0, const ResumeState* resume) {
+  return std::make_unique<VelocityVerlet>(system, settings, neighbor, t0, std::move(y0), resume);
 }
 
 }  // namespace dem

@@ -39,6 +39,21 @@ inline std::string record_field(const ProtocolRecord& record, const std::string&
   return {};
 }
 
+/// What an integrator carries from one step to the next beyond y, so that a resumed run continues bit for bit
+/// (Verlet: the accelerations of the last step and its time grid; ARKODE: the next step size), and the run
+/// loop's own state between checks. Written by checkpoints only, to /integrator/resume.
+struct ResumeState {
+  std::vector<std::pair<std::string, double>> numbers;  ///< named scalars, in order
+  std::vector<double> data;                             ///< one array (Verlet: the v and w blocks of ydot)
+  bool empty() const { return numbers.empty() && data.empty(); }
+  /// the number called `name`, or `fallback`
+  double number(const std::string& name, double fallback) const {
+    for (const auto& [k, v] : numbers)
+      if (k == name) return v;
+    return fallback;
+  }
+};
+
 struct StateFileMeta {
   std::string code_version;
   std::string config_text;
@@ -49,11 +64,17 @@ struct StateFileMeta {
   std::vector<std::pair<std::string, std::string>> integrator_settings;
   RunStats stats;
   std::vector<ProtocolRecord> protocol;  ///< how the bed was made, oldest phase first
+  ResumeState resume;                    ///< optional (checkpoints): /integrator/resume
 };
 
-/// Write atomically (tmp file + rename). Throws FileError naming the path on any HDF5 failure; the
-/// previous file at `path`, if any, is then left untouched.
+/// Write atomically (tmp file + rename). Throws FileError naming the path on any HDF5 failure or a full
+/// device ("no space left on the device"); the previous file at `path`, if any, is then left untouched.
+/// The file is built in memory and written with checked system calls: HDF5 itself never meets a failing
+/// disk (a failed flush inside HDF5 left a file open that crashed its exit handler).
 void write_state_file(const std::string& path, const Bed& bed, const StateFileMeta& meta);
+
+/// The size in bytes of the file write_state_file would write (for the free-space check before a run).
+std::size_t state_file_bytes(const Bed& bed, const StateFileMeta& meta);
 
 /// Read back bit for bit. Throws FileError naming the path if it is missing, not HDF5, or not a valid
 /// demark state (missing dataset, wrong shape, inconsistent sizes).

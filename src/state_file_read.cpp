@@ -198,6 +198,35 @@ void read_array(const FileContext& ctx, hid_t loc, const char* name, const std::
   if (n > 0) ctx.check(H5Dread(ds.get(), mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, out), "cannot read ", path);
 }
 
+/// A dataset's declared shape must be `expected` and its data must be in the file before anything is allocated
+/// for it: a damaged or crafted file can declare 2^33 rows with nothing stored (chunks never written read as
+/// fill values), and reading it would allocate 64 GB first. Uncompressed data needs its full size in the file;
+/// compressed data (files written by other tools) at most 1024 times its stored size.
+void check_declared(const FileContext& ctx, hid_t loc, const char* name, const std::string& path,
+                    const std::vector<hsize_t>& expected, std::size_t element_bytes) {
+  const Handle ds = open_dataset(ctx, loc, name, path);
+  const Handle space = own(ctx, H5Dget_space(ds.get()), H5Sclose, "cannot get the dataspace of ", path);
+  const std::vector<hsize_t> shape = space_shape(ctx, space.get(), path);
+  if (shape != expected) ctx.fail(path, " has shape ", shape_string(shape), ", expected ", shape_string(expected));
+  double declared = static_cast<double>(element_bytes);
+  for (const hsize_t d : shape) declared *= static_cast<double>(d);
+  if (declared == 0) return;
+  const Handle dcpl = own(ctx, H5Dget_create_plist(ds.get()), H5Pclose, "cannot get the properties of ", path);
+  bool compressed = false;
+  const int n_filters = H5Pget_nfilters(dcpl.get());
+  for (int k = 0; k < n_filters; ++k) {
+    unsigned flags = 0;
+    std::size_t n_values = 0;
+    const H5Z_filter_t f = H5Pget_filter2(dcpl.get(), static_cast<unsigned>(k), &flags, &n_values, nullptr, 0,
+                                          nullptr, nullptr);
+    compressed = compressed || (f != H5Z_FILTER_FLETCHER32 && f >= 0);
+  }
+  const auto stored = static_cast<double>(H5Dget_storage_size(ds.get()));
+  if (compressed ? declared > 1024 * stored : declared > stored)
+    ctx.fail(path, " declares shape ", shape_string(shape), " (", declared, " bytes) but the file holds ", stored,
+             " bytes of it (truncated or damaged file)");
+}
+
 /// Whether attribute loc/name holds a string (else it must be a number).
 bool is_string_attribute(const FileContext& ctx, hid_t loc, const std::string& loc_path, const std::string& name) {
   const Handle attr = open_attribute(ctx, loc, loc_path, name);
@@ -268,6 +297,18 @@ Bed read_contents(const FileContext& ctx, hid_t file, StateFileMeta& meta) {
     const auto n_index = static_cast<Eigen::Index>(n);
     const auto dim_h = static_cast<hsize_t>(bed.dim);
     const auto spin_h = static_cast<hsize_t>(bed.spin_dim());
+    // every array's declared shape and stored size before any of them is allocated
+    for (const char* name : {"id", "species", "fixed", "radius", "mass", "inertia", "x", "v", "w", "surface"}) {
+      const bool vector = name[0] == 'x' || name[0] == 'v' || name[0] == 'w';
+      const std::string path = std::string("/grains/") + name;
+      if (std::string(name) == "surface" && !has_link(ctx, g.get(), name, path)) continue;
+      const std::vector<hsize_t> shape = vector ? std::vector<hsize_t>{n, name[0] == 'w' ? spin_h : dim_h}
+                                                : std::vector<hsize_t>{n};
+      const std::size_t bytes = std::string(name) == "fixed" || std::string(name) == "surface" ? 1
+                                : std::string(name) == "species"                               ? 4
+                                                                                               : 8;
+      check_declared(ctx, g.get(), name, path, shape, bytes);
+    }
     bed.grain_id.resize(n);
     bed.species.resize(n);
     bed.fixed.resize(n);
@@ -313,6 +354,9 @@ Bed read_contents(const FileContext& ctx, hid_t file, StateFileMeta& meta) {
   {  // contacts: M from /contacts/first
     const Handle g = open_group(ctx, file, "contacts", "/contacts");
     const hsize_t m = dataset_length(ctx, g.get(), "first", "/contacts/first");
+    check_declared(ctx, g.get(), "first", "/contacts/first", {m}, 8);
+    check_declared(ctx, g.get(), "second", "/contacts/second", {m}, 8);
+    check_declared(ctx, g.get(), "xi", "/contacts/xi", {m, static_cast<hsize_t>(bed.dim)}, 8);
     std::vector<std::int64_t> first(m), second(m);
     bed.contacts.xi.resize(bed.dim, static_cast<Eigen::Index>(m));
     read_array(ctx, g.get(), "first", "/contacts/first", {m}, H5T_INTEGER, H5T_NATIVE_INT64, first.data());
@@ -332,6 +376,16 @@ Bed read_contents(const FileContext& ctx, hid_t file, StateFileMeta& meta) {
         meta.integrator_settings.emplace_back(name, read_string_attribute(ctx, g.get(), "/integrator", name));
     const Handle s = open_group(ctx, g.get(), "stats", "/integrator/stats");
     read_ordered_attributes(ctx, s.get(), "/integrator/stats", &meta.stats.counters, nullptr);
+    meta.resume = {};
+    if (has_link(ctx, g.get(), "resume", "/integrator/resume")) {  // checkpoints only
+      const Handle r = open_group(ctx, g.get(), "resume", "/integrator/resume");
+      read_ordered_attributes(ctx, r.get(), "/integrator/resume", &meta.resume.numbers, nullptr);
+      const hsize_t k = dataset_length(ctx, r.get(), "data", "/integrator/resume/data");
+      check_declared(ctx, r.get(), "data", "/integrator/resume/data", {k}, 8);
+      meta.resume.data.resize(k);
+      read_array(ctx, r.get(), "data", "/integrator/resume/data", {k}, H5T_FLOAT, H5T_NATIVE_DOUBLE,
+                 meta.resume.data.data());
+    }
   }
 
   // shapes are right by now; this catches unsorted or non-canonical keys and repeated ids

@@ -185,6 +185,14 @@ void write_contents(const FileContext& ctx, hid_t file, const Bed& bed, const St
     for (const auto& [name, value] : meta.stats.counters)
       write_double_attribute(ctx, s.get(), "/integrator/stats", name, value);
     write_string_attribute(ctx, s.get(), "/integrator/stats", kOrderAttribute, order_string(meta.stats.counters));
+    if (!meta.resume.empty()) {
+      const Handle r = create_group(ctx, g.get(), "resume", "/integrator/resume");
+      for (const auto& [name, value] : meta.resume.numbers)
+        write_double_attribute(ctx, r.get(), "/integrator/resume", name, value);
+      write_string_attribute(ctx, r.get(), "/integrator/resume", kOrderAttribute, order_string(meta.resume.numbers));
+      write_array(ctx, r.get(), "data", "/integrator/resume/data", {meta.resume.data.size()}, H5T_IEEE_F64LE,
+                  H5T_NATIVE_DOUBLE, meta.resume.data.data());
+    }
   }
 }
 
@@ -199,15 +207,68 @@ bool sync_path(const std::string& path, bool directory) {
   return ok;
 }
 
-}  // namespace
-
-void write_state_file(const std::string& path, const Bed& bed, const StateFileMeta& meta) {
-  const FileContext ctx(path);
-
-  // validate everything before touching the file system
+/// The whole file as bytes: written by HDF5's core driver into memory only (no backing store).
+std::vector<char> file_image(const FileContext& ctx, const Bed& bed, const StateFileMeta& meta) {
   if (const std::string problem = bed_problem(bed); !problem.empty())
     ctx.fail("cannot write an inconsistent bed: ", problem);
   if (const std::string problem = meta_problem(meta); !problem.empty()) ctx.fail("cannot write: ", problem);
+  const QuietHdf5Errors quiet;
+  const Handle fapl = own(ctx, H5Pcreate(H5P_FILE_ACCESS), H5Pclose, "H5Pcreate(H5P_FILE_ACCESS) failed");
+  ctx.check(H5Pset_fapl_core(fapl.get(), std::size_t{1} << 20, 0), "H5Pset_fapl_core failed");
+  Handle file = own(ctx, H5Fcreate("in-memory", H5F_ACC_TRUNC, H5P_DEFAULT, fapl.get()), H5Fclose,
+                    "cannot create the file in memory");
+  write_contents(ctx, file.get(), bed, meta);
+  ctx.check(H5Fflush(file.get(), H5F_SCOPE_GLOBAL), "cannot flush the file in memory");
+  const ssize_t size = H5Fget_file_image(file.get(), nullptr, 0);
+  if (size < 0) ctx.fail_hdf5("cannot get the file image");
+  std::vector<char> image(static_cast<std::size_t>(size));
+  if (H5Fget_file_image(file.get(), image.data(), image.size()) != size) ctx.fail_hdf5("cannot get the file image");
+  if (file.close() < 0) ctx.fail_hdf5("cannot close the file in memory");
+  return image;
+}
+
+/// Why a write failed, in words a user acts on: a full device or file-size limit says "no space".
+std::string write_error(int err) {
+  if (err == ENOSPC || err == EDQUOT) return "no space left on the device";
+  if (err == EFBIG) return "no space: the file exceeds the file-size limit";
+  return std::strerror(err);
+}
+
+/// `bytes` to a new file `tmp`, every call checked, data on disk (fsync) before returning.
+void write_bytes(const FileContext& ctx, const std::string& tmp, const std::vector<char>& bytes) {
+  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) ctx.fail("cannot create '", tmp, "': ", write_error(errno));
+  std::size_t done = 0;
+  while (done < bytes.size()) {
+    const ssize_t n = ::write(fd, bytes.data() + done, bytes.size() - done);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      const int err = n < 0 ? errno : ENOSPC;
+      ::close(fd);
+      ctx.fail("cannot write '", tmp, "' (", bytes.size(), " bytes): ", write_error(err));
+    }
+    done += static_cast<std::size_t>(n);
+  }
+  // data on disk before the rename makes it visible, so a crash leaves the old file or the new one
+  if (::fsync(fd) != 0) {
+    const int err = errno;
+    ::close(fd);
+    ctx.fail("cannot fsync '", tmp, "': ", write_error(err));
+  }
+  if (::close(fd) != 0) ctx.fail("cannot close '", tmp, "': ", write_error(errno));
+}
+
+}  // namespace
+
+std::size_t state_file_bytes(const Bed& bed, const StateFileMeta& meta) {
+  const std::string path = "<size estimate>";
+  return file_image(FileContext(path), bed, meta).size();
+}
+
+void write_state_file(const std::string& path, const Bed& bed, const StateFileMeta& meta) {
+  const FileContext ctx(path);
+  // everything is validated and built before the file system is touched
+  const std::vector<char> image = file_image(ctx, bed, meta);
 
   const fs::path parent = fs::path(path).parent_path();
   if (!parent.empty()) {
@@ -217,15 +278,8 @@ void write_state_file(const std::string& path, const Bed& bed, const StateFileMe
   }
 
   const std::string tmp = path + ".tmp";
-  const QuietHdf5Errors quiet;
   try {
-    Handle file = own(ctx, H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose,
-                      "cannot create '", tmp, "'");
-    write_contents(ctx, file.get(), bed, meta);
-    ctx.check(H5Fflush(file.get(), H5F_SCOPE_GLOBAL), "cannot flush '", tmp, "'");
-    if (file.close() < 0) ctx.fail_hdf5("cannot close '", tmp, "'");
-    // data on disk before the rename makes it visible, so a crash leaves the old file or the new one
-    if (!sync_path(tmp, false)) ctx.fail("cannot fsync '", tmp, "': ", std::strerror(errno));
+    write_bytes(ctx, tmp, image);
     if (std::rename(tmp.c_str(), path.c_str()) != 0)
       ctx.fail("cannot rename '", tmp, "' to '", path, "': ", std::strerror(errno));
   } catch (...) {

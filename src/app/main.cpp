@@ -83,6 +83,7 @@ std::vector<std::string> state_file_defaults(const std::string& source, bool res
 }  // namespace
 
 int main(int argc, char** argv) {
+  dem::install_stop_handlers();  // first: a SIGTERM while the command line is parsed must still give a checkpoint
   dem::flush_subnormals_to_zero();
   CLI::App app{"demark: DEM of granular beds sheared by a model fluid, for comparing time integrators"};
   app.require_subcommand(1);

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <csignal>
+#include <signal.h>
 #include <ctime>
 #include <cstdio>
 #include <cstdlib>
@@ -88,18 +89,6 @@ extern "C" void request_stop(int sig) {
     std::raise(sig);
   }
 }
-struct StopOnSignal {
-  StopOnSignal() {
-    g_stop_signal = 0;
-    std::signal(SIGTERM, request_stop);
-    std::signal(SIGINT, request_stop);
-  }
-  ~StopOnSignal() {
-    std::signal(SIGTERM, SIG_DFL);
-    std::signal(SIGINT, SIG_DFL);
-  }
-};
-
 /// --resume continues a run: its physics (the scene, grains, contact, fluid and plate keys, derived defaults
 /// resolved) must be the one the resumed state was computed with, as recorded in its /parameters; a config that
 /// differs (a forgotten --set, another config file) would silently change the run's equations midway.
@@ -146,6 +135,17 @@ std::string capped_outcome(const BedDiagnostics& d, double tol, double creep_spe
 constexpr const char* kRunning = "running";  // the outcome of the record a checkpoint carries
 
 }  // namespace
+
+void install_stop_handlers() {
+  std::signal(SIGTERM, request_stop);
+  std::signal(SIGINT, request_stop);
+  // a signal blocked by the parent (and maybe already pending) reaches the handler now, not never
+  sigset_t set;
+  sigemptyset(&set);
+  sigaddset(&set, SIGTERM);
+  sigaddset(&set, SIGINT);
+  sigprocmask(SIG_UNBLOCK, &set, nullptr);
+}
 
 std::string record_number(double x) {
   if (std::isnan(x)) return "nan";
@@ -196,8 +196,9 @@ void record_parameters(const SceneConfig& config, StateFileMeta* meta) {
 }
 
 int run_scene(SceneConfig config, const RunOptions& options) {
-  // from the start: a signal while the bed and the model are built stops the run at its first check
-  const StopOnSignal stop_on_signal;
+  // main installs the handlers before it parses anything; a signal since then (or while the bed and the model
+  // are built) stops the run at its first check with a checkpoint. Installed again for callers other than main.
+  install_stop_handlers();
   // 1. the initial bed; everything that can be checked is checked before the run computes anything
   Bed bed;
   StateFileMeta file_meta;
@@ -248,10 +249,14 @@ int run_scene(SceneConfig config, const RunOptions& options) {
   if (handover) check_integrator_settings(handed_over);
   const bool resumed_after_handover = handover && !options.resume.empty() && file_meta.stats.has("handover_time");
   bool handover_pending = handover && !resumed_after_handover;
-  double slow_since = std::numeric_limits<double>::quiet_NaN();  // first check of the current run of slow checks
+  // a checkpoint's /integrator/resume: what the integrator and this loop carry from one check to the next
+  const ResumeState* resume = !options.resume.empty() && !file_meta.resume.empty() ? &file_meta.resume : nullptr;
+  // first check of the current run of slow checks (kept across a resume: the hold goes on where it was)
+  double slow_since = resume ? resume->number("run.handover_slow_since", std::numeric_limits<double>::quiet_NaN())
+                             : std::numeric_limits<double>::quiet_NaN();
   std::unique_ptr<Integrator> integrator =
       make_integrator(*model, resumed_after_handover ? handed_over : config.integrator, config.neighbor, bed.time,
-                      model->initial_state());
+                      model->initial_state(), resume);
   // after a hand-over: the first part's counters ("verlet_steps", …, or "erk_steps", …) and "handover_time"
   RunStats carried;
   const std::string first_part = is_verlet(config.integrator.method) ? "verlet" : "erk";
@@ -283,12 +288,18 @@ int run_scene(SceneConfig config, const RunOptions& options) {
     for (const auto& field : options.record) r.push_back(field);
     return r;
   };
+  double t0 = 0.0;  // the origin of the check times (set below; a resumed run keeps the first run's)
   auto save_with = [&](const std::string& path, const std::string& outcome) {
     const double t = integrator->time();
     std::vector<ProtocolRecord> protocol = protocol_history;
     protocol.push_back(phase_record(outcome));
-    write_state_file(path, model->bed_at(t, integrator->state().data()),
-                     make_meta(config, *model, t, run_stats(), std::move(protocol)));
+    StateFileMeta meta = make_meta(config, *model, t, run_stats(), std::move(protocol));
+    if (outcome == kRunning) {  // a state to resume from: what the next step and the next check need
+      meta.resume = integrator->resume_state();
+      meta.resume.numbers.emplace_back("run.check_origin", t0);
+      if (!std::isnan(slow_since)) meta.resume.numbers.emplace_back("run.handover_slow_since", slow_since);
+    }
+    write_state_file(path, model->bed_at(t, integrator->state().data()), meta);
   };
   auto save = [&](const std::string& path) { save_with(path, kRunning); };
   // the last two checkpoints are kept: a kill or a damaged file costs one interval, not the run. After a
@@ -301,7 +312,10 @@ int run_scene(SceneConfig config, const RunOptions& options) {
     rotate = true;
   };
 
-  const double t0 = integrator->time(), t_end = config.run.t_end;
+  // check times t0 + k·Δt_chk: a resumed run keeps the grid of the run it continues, so that its checks (and a
+  // hand-over decided at them) fall where the uninterrupted run's would
+  t0 = resume ? resume->number("run.check_origin", integrator->time()) : integrator->time();
+  const double t_begin = integrator->time(), t_end = config.run.t_end;
   const FluidParams& fluid = config.physics.fluid;
   if (!options.quiet) {
     std::string physics = error_message("nu = ", fluid.viscosity);
@@ -316,13 +330,21 @@ int run_scene(SceneConfig config, const RunOptions& options) {
                  static_cast<long long>(bed.n_mobile()), physics.c_str(),
                  method_name(resumed_after_handover ? handed_over.method : config.integrator.method),
                  handover_pending ? ", then " : "", handover_pending ? method_name(handed_over.method) : "",
-                 config.integrator.dt, t0, t_end, config.run.stop_at_rest ? " or rest" : "");
+                 config.integrator.dt, t_begin, t_end, config.run.stop_at_rest ? " or rest" : "");
   }
   Clock::time_point last_progress = start, last_checkpoint = start;
   std::string hook_outcome;  // set when options.stop_when ends the run
   bool at_rest = false;
   const double tol = config.run.stop_tolerance, dt_check = config.run.check_interval;
-  long long checks_done = 0;  // check times are t0 + k·Δt_chk (§8.0)
+  // the largest k with t0 + k·Δt_chk <= t, in the arithmetic of the check times themselves: the quotient
+  // (t − t0)/Δt_chk alone can round below k when a step lands on a check time, which then never advances
+  auto checks_at_or_before = [&](double t) {
+    auto k = static_cast<long long>(std::floor((t - t0) / dt_check));
+    while (t0 + static_cast<double>(k + 1) * dt_check <= t) ++k;
+    while (k > 0 && t0 + static_cast<double>(k) * dt_check > t) --k;
+    return k;
+  };
+  long long checks_done = checks_at_or_before(integrator->time());  // check times are t0 + k·Δt_chk (§8.0)
   // the rest report as a time series: one row at the first check at or after each multiple of history_interval
   const std::string history_path = output + ".history.csv";
   std::unique_ptr<std::FILE, int (*)(std::FILE*)> history(nullptr, &std::fclose);
@@ -357,7 +379,7 @@ int run_scene(SceneConfig config, const RunOptions& options) {
         throw ConfigError(error_message("key 'run.check_interval' = ", dt_check, ": does not advance t = ", t_now));
       integrator->advance_past(std::min(t_check, t_stop), t_stop);
       const double t = integrator->time();
-      checks_done = static_cast<long long>(std::floor((t - t0) / dt_check));
+      checks_done = checks_at_or_before(t);
       const double* y = integrator->state().data();
       // backstop of the finiteness invariant (the integrators check every step): never test or save NaN
       const std::vector<double>& state = integrator->state();
@@ -396,7 +418,7 @@ int run_scene(SceneConfig config, const RunOptions& options) {
                        d.max_overlap, config.run.overlap_warn);
           warned_overlap = true;
         }
-        const double rate = (t - t0) / std::max(wall, 1e-9);
+        const double rate = (t - t_begin) / std::max(wall, 1e-9);
         std::fprintf(stderr,
                      "  %s t = %-11.6g (%.1f%%)  rate = %.4g t.u./s  ETA %s  KE = %.3e  |F|,|T|,|v|,|w| max = %.2e "
                      "%.2e %.2e %.2e  at cap %lld  slip %.2e  spinners %lld  overlap %.3g\n",
@@ -405,6 +427,24 @@ int run_scene(SceneConfig config, const RunOptions& options) {
                      d.max_torque, d.max_speed, d.max_spin, static_cast<long long>(d.n_at_cap), d.max_slip_speed,
                      static_cast<long long>(d.n_single_contact_spinners), d.max_overlap);
         last_progress = Clock::now();
+      }
+      // before any checkpoint of this check: a run resumed from it must find the hand-over state of this check
+      const bool continues = hook_outcome.empty() && !(at_rest && config.run.stop_at_rest);
+      // hand over once |v|max < handover_speed (plate at rest) has held at every check for handover_hold
+      const double speed = handover_pending && !plate.active(t) ? max_grain_speed(*model, y)
+                                                                  : std::numeric_limits<double>::infinity();
+      const bool slow = speed < config.integrator.handover_speed;
+      if (!slow) slow_since = std::numeric_limits<double>::quiet_NaN();
+      else if (std::isnan(slow_since)) slow_since = t;
+      if (slow && t - slow_since >= config.integrator.handover_hold && continues) {
+        for (const auto& [name, value] : run_stats().counters) carried.set(first_part + "_" + name, value);
+        carried.set("handover_time", t);
+        if (!options.quiet)
+          std::fprintf(stderr, "demark: t = %.6g: |v|max = %.3g < integrator.handover_speed = %.3g since t = %.6g: "
+                               "%s hands over to %s\n", t, speed, config.integrator.handover_speed, slow_since,
+                       method_name(config.integrator.method), method_name(handed_over.method));
+        integrator = make_integrator(*model, handed_over, config.neighbor, t, integrator->state());
+        handover_pending = false;
       }
       if (config.run.checkpoint_interval > 0 && seconds_since(last_checkpoint) >= config.run.checkpoint_interval) {
         save_checkpoint();
@@ -424,22 +464,6 @@ int run_scene(SceneConfig config, const RunOptions& options) {
         return status;
       }
       if (at_rest && config.run.stop_at_rest) break;
-      // hand over once |v|max < handover_speed (plate at rest) has held at every check for handover_hold
-      const double speed = handover_pending && !plate.active(t) ? max_grain_speed(*model, y)
-                                                                  : std::numeric_limits<double>::infinity();
-      const bool slow = speed < config.integrator.handover_speed;
-      if (!slow) slow_since = std::numeric_limits<double>::quiet_NaN();
-      else if (std::isnan(slow_since)) slow_since = t;
-      if (slow && t - slow_since >= config.integrator.handover_hold) {
-        for (const auto& [name, value] : run_stats().counters) carried.set(first_part + "_" + name, value);
-        carried.set("handover_time", t);
-        if (!options.quiet)
-          std::fprintf(stderr, "demark: t = %.6g: |v|max = %.3g < integrator.handover_speed = %.3g since t = %.6g: "
-                               "%s hands over to %s\n", t, speed, config.integrator.handover_speed, slow_since,
-                       method_name(config.integrator.method), method_name(handed_over.method));
-        integrator = make_integrator(*model, handed_over, config.neighbor, t, integrator->state());
-        handover_pending = false;
-      }
     }
   } catch (const IntegrationError& e) {
     std::fprintf(stderr, "demark: integration failed: %s\n", e.what());

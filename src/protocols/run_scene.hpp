@@ -54,6 +54,10 @@ struct RunOptions {
   RunResult* result = nullptr;          ///< filled at the end (also when the status is not kExitDone)
 };
 
+/// SIGTERM and SIGINT from now on stop the next run_scene at its next check (main calls this first, so that a
+/// signal in the first milliseconds is not lost); unblocks them if the parent had blocked them.
+void install_stop_handlers();
+
 /// Exit status (ExitStatus, or 128 + signal); throws ConfigError / FileError on bad input.
 int run_scene(SceneConfig config, const RunOptions& options);
 
