@@ -110,3 +110,52 @@ BOOST_AUTO_TEST_CASE(verlet_resumes_bit_for_bit_after_sigterm) {
   BOOST_REQUIRE(demark(piece_args + " --resume '" + pieces + ".checkpoint.h5'").status == 0);
   for (const char* name : kArrays) BOOST_TEST((raw_dataset(whole, name) == raw_dataset(pieces, name)), name);
 }
+
+/// The largest |a − b| over the positions and velocities of two state files of the same bed.
+double max_difference(const std::string& a, const std::string& b) {
+  double d = 0;
+  for (const char* name : {"/grains/x", "/grains/v", "/grains/w"}) {
+    const std::vector<double> u = doubles(a, name), v = doubles(b, name);
+    BOOST_REQUIRE(u.size() == v.size());
+    for (std::size_t k = 0; k < u.size(); ++k) d = std::max(d, std::abs(u[k] - v[k]));
+  }
+  return d;
+}
+
+BOOST_AUTO_TEST_CASE(arkode_resumes_with_its_step_size) {
+  // ARKODE's controller history and FSAL stage are not in the checkpoint: a resumed run differs at the level of
+  // its tolerances, not more; the checkpoint carries the next step size
+  for (const char* method : {"imex", "erk"}) {
+    TempDir dir;
+    const std::string whole = dir.file("whole.h5"), pieces = dir.file("pieces.h5");
+    const std::string set = std::string(" --set integrator.method=") + method;
+    BOOST_REQUIRE(demark(moving_run(whole, 10) + set).status == 0);
+    const std::string args = moving_run(pieces, 10) + set + " --set run.wall_limit=1e-9";
+    BOOST_REQUIRE(demark(args).status == 3);
+    const double h_next = group_attribute(pieces + ".checkpoint.h5", "/integrator/resume", "arkode.h_next");
+    BOOST_TEST((h_next > 0 && h_next < 1), method << ": h_next = " << h_next);
+    run_in_pieces(args, pieces);
+    const double d = max_difference(whole, pieces);
+    BOOST_TEST_MESSAGE(method << ": resumed at every check, max |x, v, w difference| = " << d);
+    BOOST_TEST(d < 5e-5, method << ": " << d);
+  }
+}
+
+
+BOOST_AUTO_TEST_CASE(handover_time_survives_resumes) {
+  // Verlet hands over to IMEX once |v|max < 0.1 has held for 3 time units (from t ≈ 1.02 to 4.04): a run stopped
+  // and resumed at every check must keep how long the hold has lasted, and hand over at the same step
+  TempDir dir;
+  const std::string whole = dir.file("whole.h5"), pieces = dir.file("pieces.h5");
+  auto args = [](const std::string& out) {
+    return tiny_run(out, 12) + " --set run.check_interval=1 --set bed.velocity_noise=1e-2 --set "
+                               "integrator.handover_method=imex --set integrator.handover_speed=0.1 --set "
+                               "integrator.handover_hold=3";
+  };
+  BOOST_REQUIRE(demark(args(whole)).status == 0);
+  const double t_whole = group_attribute(whole, "/integrator/stats", "handover_time");
+  BOOST_TEST((t_whole > 4 && t_whole < 5), "handover_time = " << t_whole);
+  BOOST_TEST(run_in_pieces(args(pieces), pieces) >= 10);
+  const double t_pieces = group_attribute(pieces, "/integrator/stats", "handover_time");
+  BOOST_TEST(t_pieces == t_whole);
+}
