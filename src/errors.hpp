@@ -1,6 +1,8 @@
 // errors.hpp — error types. Setup errors throw; the right-hand side returns status codes (ode_system.hpp).
 #pragma once
 
+#include <cerrno>
+#include <cstring>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -29,6 +31,13 @@ std::string error_message(const Args&... args) {
   os.precision(17);
   (os << ... << args);
   return os.str();
+}
+
+/// Why a write failed (errno), in the words a user acts on: a full device or a file-size limit says "no space".
+inline std::string write_error_text(int err) {
+  if (err == ENOSPC || err == EDQUOT) return "no space left on the device";
+  if (err == EFBIG) return "no space: the file exceeds the file-size limit";
+  return std::strerror(err);
 }
 
 }  // namespace dem

@@ -227,17 +227,10 @@ std::vector<char> file_image(const FileContext& ctx, const Bed& bed, const State
   return image;
 }
 
-/// Why a write failed, in words a user acts on: a full device or file-size limit says "no space".
-std::string write_error(int err) {
-  if (err == ENOSPC || err == EDQUOT) return "no space left on the device";
-  if (err == EFBIG) return "no space: the file exceeds the file-size limit";
-  return std::strerror(err);
-}
-
 /// `bytes` to a new file `tmp`, every call checked, data on disk (fsync) before returning.
 void write_bytes(const FileContext& ctx, const std::string& tmp, const std::vector<char>& bytes) {
   const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (fd < 0) ctx.fail("cannot create '", tmp, "': ", write_error(errno));
+  if (fd < 0) ctx.fail("cannot create '", tmp, "': ", write_error_text(errno));
   std::size_t done = 0;
   while (done < bytes.size()) {
     const ssize_t n = ::write(fd, bytes.data() + done, bytes.size() - done);
@@ -245,7 +238,7 @@ void write_bytes(const FileContext& ctx, const std::string& tmp, const std::vect
     if (n <= 0) {
       const int err = n < 0 ? errno : ENOSPC;
       ::close(fd);
-      ctx.fail("cannot write '", tmp, "' (", bytes.size(), " bytes): ", write_error(err));
+      ctx.fail("cannot write '", tmp, "' (", bytes.size(), " bytes): ", write_error_text(err));
     }
     done += static_cast<std::size_t>(n);
   }
@@ -253,9 +246,9 @@ void write_bytes(const FileContext& ctx, const std::string& tmp, const std::vect
   if (::fsync(fd) != 0) {
     const int err = errno;
     ::close(fd);
-    ctx.fail("cannot fsync '", tmp, "': ", write_error(err));
+    ctx.fail("cannot fsync '", tmp, "': ", write_error_text(err));
   }
-  if (::close(fd) != 0) ctx.fail("cannot close '", tmp, "': ", write_error(errno));
+  if (::close(fd) != 0) ctx.fail("cannot close '", tmp, "': ", write_error_text(errno));
 }
 
 }  // namespace

@@ -336,7 +336,7 @@ FlowRun flow_run(const PhaseRequest& r, const Input& in, const std::string& phas
     o.stop_when = [&](double, const Bed& bed) {
       return displaced_fraction(in.bed, bed, surf, sigma_l) > erosion ? std::string("eroded") : std::string();
     };
-  std::unique_ptr<std::FILE, int (*)(std::FILE*)> csv(nullptr, &std::fclose);
+  std::unique_ptr<CheckedFile> csv;
   if (!series.empty()) {
     // a resumed run appends after the rows up to its checkpoint
     std::error_code ec;
@@ -349,18 +349,16 @@ FlowRun flow_run(const PhaseRequest& r, const Input& in, const std::string& phas
       for (std::string line; std::getline(old, line);)
         if (rows.empty() || std::strtod(line.c_str(), nullptr) <= t_resume) rows.push_back(line);
     }
-    csv.reset(std::fopen(series.c_str(), "w"));
-    if (!csv) throw FileError(error_message("cannot write the time series '", shown_path(series), "'"));
+    csv = std::make_unique<CheckedFile>(series, false);
     if (rows.empty()) rows.push_back("t,u_g,f_e,f_p");
-    for (const std::string& row : rows) std::fprintf(csv.get(), "%s\n", row.c_str());
-    o.on_check = [&](double t, const Bed& bed) {
-      std::fprintf(csv.get(), "%.17g,%.9e,%.6f,%.6f\n", t - t0, surface_velocity(bed, surf, dir),
-                   entrained_fraction(bed, surf, dir, v_f0), displaced_fraction(in.bed, bed, surf, sigma_l));
+    for (const std::string& row : rows) csv->print("%s\n", row.c_str());
+    o.on_check = [&](double t, const Bed& bed) {  // a row that does not fit ends the run (run_scene)
+      csv->print("%.17g,%.9e,%.6f,%.6f\n", t - t0, surface_velocity(bed, surf, dir),
+                 entrained_fraction(bed, surf, dir, v_f0), displaced_fraction(in.bed, bed, surf, sigma_l));
     };
   }
   run.result = integrate(c, o);
-  if (csv && std::fflush(csv.get()) != 0)
-    throw FileError(error_message("cannot write the time series '", shown_path(series), "'"));
+  if (csv) csv->close();
   if (run.result.status == kExitDone) {
     measure(run.result.bed);
     add_fields(output, flow_fields(run));
@@ -427,15 +425,13 @@ int theta_c(const PhaseRequest& r, Input in) {
   }
   // the table: one row per Θ run
   {
-    std::unique_ptr<std::FILE, int (*)(std::FILE*)> f(std::fopen((table + ".tmp").c_str(), "w"), &std::fclose);
-    if (!f) throw FileError(error_message("cannot write '", shown_path(table), "'"));
-    std::fprintf(f.get(), "theta,outcome,passes,f_p,u_g_mean,u_g_final,duration_reached,wall_s\n");
+    CheckedFile f(table + ".tmp", false);
+    f.print("theta,outcome,passes,f_p,u_g_mean,u_g_final,duration_reached,wall_s\n");
     for (const Row& row : rows)
-      std::fprintf(f.get(), "%.6g,%s,%d,%.6f,%.6e,%.6e,%.9g,%.3f\n", row.theta, row.run.result.outcome.c_str(),
-                   row.passes ? 1 : 0, row.run.f_p, row.run.u_g_mean, row.run.u_g_final,
-                   row.run.result.t_end - row.run.result.t_start, row.run.result.wall_s);
-    if (std::fflush(f.get()) != 0) throw FileError(error_message("cannot write '", shown_path(table), "'"));
-    f.reset();
+      f.print("%.6g,%s,%d,%.6f,%.6e,%.6e,%.9g,%.3f\n", row.theta, row.run.result.outcome.c_str(),
+              row.passes ? 1 : 0, row.run.f_p, row.run.u_g_mean, row.run.u_g_final,
+              row.run.result.t_end - row.run.result.t_start, row.run.result.wall_s);
+    f.close();
     fs::rename(table + ".tmp", table);
   }
   std::string grid;
@@ -571,9 +567,8 @@ int fgc(const PhaseRequest& r, Input in) {
   settings.integrator = c.integrator;
   settings.neighbor = c.neighbor;
   const std::string table = strip_h5(r.output) + ".fgc.csv";
-  std::unique_ptr<std::FILE, int (*)(std::FILE*)> f(std::fopen((table + ".tmp").c_str(), "w"), &std::fclose);
-  if (!f) throw FileError(error_message("cannot write '", shown_path(table), "'"));
-  std::fprintf(f.get(), "grain_id,alpha_deg,F0,F_gc,F_gc_over_F0_minus_1,phi,theta_gc,trials,creep,immovable,wall_s\n");
+  CheckedFile f(table + ".tmp", false);
+  f.print("grain_id,alpha_deg,F0,F_gc,F_gc_over_F0_minus_1,phi,theta_gc,trials,creep,immovable,wall_s\n");
   ProtocolRecord rec = static_record("fgc", in.bed.time, start);
   std::vector<double> ratios, m_c;
   long long n_creep = 0, n_immovable = 0, n_undefined = 0;
@@ -590,8 +585,8 @@ int fgc(const PhaseRequest& r, Input in) {
       const double ratio = d.force / f0 - 1.0;
       if (std::isfinite(ratio)) ratios.push_back(ratio);
       n_creep += d.creep, n_immovable += d.immovable, n_undefined += std::isnan(f0);
-      std::fprintf(f.get(), "%lld,%g,%.9e,%.9e,%.6e,%.6f,%.6e,%d,%d,%d,%.4f\n", static_cast<long long>(id), alpha, f0,
-                   d.force, ratio, phi[g], tgc, d.trials, d.creep ? 1 : 0, d.immovable ? 1 : 0, d.wall_seconds);
+      f.print("%lld,%g,%.9e,%.9e,%.6e,%.6f,%.6e,%d,%d,%d,%.4f\n", static_cast<long long>(id), alpha, f0, d.force,
+              ratio, phi[g], tgc, d.trials, d.creep ? 1 : 0, d.immovable ? 1 : 0, d.wall_seconds);
     }
     m_c.push_back(has_theta_c ? mobility(theta_gc, theta_c) : std::nan(""));
     rec.emplace_back(error_message("M_c_", alpha), record_number(m_c.back()));
@@ -599,8 +594,7 @@ int fgc(const PhaseRequest& r, Input in) {
       std::fprintf(stderr, "demark fgc: alpha = %g: %zu surface grains, M_c = %.4f, wall %.1f s\n", alpha, surf.size(),
                    m_c.back(), seconds_since(start));
   }
-  if (std::fflush(f.get()) != 0) throw FileError(error_message("cannot write '", shown_path(table), "'"));
-  f.reset();
+  f.close();
   fs::rename(table + ".tmp", table);
   // F_gc/F⁰ − 1 over the grains and directions where both are finite
   double mean = 0.0, sq = 0.0, worst = 0.0;

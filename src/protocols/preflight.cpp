@@ -1,14 +1,18 @@
 #include "preflight.hpp"
 
 #include <fcntl.h>
+#include <sys/statvfs.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <cerrno>
+#include <cstdarg>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <stdexcept>
+#include <utility>
 
 #include "errors.hpp"
 #include "run_scene.hpp"
@@ -94,6 +98,18 @@ void check_output_path(const std::string& output, const std::vector<std::string>
   ::unlink(probe.c_str());
 }
 
+void check_free_space(const std::string& output, std::size_t file_bytes, int copies) {
+  const fs::path dir = fs::path(output).parent_path().empty() ? fs::path(".") : fs::path(output).parent_path();
+  struct statvfs v {};
+  if (::statvfs(dir.c_str(), &v) != 0) return;  // unknown: the writes themselves are checked
+  const double free_bytes = static_cast<double>(v.f_bavail) * static_cast<double>(v.f_frsize);
+  const double need = 1.25 * static_cast<double>(copies) * static_cast<double>(file_bytes);
+  if (need > free_bytes)
+    fail_output(output, error_message("no space for the run's state files: about ", std::lround(need / 1e3),
+                                      " kB needed (", copies, " files of ", std::lround(file_bytes / 1e3),
+                                      " kB), ", std::lround(free_bytes / 1e3), " kB free on the device"));
+}
+
 void check_run_scales(const SceneConfig& config, double t0, const std::string& box_from, bool dt_derived,
                       const std::string& bed_origin) {
   const PhysicsParams& p = config.physics;
@@ -152,6 +168,51 @@ Bed read_resume_state(const std::string& path, StateFileMeta* meta, std::string*
     *used = prev;
     return read_state_file(prev, meta);
   }
+}
+
+CheckedFile::CheckedFile(const std::string& path, bool append)
+    : path_(path), fd_(::open(path.c_str(), O_WRONLY | O_CREAT | O_CLOEXEC | (append ? O_APPEND : O_TRUNC), 0644)) {
+  if (fd_ < 0) fail(errno);
+  size_ = ::lseek(fd_, 0, SEEK_END);
+}
+
+CheckedFile::~CheckedFile() {
+  if (fd_ >= 0) ::close(fd_);
+}
+
+void CheckedFile::print(const char* format, ...) {
+  std::va_list args, again;
+  va_start(args, format);
+  va_copy(again, args);
+  std::vector<char> buf(512);
+  int n = std::vsnprintf(buf.data(), buf.size(), format, args);
+  if (n >= static_cast<int>(buf.size())) {
+    buf.resize(static_cast<std::size_t>(n) + 1);
+    n = std::vsnprintf(buf.data(), buf.size(), format, again);
+  }
+  va_end(again);
+  va_end(args);
+  if (n < 0) throw std::logic_error("CheckedFile::print: bad format");
+  for (int done = 0; done < n;) {
+    const ssize_t w = ::write(fd_, buf.data() + done, static_cast<std::size_t>(n - done));
+    if (w < 0 && errno == EINTR) continue;
+    if (w <= 0) {
+      const int err = w < 0 ? errno : ENOSPC;
+      if (::ftruncate(fd_, size_) != 0) {}  // the part of the row that fitted goes again (best effort)
+      fail(err);
+    }
+    done += static_cast<int>(w);
+  }
+  size_ += n;
+}
+
+void CheckedFile::close() {
+  const int fd = std::exchange(fd_, -1);
+  if (fd >= 0 && ::close(fd) != 0) fail(errno);
+}
+
+void CheckedFile::fail(int err) {
+  throw FileError(error_message("cannot write '", shown_path(path_), "': ", write_error_text(err)));
 }
 
 void remove_stale_tmp(const std::vector<std::string>& paths) {

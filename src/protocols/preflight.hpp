@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstdint>
+#include <cstdio>
 #include <string>
 #include <vector>
 
@@ -25,6 +26,12 @@ void check_memory(std::int64_t n_grains, const std::string& what);
 /// `inputs` (same file by inode, or the same canonical path).
 void check_output_path(const std::string& output, const std::vector<std::string>& inputs);
 
+/// The device of run.output has room for the files a run writes: `copies` state files of about `file_bytes`
+/// each (the output's .tmp, and the checkpoints, two of them kept, one more being written), with a margin for
+/// the bed's contacts growing. A run that would only find out at its end (or at its first checkpoint, hours in)
+/// is refused now, naming run.output.
+void check_free_space(const std::string& output, std::size_t file_bytes, int copies);
+
 /// Derived and explicit scales: the periodic box holds the minimum image, the time step and the check
 /// interval advance t at the run's time scale (t + h > t with a wide margin), t_end lies ahead of the bed.
 /// `box_from` names where box_length came from; dt_derived says integrator.dt was 0 (t_c/50).
@@ -37,6 +44,26 @@ std::string previous_checkpoint(const std::string& checkpoint);
 /// Read the state to resume from. If it is a checkpoint that is missing, truncated or corrupt and the
 /// previous checkpoint exists, warn on stderr (unless !warn) and read that one; `used` is the file actually read.
 Bed read_resume_state(const std::string& path, StateFileMeta* meta, std::string* used, bool warn = true);
+
+/// A text file (the CSVs) written with every write checked: a full disk is a FileError naming the file ("no
+/// space left on the device") at the row that did not fit, never a file that silently stops. Each row goes to
+/// the file at once (a killed run keeps every row it reported), and a row that does not fit whole is cut off
+/// again, so the file ends with its last whole row and a resumed run can append to it.
+class CheckedFile {
+ public:
+  CheckedFile(const std::string& path, bool append);  ///< FileError if it cannot be opened
+  ~CheckedFile();
+  CheckedFile(const CheckedFile&) = delete;
+  CheckedFile& operator=(const CheckedFile&) = delete;
+  void print(const char* format, ...) __attribute__((format(printf, 2, 3)));
+  void close();  ///< checked; the destructor closes unchecked
+
+ private:
+  [[noreturn]] void fail(int err);
+  std::string path_;
+  int fd_ = -1;
+  long long size_ = 0;  ///< bytes of whole rows in the file
+};
 
 /// Remove <path>.tmp leftovers of writes killed midway (regular files only).
 void remove_stale_tmp(const std::vector<std::string>& paths);

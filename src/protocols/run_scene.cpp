@@ -265,6 +265,13 @@ int run_scene(SceneConfig config, const RunOptions& options) {
   const std::string previous = previous_checkpoint(checkpoint);
   const std::string failed = output + ".failed.h5";
   remove_stale_tmp({output, checkpoint, failed});  // left by a write that was killed midway
+  {  // the output's .tmp; checkpoints: a signal's or the wall limit's one, or two kept and a third being written
+    const int copies = config.run.checkpoint_interval > 0 ? 3 : 2;
+    const double t = integrator->time();
+    check_free_space(output, state_file_bytes(model->bed_at(t, integrator->state().data()),
+                                              make_meta(config, *model, t, integrator->stats(), protocol_history)),
+                     copies);
+  }
   // statistics of the whole run: a resumed run adds the counters stored with the state it resumed from
   auto run_stats = [&] {
     RunStats s = integrator->stats();
@@ -305,11 +312,32 @@ int run_scene(SceneConfig config, const RunOptions& options) {
   // the last two checkpoints are kept: a kill or a damaged file costs one interval, not the run. After a
   // fallback to the previous checkpoint the newest is the damaged one: replace it instead of keeping it.
   bool rotate = input != previous;
+  double t_checkpoint = std::numeric_limits<double>::quiet_NaN();  // of the last checkpoint written
   auto save_checkpoint = [&] {
     std::error_code ec;
-    if (rotate && std::filesystem::is_regular_file(checkpoint, ec)) std::filesystem::rename(checkpoint, previous, ec);
-    save(checkpoint);
+    const bool rotated =
+        rotate && std::filesystem::is_regular_file(checkpoint, ec) && (std::filesystem::rename(checkpoint, previous, ec), !ec);
+    try {
+      save(checkpoint);
+    } catch (const FileError&) {
+      if (rotated) std::filesystem::rename(previous, checkpoint, ec);  // the last good one stays the newest
+      throw;
+    }
     rotate = true;
+    t_checkpoint = integrator->time();
+  };
+  // a state file or the history that cannot be written (a full disk): the run ends at once, with one line that
+  // names the file and says what a resume would start from; the files already written stay as they are
+  auto stop_on_write_error = [&](const FileError& e) {
+    std::error_code ec;
+    const std::string kept = std::filesystem::is_regular_file(checkpoint, ec)
+                                 ? error_message("; the last good checkpoint is ", shown_path(checkpoint),
+                                                 std::isnan(t_checkpoint) ? std::string()
+                                                                          : error_message(" (t = ", t_checkpoint, ")"))
+                                 : std::string("; no checkpoint was written");
+    std::fprintf(stderr, "demark: %s at t = %.9g%s\n", e.what(), integrator->time(), kept.c_str());
+    if (options.result) options.result->status = kExitBadInput;
+    return kExitBadInput;
   };
 
   // check times t0 + k·Δt_chk: a resumed run keeps the grid of the run it continues, so that its checks (and a
@@ -347,25 +375,22 @@ int run_scene(SceneConfig config, const RunOptions& options) {
   long long checks_done = checks_at_or_before(integrator->time());  // check times are t0 + k·Δt_chk (§8.0)
   // the rest report as a time series: one row at the first check at or after each multiple of history_interval
   const std::string history_path = output + ".history.csv";
-  std::unique_ptr<std::FILE, int (*)(std::FILE*)> history(nullptr, &std::fclose);
+  std::unique_ptr<CheckedFile> history;
   double next_history = t0;
   if (config.run.history_interval > 0) {
     const bool append = !options.resume.empty() && std::filesystem::exists(history_path);
-    history.reset(std::fopen(history_path.c_str(), append ? "a" : "w"));
-    if (!history) throw FileError(error_message("cannot write the history file '", history_path, "'"));
+    history = std::make_unique<CheckedFile>(history_path, append);
     if (!append)
-      std::fprintf(history.get(), "t,wall_s,kinetic_energy,max_force,max_torque,max_speed,max_spin,contacts,"
-                                  "plate_contacts,at_cap,max_slip_speed,single_contact_spinners,bed_height,"
-                                  "packing_fraction,max_overlap\n");
+      history->print("t,wall_s,kinetic_energy,max_force,max_torque,max_speed,max_spin,contacts,plate_contacts,at_cap,"
+                     "max_slip_speed,single_contact_spinners,bed_height,packing_fraction,max_overlap\n");
   }
   auto write_history = [&](double t, const BedDiagnostics& d) {
-    std::fprintf(history.get(), "%.9g,%.4f,%.6e,%.6e,%.6e,%.6e,%.6e,%lld,%lld,%lld,%.6e,%lld,%.6f,%.6f,%.6e\n", t,
-                 seconds_since(start), d.kinetic_energy, d.max_force, d.max_torque, d.max_speed, d.max_spin,
-                 static_cast<long long>(d.n_contacts), static_cast<long long>(d.n_plate_contacts),
-                 static_cast<long long>(d.n_at_cap), d.max_slip_speed,
-                 static_cast<long long>(d.n_single_contact_spinners), d.bed_height, d.packing_fraction,
-                 d.max_overlap);
-    std::fflush(history.get());
+    history->print("%.9g,%.4f,%.6e,%.6e,%.6e,%.6e,%.6e,%lld,%lld,%lld,%.6e,%lld,%.6f,%.6f,%.6e\n", t,
+                   seconds_since(start), d.kinetic_energy, d.max_force, d.max_torque, d.max_speed, d.max_spin,
+                   static_cast<long long>(d.n_contacts), static_cast<long long>(d.n_plate_contacts),
+                   static_cast<long long>(d.n_at_cap), d.max_slip_speed,
+                   static_cast<long long>(d.n_single_contact_spinners), d.bed_height, d.packing_fraction,
+                   d.max_overlap);
   };
   try {
     while (integrator->time() < t_end) {
@@ -465,6 +490,12 @@ int run_scene(SceneConfig config, const RunOptions& options) {
       }
       if (at_rest && config.run.stop_at_rest) break;
     }
+  } catch (const FileError& e) {
+    try {  // a history row that did not fit: a checkpoint may still fit, and the run continues from there
+      save_checkpoint();
+    } catch (const FileError&) {
+    }
+    return stop_on_write_error(e);
   } catch (const IntegrationError& e) {
     std::fprintf(stderr, "demark: integration failed: %s\n", e.what());
     try {
@@ -484,7 +515,11 @@ int run_scene(SceneConfig config, const RunOptions& options) {
                               : at_rest             ? "rest"
                               : options.creep_speed > 0 ? capped_outcome(d, tol, options.creep_speed)
                                                         : "done";
-  save_with(output, outcome);
+  try {
+    save_with(output, outcome);
+  } catch (const FileError& e) {
+    return stop_on_write_error(e);
+  }
   std::error_code ec;
   std::filesystem::remove(checkpoint, ec);  // the output supersedes them
   std::filesystem::remove(previous, ec);

@@ -67,6 +67,15 @@ double group_attribute(const std::string& path, const char* group, const char* n
   return value;
 }
 
+/// The time of a state file, as `demark inspect` prints it.
+double inspected_time_of(const std::string& file) {
+  const Result r = demark("inspect '" + file + "'");
+  BOOST_REQUIRE(r.status == 0);
+  const std::size_t at = r.out.find("\ntime");
+  BOOST_REQUIRE(at != std::string::npos);
+  return std::stod(r.out.substr(at + 5));
+}
+
 /// Run `args` with run.wall_limit = 1e-9 s (a stop with a checkpoint at every first check) and resume it with the
 /// same command until it finishes; returns how many runs it took.
 int run_in_pieces(const std::string& args, const std::string& output) {
@@ -158,4 +167,105 @@ BOOST_AUTO_TEST_CASE(handover_time_survives_resumes) {
   BOOST_TEST(run_in_pieces(args(pieces), pieces) >= 10);
   const double t_pieces = group_attribute(pieces, "/integrator/stats", "handover_time");
   BOOST_TEST(t_pieces == t_whole);
+}
+
+// ---- a full disk
+
+namespace {
+
+/// A small tmpfs mounted on a fresh directory, unmounted at scope exit (needs CAP_SYS_ADMIN: root in a container
+/// that allows mounts).
+class Tmpfs {
+ public:
+  explicit Tmpfs(const std::string& size) {
+    mounted_ = ::mount("tmpfs", dir_.path().c_str(), "tmpfs", 0, ("size=" + size).c_str()) == 0;
+  }
+  ~Tmpfs() {
+    if (mounted_) ::umount2(dir_.path().c_str(), MNT_DETACH);
+  }
+  bool mounted() const { return mounted_; }
+  std::string file(const std::string& name) const { return dir_.file(name); }
+  const fs::path& path() const { return dir_.path(); }
+
+ private:
+  TempDir dir_;
+  bool mounted_ = false;
+};
+
+boost::test_tools::assertion_result can_mount(boost::unit_test::test_unit_id) {
+  boost::test_tools::assertion_result r(Tmpfs("64k").mounted());
+  r.message() << "mounting a tmpfs is not permitted here (needs root with CAP_SYS_ADMIN); the file-size-limit "
+                 "cases cover the same writes";
+  return r;
+}
+
+/// Shell text that runs the binary with a file-size limit of `kb` kB (SIGXFSZ ignored: the write fails, EFBIG).
+std::string file_size_limit(int kb) { return "trap '' XFSZ; ulimit -f " + std::to_string(2 * kb) + "; "; }
+
+/// Fill the device of `dir` until a write fails (the file `fill` in it).
+void fill_device(const Tmpfs& dir) {
+  std::ofstream out(dir.file("fill"), std::ios::binary);
+  const std::string block(4096, 'x');
+  while (out.write(block.data(), static_cast<std::streamsize>(block.size())) && out.flush()) {
+  }
+}
+
+}  // namespace
+
+BOOST_AUTO_TEST_CASE(full_device_is_refused_before_the_run, *boost::unit_test::precondition(can_mount)) {
+  // the default scene on a 200 kB tmpfs that holds a good output: refused at once, output intact, no crash
+  Tmpfs full("200k");
+  TempDir src;
+  BOOST_REQUIRE(demark("run --quiet --set run.t_end=50 " + output_to(src.file("good.h5"))).status == 0);
+  fs::copy_file(src.file("good.h5"), full.file("out.h5"));
+  const Snapshot before = snapshot(full.path());
+  const Result r = demark("run --quiet --set run.t_end=50 " + output_to(full.file("out.h5")));
+  expect_error(r, 1, {full.file("out.h5"), "no space", "run.output"}, "full tmpfs");
+  expect_unchanged(before, full.path(), "full tmpfs");
+}
+
+BOOST_AUTO_TEST_CASE(output_that_does_not_fit) {
+  // the free-space check passes (the device has room) but the file-size limit stops the final write: exit 1,
+  // one line naming the file, no crash in HDF5's exit handler, no leftover .tmp
+  TempDir dir;
+  const std::string out = dir.file("out.h5");
+  const Result r = demark(tiny_run(out, 20), file_size_limit(20));
+  expect_error(r, 1, {out, "no space"}, "output over the file-size limit");
+  BOOST_TEST(!fs::exists(out));
+  BOOST_TEST(!fs::exists(out + ".tmp"));
+}
+
+BOOST_AUTO_TEST_CASE(failure_state_that_does_not_fit) {
+  // a failed integration (v = 1e307, no drag: x overflows) whose .failed.h5 does not fit: exit 2, a line that
+  // names the failure file and says "no space"
+  TempDir dir;
+  const std::string bed = dir.file("bed.h5"), out = dir.file("out.h5");
+  BOOST_REQUIRE(demark(tiny_run(bed, 10)).status == 0);
+  set_element<double>(bed, "/grains/v", H5T_NATIVE_DOUBLE, 1, 1e307);
+  const Result r = demark("run --quiet --set fluid.viscosity=0 --set run.t_end=300 --set bed.sites_x=10 "
+                          "--set 'bed.source=\"" + bed + "\"' " + output_to(out),
+                          file_size_limit(20));
+  BOOST_TEST(r.status == 2, r.err);
+  BOOST_TEST(r.err.find("integration failed") != std::string::npos, r.err);
+  BOOST_TEST(r.err.find("no failure state saved: state file '" + out + ".failed.h5'") != std::string::npos, r.err);
+  BOOST_TEST(r.err.find("no space") != std::string::npos, r.err);
+  BOOST_TEST(!fs::exists(out + ".failed.h5"));
+}
+
+BOOST_AUTO_TEST_CASE(full_device_at_a_checkpoint, *boost::unit_test::precondition(can_mount)) {
+  // the device fills up while the run writes checkpoints: the run ends with exit 1 at the checkpoint that does
+  // not fit, naming it, and the last good checkpoint resumes once there is room again
+  Tmpfs dev("1m");
+  const std::string out = dev.file("out.h5"), checkpoint = out + ".checkpoint.h5";
+  const std::string args = tiny_run(out, 1e5) + " --set run.checkpoint_interval=0.01";
+  Result r;
+  std::thread run([&] { r = demark(args); });
+  for (int k = 0; k < 2000 && !fs::exists(checkpoint); ++k) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  BOOST_TEST(fs::exists(checkpoint));
+  fill_device(dev);
+  run.join();
+  expect_error(r, 1, {checkpoint, "no space", "the last good checkpoint is " + checkpoint}, "checkpoint on a full disk");
+  fs::remove(dev.file("fill"));
+  BOOST_TEST(demark(tiny_run(out, 1e5) + " --set run.t_end=" + std::to_string(inspected_time_of(checkpoint) + 5) +
+                    " --resume '" + checkpoint + "'").status == 0);
 }
