@@ -5,6 +5,7 @@
 #define BOOST_TEST_MODULE test_faults
 #include <boost/test/unit_test.hpp>
 
+#include <fcntl.h>
 #include <signal.h>
 #include <sys/mount.h>
 #include <sys/resource.h>
@@ -268,4 +269,116 @@ BOOST_AUTO_TEST_CASE(full_device_at_a_checkpoint, *boost::unit_test::preconditio
   fs::remove(dev.file("fill"));
   BOOST_TEST(demark(tiny_run(out, 1e5) + " --set run.t_end=" + std::to_string(inspected_time_of(checkpoint) + 5) +
                     " --resume '" + checkpoint + "'").status == 0);
+}
+
+// ---- history rows
+
+BOOST_AUTO_TEST_CASE(history_rows_that_do_not_fit) {
+  // run.history_interval = 1 with every check written: the CSV grows past the file-size limit. The run ends with
+  // one line naming the CSV, a checkpoint at that check, and a CSV of whole rows that a resume appends to
+  TempDir dir;
+  const std::string out = dir.file("out.h5"), csv = out + ".history.csv";
+  const std::string args = tiny_run(out, 2000) + " --set run.history_interval=1 --set run.check_interval=1";
+  const Result r = demark(args, file_size_limit(100));
+  expect_error(r, 1, {csv, "no space", "the last good checkpoint is " + out + ".checkpoint.h5"}, "history CSV");
+  const std::string text = read_text(csv);
+  BOOST_TEST(text.size() > 50000u);
+  BOOST_TEST((text.size() <= 102400u && text.back() == '\n'));
+  BOOST_REQUIRE(demark(args + " --resume '" + out + ".checkpoint.h5'").status == 0);
+  std::istringstream rows(read_text(csv));
+  std::size_t n = 0;
+  for (std::string row; std::getline(rows, row); ++n) BOOST_TEST(std::count(row.begin(), row.end(), ',') == 14);
+  BOOST_TEST(n >= 2000u);  // the header and a row at every check (the one that did not fit written again)
+}
+
+// ---- a step that lands on a check time
+
+BOOST_AUTO_TEST_CASE(steps_that_land_on_check_times) {
+  // a bed at t = 1002.168339 (as a P1 state) with steps that divide run.check_interval = 10: the step at
+  // t0 + 30 lands on the check time, where (t − t0)/10 rounds to 2.999…, which used to stop the run ("does
+  // not advance t = 1032.168339")
+  TempDir dir;
+  const std::string bed = dir.file("bed.h5");
+  BOOST_REQUIRE(demark(tiny_run(bed, 10)).status == 0);
+  set_double_attribute(bed, "time", 1002.168339);
+  for (const char* dt : {"0.1", "0.2", "0.05", "0.25", "0.5", "0.025", "0.125"}) {
+    const std::string out = dir.file(std::string("out_") + dt + ".h5");
+    const Result r = demark("run --quiet --set 'bed.source=\"" + bed + "\"' --set integrator.dt=" + dt +
+                            " --set run.check_interval=10 --set run.t_end=1302.168339 " + output_to(out));
+    BOOST_TEST(r.status == 0, "dt = " << dt << ": " << r.err);
+    BOOST_TEST(r.err.empty(), "dt = " << dt << ": " << r.err);
+  }
+}
+
+// ---- a signal at start-up
+
+BOOST_AUTO_TEST_CASE(signal_before_the_handlers) {
+  // SIGTERM pending when the binary starts (blocked and raised before exec): the handler installed first in main
+  // takes it, and the run stops at its first check with a checkpoint (it used to run to the end, or die unsaved)
+  TempDir dir;
+  const std::string out = dir.file("out.h5"), err = dir.file("err.txt");
+  const pid_t pid = ::fork();
+  BOOST_REQUIRE(pid >= 0);
+  if (pid == 0) {
+    sigset_t set;
+    sigemptyset(&set);
+    sigaddset(&set, SIGTERM);
+    sigprocmask(SIG_BLOCK, &set, nullptr);
+    ::raise(SIGTERM);  // pending across exec
+    const int fd = ::open(err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    ::dup2(fd, 2);
+    const std::string output = "run.output=\"" + out + "\"";
+    ::execl(DEM_BINARY, DEM_BINARY, "run", "--quiet", "--set", "bed.n_grains=40", "--set", "bed.sites_x=10", "--set",
+            "run.t_end=1000", "--set", output.c_str(), static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  int raw = 0;
+  BOOST_REQUIRE(::waitpid(pid, &raw, 0) == pid);
+  BOOST_TEST(WIFEXITED(raw));
+  BOOST_TEST(WEXITSTATUS(raw) == 143, read_text(err));
+  BOOST_TEST(read_text(err).find("signal 15 at t = 10.0") != std::string::npos, read_text(err));
+  BOOST_TEST(fs::exists(out + ".checkpoint.h5"));
+  BOOST_TEST(!fs::exists(out));
+}
+
+// ---- declared sizes
+
+namespace {
+
+/// Replace dataset `name` of a state file by a chunked one of `rows` rows (× `cols` if > 0) with nothing stored.
+void declare_rows(const std::string& path, const char* name, hsize_t rows, hsize_t cols) {
+  edit_hdf5(path, [&](hid_t f) {
+    BOOST_REQUIRE(H5Ldelete(f, name, H5P_DEFAULT) >= 0);
+    const hsize_t dims[2] = {rows, cols}, chunk[2] = {1024, cols};
+    const int rank = cols > 0 ? 2 : 1;
+    const hid_t space = H5Screate_simple(rank, dims, nullptr), dcpl = H5Pcreate(H5P_DATASET_CREATE);
+    H5Pset_chunk(dcpl, rank, chunk);
+    const hid_t ds = H5Dcreate2(f, name, H5T_STD_I64LE, space, H5P_DEFAULT, dcpl, H5P_DEFAULT);
+    BOOST_REQUIRE(ds >= 0);
+    H5Dclose(ds), H5Pclose(dcpl), H5Sclose(space);
+  });
+}
+
+}  // namespace
+
+BOOST_AUTO_TEST_CASE(declared_sizes_checked_before_allocation) {
+  TempDir dir;
+  const std::string good = dir.file("good.h5");
+  BOOST_REQUIRE(demark(tiny_run(good, 10)).status == 0);
+  struct Case {
+    const char* dataset;
+    hsize_t rows;
+  };
+  for (const Case c : {Case{"/grains/id", hsize_t{1} << 33}, Case{"/contacts/first", hsize_t{1} << 34}}) {
+    const std::string bad = dir.file(std::string("bad") + (c.rows == (hsize_t{1} << 33) ? "33" : "34") + ".h5");
+    fs::copy_file(good, bad);
+    declare_rows(bad, c.dataset, c.rows, 0);
+    const std::string out = dir.file("out.h5");
+    const std::vector<std::string> names = {bad, c.dataset, "declares shape " + std::to_string(c.rows)};
+    expect_error(demark("inspect '" + bad + "'"), 1, names, std::string(c.dataset) + " (inspect)");
+    expect_error(demark("run --quiet --set run.t_end=200 --set 'bed.source=\"" + bad + "\"' " + output_to(out)), 1,
+                 names, std::string(c.dataset) + " (bed.source)");
+    expect_error(demark("run --quiet --set run.t_end=200 --resume '" + bad + "' " + output_to(out)), 1, names,
+                 std::string(c.dataset) + " (--resume)");
+  }
 }
