@@ -245,7 +245,7 @@ int fix_base(const PhaseRequest& r, Input in) {
   rec.emplace_back("n_fixed_new", std::to_string(n_new));
   rec.emplace_back("n_fixed", std::to_string(bed.n_grains() - bed.n_mobile()));
   rec.emplace_back("n_mobile", std::to_string(bed.n_mobile()));
-  check_output_path(r.output, {r.input});
+  const OutputClaim claim = check_output_path(r.output, {r.input});
   write_with_record(r.output, bed, in.meta, rec);
   std::printf("fix-base: %lld grains touching the plate fixed (%lld fixed, %lld mobile); %s\n",
               static_cast<long long>(n_new), static_cast<long long>(bed.n_grains() - bed.n_mobile()),
@@ -263,7 +263,7 @@ int surface(const PhaseRequest& r, Input in) {
   ProtocolRecord rec = static_record("surface", in.bed.time, start);
   rec.emplace_back("n_surface", std::to_string(surf.size()));
   rec.emplace_back("bed_height", record_number(height));
-  check_output_path(r.output, {r.input});
+  const OutputClaim claim = check_output_path(r.output, {r.input});
   write_with_record(r.output, in.bed, in.meta, rec);
   std::printf("surface: %zu surface grains, bed height %.4f; %s\n", surf.size(), height, r.output.c_str());
   return kExitDone;
@@ -449,7 +449,7 @@ int theta_c(const PhaseRequest& r, Input in) {
   rec.emplace_back("passes_by_creep", std::to_string(n_creep_decided));
   rec.emplace_back("flow_duration", record_number(p.flow_duration));
   rec.emplace_back("runs", grid);
-  check_output_path(r.output, {r.input});
+  const OutputClaim claim = check_output_path(r.output, {r.input});
   write_with_record(r.output, in.bed, in.meta, rec);
   if (!contiguous)
     std::fprintf(stderr, "demark: warning: theta-c: the passing set is not contiguous (%s)\n", grid.c_str());
@@ -502,7 +502,7 @@ int condition(const PhaseRequest& r, Input in) {
   rec.emplace_back("rest_outcome", rest.outcome);
   rec.emplace_back("n_surface", std::to_string(surf.size()));
   rec.emplace_back("bed_height", record_number(height));
-  check_output_path(r.output, {r.input});
+  const OutputClaim claim = check_output_path(r.output, {r.input});
   write_with_record(r.output, conditioned.bed, conditioned.meta, rec);
   std::printf("condition: Theta_p = %.4g (%.3g Theta_c): flow %s (f_p = %.3f), rest %s, %zu surface grains, wall "
               "%.1f s; %s\n", theta_p, c.protocol.theta_ratio, flow.result.outcome.c_str(), flow.f_p,
@@ -627,7 +627,7 @@ int fgc(const PhaseRequest& r, Input in) {
     rec.emplace_back("delta_M_c_plus", record_number(m_c.front() - m_control));
     rec.emplace_back("delta_M_c_minus", record_number(m_c.back() - m_control));
   }
-  check_output_path(r.output, {r.input});
+  const OutputClaim claim = check_output_path(r.output, {r.input});
   write_with_record(r.output, in.bed, in.meta, rec);
   std::printf("fgc: %zu surface grains x %zu directions, F_gc/F0 - 1 = %.4f +- %.4f (max |.| %.4f, n = %zu), M_c(0) = "
               "%.4f, wall %.1f s; %s, %s\n", surf.size(), angles.size(), mean, sd, worst, ratios.size(), m_c.front(),
@@ -655,7 +655,7 @@ int compaction(const PhaseRequest& r, Input in) {
   rec.emplace_back("reference", c.protocol.reference);
   rec.emplace_back("phi_surface_mean", record_number(mean));
   rec.emplace_back("delta_phi", record_number(delta));
-  check_output_path(r.output, {r.input});
+  const OutputClaim claim = check_output_path(r.output, {r.input});
   write_with_record(r.output, in.bed, in.meta, rec);
   std::printf("compaction: <phi>_surf = %.5f, Delta<phi> = %+.5f against %s; %s\n", mean, delta,
               c.protocol.reference.c_str(), r.output.c_str());

@@ -1,6 +1,8 @@
 #include "preflight.hpp"
 
 #include <fcntl.h>
+#include <sys/file.h>
+#include <sys/stat.h>
 #include <sys/statvfs.h>
 #include <unistd.h>
 
@@ -11,6 +13,7 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <map>
 #include <stdexcept>
 #include <utility>
 
@@ -70,7 +73,75 @@ void check_memory(std::int64_t n_grains, const std::string& what) {
                                     " of memory, more than this machine's ", gigabytes(have)));
 }
 
-void check_output_path(const std::string& output, const std::vector<std::string>& inputs) {
+class OutputLock {
+ public:
+  OutputLock(std::string path, int fd) : path_(std::move(path)), fd_(fd) {}
+  ~OutputLock() {
+    ::unlink(path_.c_str());  // while still holding the flock: a waiting run then sees another inode and retries
+    ::close(fd_);
+  }
+  OutputLock(const OutputLock&) = delete;
+  OutputLock& operator=(const OutputLock&) = delete;
+
+ private:
+  std::string path_;
+  int fd_;
+};
+
+namespace {
+
+/// The other run's pid as its lock file says, or "unknown".
+std::string lock_holder(int fd) {
+  char buf[32] = {};
+  const ssize_t n = ::pread(fd, buf, sizeof buf - 1, 0);
+  std::string pid = n > 0 ? std::string(buf, static_cast<std::size_t>(n)) : std::string();
+  pid.erase(pid.find_last_not_of(" \n") + 1);
+  return pid.empty() ? "unknown" : pid;
+}
+
+OutputClaim claim_output(const std::string& output) {
+  static std::map<std::string, std::weak_ptr<OutputLock>> held;  // this process's claims, by lock path
+  std::error_code ec;
+  const std::string lock = fs::weakly_canonical(fs::path(output + ".lock"), ec).string();
+  if (const OutputClaim claim = held[lock].lock()) return claim;
+  for (int attempt = 0; attempt < 10; ++attempt) {
+    const int fd = ::open(lock.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+    if (fd < 0) fail_output(output, error_message("cannot create the lock file '", shown_path(lock), "': ",
+                                                  std::strerror(errno)));
+    if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
+      const int err = errno;
+      const std::string pid = lock_holder(fd);
+      ::close(fd);
+      if (err == EWOULDBLOCK)
+        fail_output(output, error_message("another run (pid ", pid, ") is writing it (lock '",
+                                          shown_path(output + ".lock"), "'); this one leaves it alone"));
+      return nullptr;  // a file system without flock: run unlocked, as before locks existed
+    }
+    // the previous holder may have removed the file between our open and our flock: lock the file that is there
+    struct stat have {}, there {};
+    if (::fstat(fd, &have) != 0 || ::stat(lock.c_str(), &there) != 0 || have.st_ino != there.st_ino ||
+        have.st_dev != there.st_dev) {
+      ::close(fd);
+      continue;
+    }
+    // a pid already in the file is a run killed without releasing it (SIGKILL): its flock went with it
+    const std::string pid = std::to_string(::getpid()) + "\n";
+    if (::ftruncate(fd, 0) != 0 || ::pwrite(fd, pid.data(), pid.size(), 0) != static_cast<ssize_t>(pid.size())) {
+      const int err = errno;
+      ::close(fd);
+      ::unlink(lock.c_str());
+      fail_output(output, error_message("cannot write the lock file '", shown_path(lock), "': ", write_error_text(err)));
+    }
+    auto claim = std::make_shared<OutputLock>(lock, fd);
+    held[lock] = claim;
+    return claim;
+  }
+  fail_output(output, error_message("cannot lock '", shown_path(lock), "': it keeps being replaced"));
+}
+
+}  // namespace
+
+OutputClaim check_output_path(const std::string& output, const std::vector<std::string>& inputs) {
   std::error_code ec;
   const fs::path out(output);
   if (output.back() == '/' || fs::is_directory(out, ec)) fail_output(output, "is a directory, not a file name");
@@ -96,6 +167,7 @@ void check_output_path(const std::string& output, const std::vector<std::string>
   if (fd < 0) fail_output(output, error_message("cannot create files there: ", std::strerror(errno)));
   ::close(fd);
   ::unlink(probe.c_str());
+  return claim_output(output);
 }
 
 void check_free_space(const std::string& output, std::size_t file_bytes, int copies) {

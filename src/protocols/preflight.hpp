@@ -5,6 +5,7 @@
 
 #include <cstdint>
 #include <cstdio>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -21,10 +22,18 @@ std::string shown_path(const std::string& path);
 /// `what` names where n comes from ("key 'bed.n_grains' = 1000000000", "state file 'x.h5'").
 void check_memory(std::int64_t n_grains, const std::string& what);
 
+/// This process's claim on an output: an exclusive flock on <output>.lock, which holds the pid. Released (and the
+/// lock file removed) when the last handle goes; a process killed with SIGKILL leaves the file but not the flock,
+/// so the next run takes it over. One process may claim an output more than once (a phase and its run_scene).
+class OutputLock;
+using OutputClaim = std::shared_ptr<OutputLock>;
+
 /// run.output can be written: its directory exists or can be created, the name is not a directory, and a
 /// probe file created next to it can be removed again. Neither the output nor its failure file may be one of
-/// `inputs` (same file by inode, or the same canonical path).
-void check_output_path(const std::string& output, const std::vector<std::string>& inputs);
+/// `inputs` (same file by inode, or the same canonical path). No other process may be writing it: the claim
+/// returned is held while the output, its checkpoints and CSVs are written (ConfigError naming run.output and
+/// the other run's pid otherwise), so a job launched twice refuses at the start instead of damaging both.
+[[nodiscard]] OutputClaim check_output_path(const std::string& output, const std::vector<std::string>& inputs);
 
 /// The device of run.output has room for the files a run writes: `copies` state files of about `file_bytes`
 /// each (the output's .tmp, and the checkpoints, two of them kept, one more being written), with a margin for

@@ -239,7 +239,8 @@ int run_scene(SceneConfig config, const RunOptions& options) {
     if (!options.history) protocol_history.pop_back();
   }
   const std::string output = config.run.output;
-  check_output_path(output, {input, config.bed.source == "lattice" ? std::string() : config.bed.source});
+  const OutputClaim claim =
+      check_output_path(output, {input, config.bed.source == "lattice" ? std::string() : config.bed.source});
 
   std::unique_ptr<DemModel> model = make_model(config, bed);
   // Verlet → ARKODE or ERK → IMEX/DIRK hand-over (integrator.handover_method): its settings are checked now, not

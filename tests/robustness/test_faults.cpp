@@ -7,6 +7,7 @@
 
 #include <fcntl.h>
 #include <signal.h>
+#include <sys/file.h>
 #include <sys/mount.h>
 #include <sys/resource.h>
 
@@ -381,4 +382,73 @@ BOOST_AUTO_TEST_CASE(declared_sizes_checked_before_allocation) {
     expect_error(demark("run --quiet --set run.t_end=200 --resume '" + bad + "' " + output_to(out)), 1, names,
                  std::string(c.dataset) + " (--resume)");
   }
+}
+
+// ---- two runs on one output
+
+namespace {
+
+/// The pid in a lock file once it holds one (waits up to 10 s), or "".
+std::string wait_for_lock(const std::string& lock) {
+  for (int k = 0; k < 2000; ++k) {
+    const std::string pid = read_text(lock);
+    if (!pid.empty() && pid.back() == '\n') return pid.substr(0, pid.size() - 1);
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  return "";
+}
+
+}  // namespace
+
+BOOST_AUTO_TEST_CASE(second_run_on_one_output_refuses) {
+  TempDir dir;
+  const std::string out = dir.file("out.h5"), lock = out + ".lock", args = tiny_run(out, 1e7);
+  Result first;
+  std::thread run([&] { first = demark(args); });
+  const std::string pid = wait_for_lock(lock);
+  BOOST_REQUIRE(!pid.empty());
+  const Result second = demark(args);
+  expect_error(second, 1, {out, "another run (pid " + pid + ")", lock}, "second run");
+  ::kill(std::stoi(pid), SIGTERM);  // the first run (started here) stops with its checkpoint, undisturbed
+  run.join();
+  BOOST_TEST(first.status == 143, first.err);
+  BOOST_TEST(!fs::exists(lock));  // released at exit
+  BOOST_TEST(demark(tiny_run(out, inspected_time_of(out + ".checkpoint.h5") + 10) + " --resume '" + out +
+                    ".checkpoint.h5'").status == 0);
+}
+
+BOOST_AUTO_TEST_CASE(stale_lock_after_sigkill_is_taken_over) {
+  TempDir dir;
+  const std::string out = dir.file("out.h5"), lock = out + ".lock";
+  Result killed;
+  std::thread run([&] { killed = demark(tiny_run(out, 1e7)); });
+  const std::string pid = wait_for_lock(lock);
+  BOOST_REQUIRE(!pid.empty());
+  ::kill(std::stoi(pid), SIGKILL);
+  run.join();
+  BOOST_TEST(killed.status != 0);
+  BOOST_TEST(fs::exists(lock));  // left behind, but no process holds its flock any more
+  const Result r = demark(tiny_run(out, 20));
+  BOOST_TEST(r.status == 0, r.err);
+  BOOST_TEST(fs::exists(out));
+  BOOST_TEST(!fs::exists(lock));
+}
+
+BOOST_AUTO_TEST_CASE(phases_lock_their_outputs) {
+  // a phase that writes without integrating (fix-base), and a run, on an output another process holds
+  TempDir dir;
+  const std::string in = dir.file("in.h5"), out = dir.file("out.h5"), lock = out + ".lock";
+  BOOST_REQUIRE(demark(tiny_run(in, 10)).status == 0);
+  const int fd = ::open(lock.c_str(), O_RDWR | O_CREAT, 0644);
+  BOOST_REQUIRE(fd >= 0);
+  BOOST_REQUIRE(::flock(fd, LOCK_EX | LOCK_NB) == 0);
+  const std::string pid = std::to_string(::getpid());
+  BOOST_REQUIRE(::write(fd, (pid + "\n").data(), pid.size() + 1) == static_cast<ssize_t>(pid.size() + 1));
+  const std::vector<std::string> names = {out, "another run (pid " + pid + ")"};
+  expect_error(demark("phase fix-base '" + in + "' '" + out + "' --quiet"), 1, names, "phase fix-base");
+  expect_error(demark("phase settle '" + in + "' '" + out + "' --quiet --set protocol.rest_cap=20"), 1, names, "phase settle");
+  BOOST_TEST(!fs::exists(out));
+  ::close(fd);  // released: the phase now runs
+  BOOST_TEST(demark("phase fix-base '" + in + "' '" + out + "' --quiet").status == 0);
+  BOOST_TEST(fs::exists(out));
 }
