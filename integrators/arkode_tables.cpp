@@ -91,16 +91,17 @@ std::string ark_pair_names() {
   return s;
 }
 
-ConfigError table_error(const std::string& table, const std::string& why) {
-  return ConfigError(error_message("key 'integrator.table' = \"", table, "\": ", why));
+ConfigError table_error(const std::string& table, const std::string& why,
+                        const std::string& key = "integrator.table") {
+  return ConfigError(error_message("key '", key, "' = \"", table, "\": ", why));
 }
 
 /// Throw unless the named table has an embedding (needed for adaptive steps).
-void require_embedding(ARKodeButcherTable table, const std::string& name) {
+void require_embedding(ARKodeButcherTable table, const std::string& name, const std::string& key) {
   sun::ButcherTable owner(table);
-  if (!owner) throw table_error(name, "SUNDIALS cannot load this table");
+  if (!owner) throw table_error(name, "SUNDIALS cannot load this table", key);
   if (owner.get()->d == nullptr)
-    throw table_error(name, "the table has no embedded method, so it needs integrator.fixed_step = true");
+    throw table_error(name, "the table has no embedded method, so it needs integrator.fixed_step = true", key);
 }
 
 }  // namespace
@@ -125,15 +126,17 @@ MethodChoice choose_method(const IntegratorSettings& s) {
     c.method = Method::kErk;
     c.explicit_table = t.empty() ? kDefaultErkTable : t;
     if (!in_list(c.explicit_table, kErkTables))
-      throw table_error(t, "unknown ERK table for integrator.method = \"erk\" (known: " + join(kErkTables) + ")");
+      throw table_error(t, "unknown ERK table for integrator.method = \"erk\" (known: " + join(kErkTables) + ")",
+                        s.table_key);
     if (!s.fixed_step)
-      require_embedding(ARKodeButcherTable_LoadERKByName(c.explicit_table.c_str()), c.explicit_table);
+      require_embedding(ARKodeButcherTable_LoadERKByName(c.explicit_table.c_str()), c.explicit_table, s.table_key);
     c.label = "erk:" + c.explicit_table;
   } else if (s.method == IntegratorMethod::Imex) {
     c.method = Method::kImex;
     const ArkPair* p = find_ark_pair(t.empty() ? kDefaultArkPair : t);
     if (p == nullptr)
-      throw table_error(t, "unknown ARK pair for integrator.method = \"imex\" (known: " + ark_pair_names() + ")");
+      throw table_error(t, "unknown ARK pair for integrator.method = \"imex\" (known: " + ark_pair_names() + ")",
+                        s.table_key);
     c.implicit_table = p->dirk;
     c.explicit_table = p->erk;
     c.label = std::string("imex:") + p->base;
@@ -147,10 +150,10 @@ MethodChoice choose_method(const IntegratorSettings& s) {
       c.implicit_table = t;
     } else {
       throw table_error(t, "unknown DIRK table for integrator.method = \"dirk\" (known: " + join(kDirkTables) +
-                               "; or an ARK pair: " + ark_pair_names() + ")");
+                               "; or an ARK pair: " + ark_pair_names() + ")", s.table_key);
     }
     if (!s.fixed_step)
-      require_embedding(ARKodeButcherTable_LoadDIRKByName(c.implicit_table.c_str()), c.implicit_table);
+      require_embedding(ARKodeButcherTable_LoadDIRKByName(c.implicit_table.c_str()), c.implicit_table, s.table_key);
     c.label = "dirk:" + c.implicit_table;
   } else {
     throw ConfigError(error_message("key 'integrator.method' = \"", method_name(s.method), "\": not an ARKODE method"));

@@ -38,6 +38,37 @@ bool is_known_table(std::string_view name) {
   return false;
 }
 
+/// "; did you mean 'fluid.shields'?" for a mistyped key: the known key nearest by edit distance (at most 2 edits,
+/// or 3 in names of 12 characters or more), else one with the same name in another table; "" if none is near.
+std::string did_you_mean(const std::string& dotted) {
+  auto distance = [](const std::string& a, const std::string& b) {
+    std::vector<std::size_t> row(b.size() + 1);
+    for (std::size_t j = 0; j <= b.size(); ++j) row[j] = j;
+    for (std::size_t i = 1; i <= a.size(); ++i) {
+      std::size_t diagonal = row[0];
+      row[0] = i;
+      for (std::size_t j = 1; j <= b.size(); ++j) {
+        const std::size_t up = row[j];
+        row[j] = std::min({row[j] + 1, row[j - 1] + 1, diagonal + (a[i - 1] == b[j - 1] ? 0 : 1)});
+        diagonal = up;
+      }
+    }
+    return row[b.size()];
+  };
+  const std::size_t limit = dotted.size() >= 12 ? 3 : 2;
+  std::string best;
+  std::size_t best_distance = limit + 1;
+  const std::string leaf = dotted.substr(dotted.find('.') + 1);
+  std::string same_leaf;
+  for (const ConfigKey& k : config_schema()) {
+    const std::string key = k.dotted;
+    if (const std::size_t d = distance(dotted, key); d < best_distance) best = key, best_distance = d;
+    if (same_leaf.empty() && key.substr(key.find('.') + 1) == leaf) same_leaf = key;
+  }
+  if (best.empty()) best = same_leaf;
+  return best.empty() ? std::string() : "; did you mean '" + best + "'?";
+}
+
 std::string join(const std::vector<std::string>& names) {
   std::string list;
   for (const std::string& n : names) list += (list.empty() ? "" : ", ") + n;
@@ -151,7 +182,7 @@ class Reader {
       for (auto&& [key, value] : *node.as_table()) {
         const std::string dotted = table_name + "." + std::string(key.str());
         (void)value;
-        if (!find_config_key(dotted)) fail(origin_, error_message("unknown key '", dotted, "'"));
+        if (!find_config_key(dotted)) fail(origin_, error_message("unknown key '", dotted, "'", did_you_mean(dotted)));
       }
     }
   }
@@ -374,6 +405,9 @@ std::string apply_overrides(const std::string& text, const std::vector<std::stri
       is_value = false;
     }
     const ConfigKey* spec = find_config_key(key);
+    // named here, as the user typed it: after the merge it would look like a key of the config file
+    if (!spec)
+      fail("--set " + assignment, error_message("unknown key '", key, "'", did_you_mean(key)));
     const bool string_key = spec && (spec->kind == KeyKind::String || spec->kind == KeyKind::Choice);
     if (is_value && string_key && !parsed.get("v")->is_string()) is_value = false;
 
@@ -486,7 +520,7 @@ IntegratorSettings handover_settings(const IntegratorSettings& s) {
     case HandoverMethod::Imex: h.method = IntegratorMethod::Imex; break;
     case HandoverMethod::Dirk: h.method = IntegratorMethod::Dirk; break;
   }
-  if (!s.handover_table.empty()) h.table = s.handover_table;
+  if (!s.handover_table.empty()) h.table = s.handover_table, h.table_key = "integrator.handover_table";
   if (s.handover_rtol > 0.0) h.rtol = s.handover_rtol;
   h.handover_method = HandoverMethod::None;
   h.handover_table.clear(), h.handover_rtol = 0.0;

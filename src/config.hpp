@@ -53,6 +53,7 @@ struct IntegratorSettings {
   IntegratorMethod method = IntegratorMethod::Verlet;
   double dt = 0.0;                 ///< fixed step; 0 = t_c,ss/50 (Verlet) [time]
   std::string table;               ///< ARKODE table name; empty = method default
+  std::string table_key = "integrator.table";  ///< the key `table` came from, for messages (handover_table)
   double rtol = 1e-6;
   double atol_x = 1e-8;            ///< absolute tolerances per block [σ_s], [velocity], [1/time], [σ_s]
   double atol_v = 1e-10;

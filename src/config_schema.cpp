@@ -21,6 +21,7 @@ constexpr Range kPositive{0, kInf, true, false};
 constexpr Range kNonNegative{0, kInf, false, false};
 constexpr Range kFraction{0, 1, true, true};
 constexpr Range kAtLeastOne{1, kInf, false, false};
+constexpr Range kIntSteps{1, 2147483647, false, false};  // ARKODE takes an int
 
 /// the field a key sets, as an accessor that works on const and non-const configs
 #define DEM_FIELD(path) [](auto& c) -> auto& { return c.path; }
@@ -226,7 +227,7 @@ std::vector<ConfigKey> make_schema() {
              "Schur complement with an ILU(0) preconditioner (`gmres_reduced`: cost per iteration linear in N; "
              "integrators/schur_gmres.hpp)",
              {"klu", "klu_reduced", "spgmr", "gmres_reduced"}, DEM_FIELD(integrator.linear_solver)),
-      key("integrator.lsetup_frequency", "steps", kAtLeastOne, "",
+      key("integrator.lsetup_frequency", "steps", kIntSteps, "",
           "`klu_reduced` and `gmres_reduced`: steps between refreshes of the Newton matrix I − γJ (ARKStepSetLSetupFrequency); "
           "above 1 the Newton test restarts its convergence-rate estimate at every stage (arkode_linear_solver.cpp), "
           "which makes the reuse safe",
@@ -328,6 +329,9 @@ std::vector<ConfigKey> make_schema() {
 std::string format_number(double x) {
   char buf[32];
   std::snprintf(buf, sizeof buf, "%g", x);
+  // an integer bound %g would round (2147483647 as 2.14748e+09) is written out
+  if (std::strtod(buf, nullptr) != x && x == std::floor(x) && std::abs(x) < 1e15)
+    std::snprintf(buf, sizeof buf, "%.0f", x);
   return buf;
 }
 

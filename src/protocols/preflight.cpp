@@ -1,6 +1,7 @@
 #include "preflight.hpp"
 
 #include <fcntl.h>
+#include <sys/resource.h>
 #include <sys/file.h>
 #include <sys/stat.h>
 #include <sys/statvfs.h>
@@ -71,6 +72,32 @@ void check_memory(std::int64_t n_grains, const std::string& what) {
   if (need > have)
     throw ConfigError(error_message(what, ": ", n_grains, " grains need about ", gigabytes(need),
                                     " of memory, more than this machine's ", gigabytes(have)));
+  // a job's cap (ulimit -v, a batch system's memory limit on the address space), less what is mapped already
+  rlimit cap{};
+  if (::getrlimit(RLIMIT_AS, &cap) != 0 || cap.rlim_cur == RLIM_INFINITY) return;
+  long mapped_pages = 0;
+  if (std::FILE* statm = std::fopen("/proc/self/statm", "r")) {
+    if (std::fscanf(statm, "%ld", &mapped_pages) != 1) mapped_pages = 0;
+    std::fclose(statm);
+  }
+  const double left = static_cast<double>(cap.rlim_cur) - static_cast<double>(mapped_pages) * static_cast<double>(page);
+  if (need > left)
+    throw ConfigError(error_message(what, ": ", n_grains, " grains need about ", gigabytes(need),
+                                    " of memory, more than the ", gigabytes(std::max(left, 0.0)),
+                                    " left under this process's address-space limit (ulimit -v)"));
+}
+
+void check_lattice(const SceneConfig& config) {
+  const BedSpec& b = config.bed;
+  check_memory(b.n_grains, error_message("key 'bed.n_grains' = ", b.n_grains));
+  if (b.sites_x <= 0) return;  // the default width
+  const int dim = config.physics.dim;
+  const double per_layer = dim == 2 ? double(b.sites_x) : double(b.sites_x) * double(b.sites_x);
+  const double most = std::max(10.0 * b.n_grains, dim == 2 ? 200.0 : 169.0);
+  if (per_layer > most)
+    throw ConfigError(error_message("key 'bed.sites_x' = ", b.sites_x, ": ", per_layer, " lattice sites per layer ",
+                                    "for ", b.n_grains, " grains (bed.n_grains); at most ", most,
+                                    " (10 per grain): the box would be nearly empty"));
 }
 
 class OutputLock {

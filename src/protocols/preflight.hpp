@@ -18,9 +18,15 @@ namespace dem {
 /// A path for a message: long ones are cut (a 1 MB name must not give 1 MB of stderr).
 std::string shown_path(const std::string& path);
 
-/// A rough upper estimate of the memory a run of n grains needs, against the machine's physical memory.
+/// A rough upper estimate of the memory a run of n grains needs, against the machine's physical memory and the
+/// process's address-space limit (ulimit -v, less what the process already uses).
 /// `what` names where n comes from ("key 'bed.n_grains' = 1000000000", "state file 'x.h5'").
 void check_memory(std::int64_t n_grains, const std::string& what);
+
+/// The P0 lattice of the config can be built and run: memory for bed.n_grains, and a box the grains fill —
+/// at most 10 sites per grain in a layer (or the default width), since the bed-height probe and the box scale
+/// with the width: bed.sites_x = 1e9 would run for minutes on an empty box.
+void check_lattice(const SceneConfig& config);
 
 /// This process's claim on an output: an exclusive flock on <output>.lock, which holds the pid. Released (and the
 /// lock file removed) when the last handle goes; a process killed with SIGKILL leaves the file but not the flock,

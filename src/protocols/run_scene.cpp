@@ -205,7 +205,7 @@ int run_scene(SceneConfig config, const RunOptions& options) {
   std::string input;  // the state file the bed comes from, "" for the lattice
   if (!options.resume.empty()) bed = read_resume_state(options.resume, &file_meta, &input);
   else if (config.bed.source != "lattice") bed = read_state_file(input = config.bed.source, &file_meta);
-  else check_memory(config.bed.n_grains, error_message("key 'bed.n_grains' = ", config.bed.n_grains));
+  else check_lattice(config);
   const bool from_file = !input.empty();
   const std::string bed_origin = from_file ? "state file '" + shown_path(input) + "'" : "the P0 lattice";
   if (from_file) check_memory(bed.n_grains(), bed_origin);

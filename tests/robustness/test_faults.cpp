@@ -452,3 +452,61 @@ BOOST_AUTO_TEST_CASE(phases_lock_their_outputs) {
   BOOST_TEST(demark("phase fix-base '" + in + "' '" + out + "' --quiet").status == 0);
   BOOST_TEST(fs::exists(out));
 }
+
+// ---- bounds and messages
+
+namespace {
+
+#if defined(__SANITIZE_ADDRESS__)
+constexpr bool kAddressSanitizer = true;  // its shadow memory cannot start under ulimit -v
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+constexpr bool kAddressSanitizer = true;
+#else
+constexpr bool kAddressSanitizer = false;
+#endif
+#else
+constexpr bool kAddressSanitizer = false;
+#endif
+
+boost::test_tools::assertion_result without_asan(boost::unit_test::test_unit_id) {
+  boost::test_tools::assertion_result r(!kAddressSanitizer);
+  r.message() << "under AddressSanitizer the binary cannot start with ulimit -v";
+  return r;
+}
+
+}  // namespace
+
+BOOST_AUTO_TEST_CASE(keys_out_of_range_and_mistyped) {
+  TempDir dir;
+  const std::string out = dir.file("out.h5");
+  write_text(out, "pre-existing output\n");
+  const Snapshot before = snapshot(dir.path());
+  const std::string run = "run --quiet --set run.t_end=20 " + output_to(out) + " ";
+  expect_error(demark(run + "--set integrator.lsetup_frequency=2147483648"), 1,
+               {"'integrator.lsetup_frequency' = 2147483648", "2147483647"}, "lsetup_frequency past int");
+  expect_error(demark(run + "--set bed.sites_x=1000000000"), 1, {"'bed.sites_x' = 1000000000", "nearly empty"},
+               "sites_x = 1e9");
+  expect_error(demark(run + "--set scene.dim=3 --set bed.sites_x=100000"), 1, {"'bed.sites_x' = 100000"},
+               "3D sites_x = 1e5");
+  expect_error(demark(run + "--set integrator.handover_method=imex --set integrator.handover_table=NO_SUCH"), 1,
+               {"key 'integrator.handover_table' = \"NO_SUCH\""}, "handover_table");
+  expect_error(demark(run + "--set fluid.shield=0.3"), 1,
+               {"config error in '--set fluid.shield=0.3'", "unknown key 'fluid.shield'",
+                "did you mean 'fluid.shields'?"},
+               "mistyped --set key");
+  write_text(dir.file("c.toml"), "[contact]\nfriktion = 0.3\n");
+  expect_error(demark("run '" + dir.file("c.toml") + "' " + output_to(out)), 1,
+               {"c.toml", "unknown key 'contact.friktion'", "did you mean 'contact.friction'?"}, "mistyped file key");
+  fs::remove(dir.file("c.toml"));
+  expect_unchanged(before, dir.path(), "refused keys");
+  // the lattice's own widths are still accepted: one full row of the 40 grains
+  BOOST_TEST(demark(tiny_run(dir.file("row.h5"), 5) + " --set bed.sites_x=40").status == 0);
+}
+
+BOOST_AUTO_TEST_CASE(bed_over_an_address_space_cap, *boost::unit_test::precondition(without_asan)) {
+  TempDir dir;
+  const Result r = demark("run --quiet --set bed.n_grains=100000 --set run.t_end=20 " + output_to(dir.file("o.h5")),
+                          "ulimit -v 400000; ");
+  expect_error(r, 1, {"'bed.n_grains' = 100000", "ulimit -v"}, "ulimit -v");
+}
