@@ -405,9 +405,6 @@ std::string apply_overrides(const std::string& text, const std::vector<std::stri
       is_value = false;
     }
     const ConfigKey* spec = find_config_key(key);
-    // named here, as the user typed it: after the merge it would look like a key of the config file
-    if (!spec)
-      fail("--set " + assignment, error_message("unknown key '", key, "'", did_you_mean(key)));
     const bool string_key = spec && (spec->kind == KeyKind::String || spec->kind == KeyKind::Choice);
     if (is_value && string_key && !parsed.get("v")->is_string()) is_value = false;
 
@@ -421,6 +418,8 @@ std::string apply_overrides(const std::string& text, const std::vector<std::stri
       if (!child->is_table()) malformed("'" + prefix + "' is not a table");
       table = child->as_table();
     }
+    // named here, as the user typed it: after the merge it would look like a key of the config file
+    if (!spec) fail("--set " + assignment, error_message("unknown key '", key, "'", did_you_mean(key)));
     if (is_value) {
       parsed.get("v")->visit([&](auto& v) { table->insert_or_assign(path.back(), std::move(v)); });
     } else {

@@ -372,7 +372,7 @@ BOOST_AUTO_TEST_CASE(verlet_hands_over_to_arkode) {
                {"'integrator.handover_rtol'", "-1"});
   expect_error(demark(dir, bad_run(dir, "integrator.handover_method=imex "
                                         "--set 'integrator.handover_table=\"nonsense\"'")),
-               {"'integrator.table'", "nonsense"});
+               {"'integrator.handover_table'", "nonsense"});
   expect_error(demark(dir, bad_run(dir, "integrator.handover_method=imex --set 'integrator.table=\"nonsense\"'")),
                {"'integrator.table'", "nonsense"});
   BOOST_TEST(!fs::exists(dir.file("never.h5")));

@@ -219,7 +219,9 @@ BOOST_AUTO_TEST_CASE(kill_and_resume_inside_a_phase_and_across_phases) {
   BOOST_TEST(phases_of(mb) == phases_of(ma), boost::test_tools::per_element());
   const double dx = (a.x - bb.x).cwiseAbs().maxCoeff();
   BOOST_TEST_MESSAGE("Verlet resumed twice vs uninterrupted: max |dx| = " << dx);
-  BOOST_TEST(dx <= 1e-4);  // not bitwise yet: a resumed Verlet step differs by rounding, which the settling amplifies
+  // bit for bit: the checkpoints carry Verlet's last accelerations and step grid (/integrator/resume)
+  BOOST_TEST(dx == 0.0);
+  BOOST_TEST((a.v == bb.v && a.w == bb.w && a.contacts.keys == bb.contacts.keys && a.contacts.xi == bb.contacts.xi));
   // the wall time of the phase adds up over its three processes
   BOOST_TEST(std::strtod(dem::record_field(mb.protocol.back(), "wall_s").c_str(), nullptr) > 0.05);
 

@@ -269,7 +269,8 @@ BOOST_AUTO_TEST_CASE(wrong_types) {
 BOOST_AUTO_TEST_CASE(unknown_keys_and_tables) {
   BOOST_CHECK_EXCEPTION(dem::parse_config("[contact]\nfrction = 0.3\n", "scene.toml"), ConfigError,
                         [](const ConfigError& e) {
-                          return std::string(e.what()) == "config error in 'scene.toml': unknown key 'contact.frction'";
+                          return std::string(e.what()) == "config error in 'scene.toml': unknown key 'contact.frction'; "
+                                                          "did you mean 'contact.friction'?";
                         });
   BOOST_CHECK_EXCEPTION(parse("[fluids]\nviscosity = 0.1\n"), ConfigError,
                         (MessageHas{{"config error in 't.toml': ", "unknown table 'fluids'"}}));
@@ -392,9 +393,10 @@ BOOST_AUTO_TEST_CASE(malformed_overrides) {
                         (MessageHas{{"malformed override 'contact..friction=1'"}}));
   BOOST_CHECK_EXCEPTION(dem::apply_overrides("[contact]\nfriction = 1\n", {"contact.friction.x=1"}), ConfigError,
                         (MessageHas{{"malformed override 'contact.friction.x=1'", "'contact.friction' is not a table"}}));
-  // an unknown key is accepted by apply_overrides and caught by parse_config
-  const std::string text = dem::apply_overrides("", {"contact.frction=0.3"});
-  BOOST_CHECK_EXCEPTION(parse(text), ConfigError, (MessageHas{{"unknown key 'contact.frction'"}}));
+  // an unknown key is refused by apply_overrides, which names the override and the key meant
+  BOOST_CHECK_EXCEPTION(dem::apply_overrides("", {"contact.frction=0.3"}), ConfigError,
+                        (MessageHas{{"config error in '--set contact.frction=0.3'", "unknown key 'contact.frction'",
+                                     "did you mean 'contact.friction'?"}}));
   // a syntax error in the base text
   BOOST_CHECK_EXCEPTION(dem::apply_overrides("a = = 1", {"contact.friction=1"}), ConfigError,
                         (MessageHas{{"TOML syntax error at line 1"}}));
