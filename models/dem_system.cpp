@@ -117,7 +117,14 @@ void DemSystem<D>::build_slots(const Eigen::MatrixXd& x_all) {
   q.box_length = physics_.box_length;
   q.skin = options_.skin;
   q.extra = flow_ ? a_large_ : 0.0;  // the φ test region reaches a_i + a_l + a_j (E22)
-  const std::vector<NeighborPair> pairs = find_neighbor_pairs(q, x_all, bed_.radius, bed_.fixed);
+  std::vector<NeighborPair> pairs = find_neighbor_pairs(q, x_all, bed_.radius, bed_.fixed);
+  // E22 sums each grain's φ terms in table order: in the cell list's order, a grain's neighbours come by cell,
+  // which depends on where the cells were when the list was built, so φ — and the fluid forcing of a flow run —
+  // would depend on the rebuild times by roundoff (seen: 1e-19 in v after 4000 time units, and a resumed run, which
+  // builds its list afresh, was no longer bitwise). In grain order the sums do not depend on when the list was built.
+  std::sort(pairs.begin(), pairs.end(), [](const NeighborPair& a, const NeighborPair& b) {
+    return std::minmax(a.i, a.j) < std::minmax(b.i, b.j);
+  });
 
   auto reduced_mass = [&](Eigen::Index gi, Eigen::Index gj) {
     if (bed_.fixed[gi] && !c.fixed_real_mass) return bed_.mass[gj];

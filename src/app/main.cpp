@@ -82,8 +82,7 @@ std::vector<std::string> state_file_defaults(const std::string& source, bool res
 
 }  // namespace
 
-int main(int argc, char** argv) {
-  dem::install_stop_handlers();  // first: a SIGTERM while the command line is parsed must still give a checkpoint
+int run_command(int argc, char** argv) {
   dem::flush_subnormals_to_zero();
   CLI::App app{"demark: DEM of granular beds sheared by a model fluid, for comparing time integrators"};
   app.require_subcommand(1);
@@ -197,4 +196,11 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "demark: error: %s\n", e.what());
   }
   return 1;
+}
+
+int main(int argc, char** argv) {
+  dem::install_stop_handlers();  // first: a SIGTERM while the command line is parsed must still give a checkpoint
+  const int status = run_command(argc, argv);
+  dem::end_of_startup();  // a signal no run has acted on (a command that does not integrate) takes effect now
+  return status;
 }

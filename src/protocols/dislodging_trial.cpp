@@ -11,6 +11,7 @@
 #include "errors.hpp"
 #include "integrator.hpp"
 #include "neighbor_list.hpp"  // minimum_image_shift (E19)
+#include "run_scene.hpp"      // end_of_startup
 #include "scene.hpp"          // default_time_step
 
 namespace dem::protocols {
@@ -113,6 +114,7 @@ PhysicsParams DislodgingTrial::physics(double force) const {
 }
 
 TrialResult DislodgingTrial::run(double force, Bed* end_state) const {
+  end_of_startup();  // a trial has no checkpoints: a SIGTERM from now on acts at once (run_scene.hpp)
   const Clock::time_point start = Clock::now();
   const PhysicsParams p = physics(force);
   ModelOptions options;

@@ -72,9 +72,18 @@ std::string format_duration(double s) {
 // it can resume from; a second signal kills at once — unless it comes within 1 s of the first: `timeout` (and batch
 // systems that signal the process group) send the same signal to the process and to its group, i.e. twice, and the
 // second copy used to kill a run before its checkpoint (seen in CI: status 143, no checkpoint).
+// Outside a run (between the phases of a chain, in a phase's own loops) a signal acts at once, as by default;
+// during start-up (from main's first line to the first run) it waits for the run's first check.
 volatile std::sig_atomic_t g_stop_signal = 0;
+volatile std::sig_atomic_t g_runs = 0;       // run_scene calls in progress
+volatile std::sig_atomic_t g_starting = 0;   // main started and no run has begun yet
 timespec g_first_signal{};  // written by the handler at the first signal only
 extern "C" void request_stop(int sig) {
+  if (g_runs == 0 && g_starting == 0) {
+    std::signal(sig, SIG_DFL);
+    std::raise(sig);
+    return;
+  }
   timespec now{};
   clock_gettime(CLOCK_MONOTONIC, &now);  // async-signal-safe (POSIX)
   if (g_stop_signal == 0) {
@@ -89,6 +98,20 @@ extern "C" void request_stop(int sig) {
     std::raise(sig);
   }
 }
+void set_stop_handlers() {
+  std::signal(SIGTERM, request_stop);
+  std::signal(SIGINT, request_stop);
+}
+/// While run_scene runs: signals stop it at its next check
+struct ActiveRun {
+  ActiveRun() {
+    set_stop_handlers();
+    ++g_runs;
+    g_starting = 0;  // a signal of the start-up is the run's now (g_stop_signal stays set)
+  }
+  ~ActiveRun() { --g_runs; }
+};
+
 /// --resume continues a run: its physics (the scene, grains, contact, fluid and plate keys, derived defaults
 /// resolved) must be the one the resumed state was computed with, as recorded in its /parameters; a config that
 /// differs (a forgotten --set, another config file) would silently change the run's equations midway.
@@ -137,14 +160,23 @@ constexpr const char* kRunning = "running";  // the outcome of the record a chec
 }  // namespace
 
 void install_stop_handlers() {
-  std::signal(SIGTERM, request_stop);
-  std::signal(SIGINT, request_stop);
+  g_starting = 1;
+  set_stop_handlers();
   // a signal blocked by the parent (and maybe already pending) reaches the handler now, not never
   sigset_t set;
   sigemptyset(&set);
   sigaddset(&set, SIGTERM);
   sigaddset(&set, SIGINT);
   sigprocmask(SIG_UNBLOCK, &set, nullptr);
+}
+
+void end_of_startup() {
+  if (g_starting == 0) return;
+  g_starting = 0;
+  if (const int sig = g_stop_signal; sig != 0) {  // taken during start-up, and no run came to act on it
+    std::signal(sig, SIG_DFL);
+    std::raise(sig);
+  }
 }
 
 std::string record_number(double x) {
@@ -197,8 +229,8 @@ void record_parameters(const SceneConfig& config, StateFileMeta* meta) {
 
 int run_scene(SceneConfig config, const RunOptions& options) {
   // main installs the handlers before it parses anything; a signal since then (or while the bed and the model
-  // are built) stops the run at its first check with a checkpoint. Installed again for callers other than main.
-  install_stop_handlers();
+  // are built) stops the run at its first check with a checkpoint
+  const ActiveRun active;
   // 1. the initial bed; everything that can be checked is checked before the run computes anything
   Bed bed;
   StateFileMeta file_meta;

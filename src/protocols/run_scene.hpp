@@ -54,9 +54,13 @@ struct RunOptions {
   RunResult* result = nullptr;          ///< filled at the end (also when the status is not kExitDone)
 };
 
-/// SIGTERM and SIGINT from now on stop the next run_scene at its next check (main calls this first, so that a
-/// signal in the first milliseconds is not lost); unblocks them if the parent had blocked them.
+/// SIGTERM and SIGINT from now until the first run_scene begins are kept for its first check (main calls this
+/// first, so that a signal in the first milliseconds is not lost); unblocks them if the parent had blocked them.
+/// During a run_scene they stop it at its next check; outside runs they act at once, as by default.
 void install_stop_handlers();
+/// The end of start-up for a command that may not run (inspect, a phase without integration): a signal kept
+/// since install_stop_handlers() now acts as by default.
+void end_of_startup();
 
 /// Exit status (ExitStatus, or 128 + signal); throws ConfigError / FileError on bad input.
 int run_scene(SceneConfig config, const RunOptions& options);

@@ -96,6 +96,18 @@ int run_in_pieces(const std::string& args, const std::string& output) {
 
 // ---- resume exactness
 
+/// The largest |a − b| over the positions and velocities of two state files of the same bed.
+double max_difference(const std::string& a, const std::string& b) {
+  double d = 0;
+  for (const char* name : {"/grains/x", "/grains/v", "/grains/w"}) {
+    const std::vector<double> u = doubles(a, name), v = doubles(b, name);
+    BOOST_REQUIRE(u.size() == v.size());
+    for (std::size_t k = 0; k < u.size(); ++k) d = std::max(d, std::abs(u[k] - v[k]));
+  }
+  return d;
+}
+
+
 BOOST_AUTO_TEST_CASE(verlet_resumes_bit_for_bit) {
   TempDir dir;
   const std::string whole = dir.file("whole.h5"), pieces = dir.file("pieces.h5");
@@ -112,25 +124,15 @@ BOOST_AUTO_TEST_CASE(verlet_resumes_bit_for_bit) {
 BOOST_AUTO_TEST_CASE(verlet_resumes_bit_for_bit_after_sigterm) {
   TempDir dir;
   const std::string whole = dir.file("whole.h5"), pieces = dir.file("pieces.h5");
-  const std::string args = moving_run(whole, 400);
-  BOOST_REQUIRE(demark(args).status == 0);
-  const std::string piece_args = moving_run(pieces, 400);
-  const Result stopped = demark(piece_args, "timeout -s TERM 0.15 ");
+  // long enough for grains to change neighbour cells many times: with the list rebuilt at every step in the
+  // uninterrupted run, this also checks the rebuild-timing invariance of φ (E22) and the fluid forcing
+  BOOST_REQUIRE(demark(moving_run(whole, 4000) + " --set neighbor.rebuild_every=1").status == 0);
+  const std::string piece_args = moving_run(pieces, 4000);
+  const Result stopped = demark(piece_args, "timeout --preserve-status -s TERM 0.2 ");
   if (stopped.status == 0) return;  // a machine fast enough to finish first: nothing to resume (asserted above)
   BOOST_TEST(stopped.status == 143);
   BOOST_REQUIRE(demark(piece_args + " --resume '" + pieces + ".checkpoint.h5'").status == 0);
   for (const char* name : kArrays) BOOST_TEST((raw_dataset(whole, name) == raw_dataset(pieces, name)), name);
-}
-
-/// The largest |a − b| over the positions and velocities of two state files of the same bed.
-double max_difference(const std::string& a, const std::string& b) {
-  double d = 0;
-  for (const char* name : {"/grains/x", "/grains/v", "/grains/w"}) {
-    const std::vector<double> u = doubles(a, name), v = doubles(b, name);
-    BOOST_REQUIRE(u.size() == v.size());
-    for (std::size_t k = 0; k < u.size(); ++k) d = std::max(d, std::abs(u[k] - v[k]));
-  }
-  return d;
 }
 
 BOOST_AUTO_TEST_CASE(arkode_resumes_with_its_step_size) {
