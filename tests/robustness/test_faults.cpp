@@ -12,10 +12,13 @@
 #include <sys/resource.h>
 
 #include <cmath>
+#include <csignal>
 #include <cstring>
 #include <thread>
 
 #include "cli_support.hpp"
+#include "errors.hpp"
+#include "preflight.hpp"
 
 using namespace robust;
 
@@ -511,4 +514,37 @@ BOOST_AUTO_TEST_CASE(bed_over_an_address_space_cap, *boost::unit_test::precondit
   const Result r = demark("run --quiet --set bed.n_grains=100000 --set run.t_end=20 " + output_to(dir.file("o.h5")),
                           "ulimit -v 400000; ");
   expect_error(r, 1, {"'bed.n_grains' = 100000", "ulimit -v"}, "ulimit -v");
+}
+
+// ---- the CSV writer of every phase (.series.csv, .theta_c.csv, .fgc.csv) and of the history
+
+BOOST_AUTO_TEST_CASE(csv_writer_reports_the_row_that_does_not_fit) {
+  TempDir dir;
+  const std::string path = dir.file("table.csv");
+  const auto old_handler = std::signal(SIGXFSZ, SIG_IGN);
+  rlimit old_limit{};
+  BOOST_REQUIRE(::getrlimit(RLIMIT_FSIZE, &old_limit) == 0);
+  rlimit limit = old_limit;
+  limit.rlim_cur = 4000;  // bytes: rows of 35, the 115th does not fit
+  BOOST_REQUIRE(::setrlimit(RLIMIT_FSIZE, &limit) == 0);
+  std::string message;
+  int rows = 0;
+  try {
+    dem::CheckedFile f(path, false);
+    for (; rows < 1000; ++rows) f.print("%09d,%.12e,%5s\n", rows, 1.0 / (rows + 1), "row");
+    f.close();
+  } catch (const dem::FileError& e) {
+    message = e.what();
+  }
+  ::setrlimit(RLIMIT_FSIZE, &old_limit);
+  std::signal(SIGXFSZ, old_handler);
+  BOOST_TEST(rows == 114);
+  BOOST_TEST(message.find(path) != std::string::npos, message);
+  BOOST_TEST(message.find("no space") != std::string::npos, message);
+  BOOST_TEST(fs::file_size(path) == 114u * 35u);  // whole rows only: the part of the last that fitted is cut off
+  // appending continues after the last whole row
+  dem::CheckedFile again(path, true);
+  again.print("%09d,%.12e,%5s\n", 114, 1.0, "row");
+  again.close();
+  BOOST_TEST(fs::file_size(path) == 115u * 35u);
 }
