@@ -301,9 +301,9 @@ int run_scene(SceneConfig config, const RunOptions& options) {
   {  // the output's .tmp; checkpoints: a signal's or the wall limit's one, or two kept and a third being written
     const int copies = config.run.checkpoint_interval > 0 ? 3 : 2;
     const double t = integrator->time();
-    check_free_space(output, state_file_bytes(model->bed_at(t, integrator->state().data()),
-                                              make_meta(config, *model, t, integrator->stats(), protocol_history)),
-                     copies);
+    StateFileMeta meta = make_meta(config, *model, t, integrator->stats(), protocol_history);
+    meta.resume = integrator->resume_state();  // a checkpoint's extra arrays
+    check_free_space(output, state_file_bytes(model->bed_at(t, integrator->state().data()), meta), copies);
   }
   // statistics of the whole run: a resumed run adds the counters stored with the state it resumed from
   auto run_stats = [&] {

@@ -99,6 +99,8 @@ int run_in_pieces(const std::string& args, const std::string& output) {
 
 // ---- resume exactness
 
+namespace {
+
 /// The largest |a − b| over the positions and velocities of two state files of the same bed.
 double max_difference(const std::string& a, const std::string& b) {
   double d = 0;
@@ -110,6 +112,7 @@ double max_difference(const std::string& a, const std::string& b) {
   return d;
 }
 
+}  // namespace
 
 BOOST_AUTO_TEST_CASE(verlet_resumes_bit_for_bit) {
   TempDir dir;
@@ -132,8 +135,7 @@ BOOST_AUTO_TEST_CASE(verlet_resumes_bit_for_bit_after_sigterm) {
   BOOST_REQUIRE(demark(moving_run(whole, 4000) + " --set neighbor.rebuild_every=1").status == 0);
   const std::string piece_args = moving_run(pieces, 4000);
   const Result stopped = demark(piece_args, "timeout --preserve-status -s TERM 0.2 ");
-  if (stopped.status == 0) return;  // a machine fast enough to finish first: nothing to resume (asserted above)
-  BOOST_TEST(stopped.status == 143);
+  BOOST_REQUIRE(stopped.status == 143);  // (the whole run takes ~1.6 s in Release)
   BOOST_REQUIRE(demark(piece_args + " --resume '" + pieces + ".checkpoint.h5'").status == 0);
   for (const char* name : kArrays) BOOST_TEST((raw_dataset(whole, name) == raw_dataset(pieces, name)), name);
 }
