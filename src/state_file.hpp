@@ -13,6 +13,7 @@
 //   /contacts/first, second  int64 (M)      /contacts/xi double (M × dim)
 //   /integrator            attrs: name, and every setting as a string attribute
 //   /integrator/stats      one double attribute per counter, in RunStats order (attribute "order" lists them)
+//   /integrator/resume     optional (checkpoints): named doubles (attribute "order") and /integrator/resume/data
 //   /grains/surface        uint8 (N), optional: P4's surface set (1 = surface grain)
 //   /protocol/000, 001, …  optional: one group per phase the bed went through, oldest first; string attributes
 //                          (phase, outcome, t_start, t_end, wall_s, integrator, the phase's measurements…), in the
