@@ -266,7 +266,7 @@ int fix_base(const PhaseRequest& r, Input in) {
   rec.emplace_back("n_fixed_new", std::to_string(n_new));
   rec.emplace_back("n_fixed", std::to_string(bed.n_grains() - bed.n_mobile()));
   rec.emplace_back("n_mobile", std::to_string(bed.n_mobile()));
-  check_output_path(r.output, {r.input});
+  const OutputClaim claim = check_output_path(r.output, {r.input});
   write_with_record(r.output, bed, in.meta, rec);
   std::printf("fix-base: %lld grains touching the plate fixed (%lld fixed, %lld mobile); %s\n",
               static_cast<long long>(n_new), static_cast<long long>(bed.n_grains() - bed.n_mobile()),
@@ -284,7 +284,7 @@ int surface(const PhaseRequest& r, Input in) {
   ProtocolRecord rec = static_record(r, in.bed.time, start);
   rec.emplace_back("n_surface", std::to_string(surf.size()));
   rec.emplace_back("bed_height", record_number(height));
-  check_output_path(r.output, {r.input});
+  const OutputClaim claim = check_output_path(r.output, {r.input});
   write_with_record(r.output, in.bed, in.meta, rec);
   std::printf("surface: %zu surface grains, bed height %.4f; %s\n", surf.size(), height, r.output.c_str());
   return kExitDone;
@@ -368,7 +368,7 @@ FlowRun flow_run(const PhaseRequest& r, const Input& in, const std::string& phas
     o.stop_when = [&](double, const Bed& bed) {
       return displaced_fraction(in.bed, bed, surf, sigma_l) > erosion ? std::string("eroded") : std::string();
     };
-  std::unique_ptr<std::FILE, int (*)(std::FILE*)> csv(nullptr, &std::fclose);
+  std::unique_ptr<CheckedFile> csv;
   if (!series.empty()) {
     // a resumed run appends after the rows up to its checkpoint
     std::error_code ec;
@@ -385,18 +385,16 @@ FlowRun flow_run(const PhaseRequest& r, const Input& in, const std::string& phas
       for (std::string line; std::getline(old, line);)
         if (rows.empty() || std::strtod(line.c_str(), nullptr) <= t_resume) rows.push_back(line);
     }
-    csv.reset(std::fopen(series.c_str(), "w"));
-    if (!csv) throw FileError(error_message("cannot write the time series '", shown_path(series), "'"));
+    csv = std::make_unique<CheckedFile>(series, false);
     if (rows.empty()) rows.push_back("t,u_g,f_e,f_p");
-    for (const std::string& row : rows) std::fprintf(csv.get(), "%s\n", row.c_str());
-    o.on_check = [&](double t, const Bed& bed) {
-      std::fprintf(csv.get(), "%.17g,%.9e,%.6f,%.6f\n", t - t0, surface_velocity(bed, surf, dir),
-                   entrained_fraction(bed, surf, dir, v_f0), displaced_fraction(in.bed, bed, surf, sigma_l));
+    for (const std::string& row : rows) csv->print("%s\n", row.c_str());
+    o.on_check = [&](double t, const Bed& bed) {  // a row that does not fit ends the run (run_scene)
+      csv->print("%.17g,%.9e,%.6f,%.6f\n", t - t0, surface_velocity(bed, surf, dir),
+                 entrained_fraction(bed, surf, dir, v_f0), displaced_fraction(in.bed, bed, surf, sigma_l));
     };
   }
   run.result = integrate(c, o);
-  if (csv && std::fflush(csv.get()) != 0)
-    throw FileError(error_message("cannot write the time series '", shown_path(series), "'"));
+  if (csv) csv->close();
   if (run.result.status == kExitDone) {
     measure(run.result.bed);
     add_fields(output, flow_fields(run));
@@ -463,15 +461,13 @@ int theta_c(const PhaseRequest& r, Input in) {
   }
   // the table: one row per Θ run
   {
-    std::unique_ptr<std::FILE, int (*)(std::FILE*)> f(std::fopen((table + ".tmp").c_str(), "w"), &std::fclose);
-    if (!f) throw FileError(error_message("cannot write '", shown_path(table), "'"));
-    std::fprintf(f.get(), "theta,outcome,passes,f_p,u_g_mean,u_g_final,duration_reached,wall_s\n");
+    CheckedFile f(table + ".tmp", false);
+    f.print("theta,outcome,passes,f_p,u_g_mean,u_g_final,duration_reached,wall_s\n");
     for (const Row& row : rows)
-      std::fprintf(f.get(), "%.6g,%s,%d,%.6f,%.6e,%.6e,%.9g,%.3f\n", row.theta, row.run.result.outcome.c_str(),
-                   row.passes ? 1 : 0, row.run.f_p, row.run.u_g_mean, row.run.u_g_final,
-                   row.run.result.t_end - row.run.result.t_start, row.run.result.wall_s);
-    if (std::fflush(f.get()) != 0) throw FileError(error_message("cannot write '", shown_path(table), "'"));
-    f.reset();
+      f.print("%.6g,%s,%d,%.6f,%.6e,%.6e,%.9g,%.3f\n", row.theta, row.run.result.outcome.c_str(),
+              row.passes ? 1 : 0, row.run.f_p, row.run.u_g_mean, row.run.u_g_final,
+              row.run.result.t_end - row.run.result.t_start, row.run.result.wall_s);
+    f.close();
     fs::rename(table + ".tmp", table);
   }
   std::string grid;
@@ -489,7 +485,7 @@ int theta_c(const PhaseRequest& r, Input in) {
   rec.emplace_back("passes_by_creep", std::to_string(n_creep_decided));
   rec.emplace_back("flow_duration", record_number(p.flow_duration));
   rec.emplace_back("runs", grid);
-  check_output_path(r.output, {r.input});
+  const OutputClaim claim = check_output_path(r.output, {r.input});
   write_with_record(r.output, in.bed, in.meta, rec);
   if (!contiguous)
     std::fprintf(stderr, "demark: warning: theta-c: the passing set is not contiguous (%s)\n", grid.c_str());
@@ -544,7 +540,7 @@ int condition(const PhaseRequest& r, Input in) {
   rec.emplace_back("rest_outcome", rest.outcome);
   rec.emplace_back("n_surface", std::to_string(surf.size()));
   rec.emplace_back("bed_height", record_number(height));
-  check_output_path(r.output, {r.input});
+  const OutputClaim claim = check_output_path(r.output, {r.input});
   write_with_record(r.output, conditioned.bed, conditioned.meta, rec);
   std::printf("condition: Theta_p = %.4g (%.3g Theta_c): flow %s (f_p = %.3f), rest %s, %zu surface grains, wall "
               "%.1f s; %s\n", theta_p, c.protocol.theta_ratio, flow.result.outcome.c_str(), flow.f_p,
@@ -609,9 +605,8 @@ int fgc(const PhaseRequest& r, Input in) {
   settings.integrator = c.integrator;
   settings.neighbor = c.neighbor;
   const std::string table = strip_h5(r.output) + ".fgc.csv";
-  std::unique_ptr<std::FILE, int (*)(std::FILE*)> f(std::fopen((table + ".tmp").c_str(), "w"), &std::fclose);
-  if (!f) throw FileError(error_message("cannot write '", shown_path(table), "'"));
-  std::fprintf(f.get(), "grain_id,alpha_deg,F0,F_gc,F_gc_over_F0_minus_1,phi,theta_gc,trials,creep,immovable,wall_s\n");
+  CheckedFile f(table + ".tmp", false);
+  f.print("grain_id,alpha_deg,F0,F_gc,F_gc_over_F0_minus_1,phi,theta_gc,trials,creep,immovable,wall_s\n");
   ProtocolRecord rec = static_record(r, in.bed.time, start);
   std::vector<double> ratios, m_c;
   std::vector<std::vector<double>> theta_gc_of(angles.size());  // per direction, per surface grain
@@ -630,8 +625,8 @@ int fgc(const PhaseRequest& r, Input in) {
       const double ratio = d.force / f0 - 1.0;
       if (std::isfinite(ratio)) ratios.push_back(ratio);
       n_creep += d.creep, n_immovable += d.immovable, n_undefined += std::isnan(f0);
-      std::fprintf(f.get(), "%lld,%g,%.9e,%.9e,%.6e,%.6f,%.6e,%d,%d,%d,%.4f\n", static_cast<long long>(id), alpha, f0,
-                   d.force, ratio, phi[g], tgc, d.trials, d.creep ? 1 : 0, d.immovable ? 1 : 0, d.wall_seconds);
+      f.print("%lld,%g,%.9e,%.9e,%.6e,%.6f,%.6e,%d,%d,%d,%.4f\n", static_cast<long long>(id), alpha, f0, d.force,
+              ratio, phi[g], tgc, d.trials, d.creep ? 1 : 0, d.immovable ? 1 : 0, d.wall_seconds);
     }
     m_c.push_back(has_theta_c ? mobility(theta_gc, theta_c) : std::nan(""));
     rec.emplace_back(error_message("M_c_", alpha), record_number(m_c.back()));
@@ -639,25 +634,23 @@ int fgc(const PhaseRequest& r, Input in) {
       std::fprintf(stderr, "demark fgc: alpha = %g: %zu surface grains, M_c = %.4f, wall %.1f s\n", alpha, surf.size(),
                    m_c.back(), seconds_since(start));
   }
-  if (std::fflush(f.get()) != 0) throw FileError(error_message("cannot write '", shown_path(table), "'"));
-  f.reset();
+  f.close();
   fs::rename(table + ".tmp", table);
   {  // M(Θ) (E38) per direction, Θ in steps of protocol.theta_refine (or theta_step) up to protocol.theta_max
     const std::string mobility_table = strip_h5(r.output) + ".mobility.csv";
-    std::unique_ptr<std::FILE, int (*)(std::FILE*)> m(std::fopen((mobility_table + ".tmp").c_str(), "w"), &std::fclose);
-    if (!m) throw FileError(error_message("cannot write '", shown_path(mobility_table), "'"));
-    std::fprintf(m.get(), "theta");
-    for (const double alpha : angles) std::fprintf(m.get(), ",M_%g", alpha);
-    std::fprintf(m.get(), "\n");
+    CheckedFile m(mobility_table + ".tmp", false);
+    m.print("theta");
+    for (const double alpha : angles) m.print(",M_%g", alpha);
+    m.print("\n");
     const double step = c.protocol.theta_refine > 0 ? c.protocol.theta_refine : c.protocol.theta_step;
     const long n_theta = std::lround(c.protocol.theta_max / step);
     for (long k = 1; k <= n_theta; ++k) {
-      std::fprintf(m.get(), "%.6g", static_cast<double>(k) * step);
-      for (const auto& theta_gc : theta_gc_of) std::fprintf(m.get(), ",%.6f", mobility(theta_gc, static_cast<double>(k) * step));
-      std::fprintf(m.get(), "\n");
+      const double theta = static_cast<double>(k) * step;
+      m.print("%.6g", theta);
+      for (const auto& theta_gc : theta_gc_of) m.print(",%.6f", mobility(theta_gc, theta));
+      m.print("\n");
     }
-    if (std::fflush(m.get()) != 0) throw FileError(error_message("cannot write '", shown_path(mobility_table), "'"));
-    m.reset();
+    m.close();
     fs::rename(mobility_table + ".tmp", mobility_table);
   }
   // F_gc/F⁰ − 1 over the grains and directions where both are finite
@@ -693,7 +686,7 @@ int fgc(const PhaseRequest& r, Input in) {
   }
   for (auto& [key, value] : rec)
     if (key == "wall_s") value = record_number(seconds_since(start));  // the record was begun before the trials
-  check_output_path(r.output, {r.input});
+  const OutputClaim claim = check_output_path(r.output, {r.input});
   write_with_record(r.output, in.bed, in.meta, rec);
   std::printf("fgc: %zu surface grains x %zu directions, F_gc/F0 - 1 = %.4f +- %.4f (max |.| %.4f, n = %zu), M_c(0) = "
               "%.4f, wall %.1f s; %s, %s\n", surf.size(), angles.size(), mean, sd, worst, ratios.size(), m_c.front(),
@@ -721,7 +714,7 @@ int compaction(const PhaseRequest& r, Input in) {
   rec.emplace_back("reference", c.protocol.reference);
   rec.emplace_back("phi_surface_mean", record_number(mean));
   rec.emplace_back("delta_phi", record_number(delta));
-  check_output_path(r.output, {r.input});
+  const OutputClaim claim = check_output_path(r.output, {r.input});
   write_with_record(r.output, in.bed, in.meta, rec);
   std::printf("compaction: <phi>_surf = %.5f, Delta<phi> = %+.5f against %s; %s\n", mean, delta,
               c.protocol.reference.c_str(), r.output.c_str());

@@ -1,14 +1,22 @@
 #include "preflight.hpp"
 
 #include <fcntl.h>
+#include <sys/resource.h>
+#include <sys/file.h>
+#include <sys/stat.h>
+#include <sys/statvfs.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <cerrno>
+#include <cstdarg>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <map>
+#include <stdexcept>
+#include <utility>
 
 #include "errors.hpp"
 #include "run_scene.hpp"
@@ -64,9 +72,103 @@ void check_memory(std::int64_t n_grains, const std::string& what) {
   if (need > have)
     throw ConfigError(error_message(what, ": ", n_grains, " grains need about ", gigabytes(need),
                                     " of memory, more than this machine's ", gigabytes(have)));
+  // a job's cap (ulimit -v, a batch system's memory limit on the address space), less what is mapped already
+  rlimit cap{};
+  if (::getrlimit(RLIMIT_AS, &cap) != 0 || cap.rlim_cur == RLIM_INFINITY) return;
+  long mapped_pages = 0;
+  if (std::FILE* statm = std::fopen("/proc/self/statm", "r")) {
+    if (std::fscanf(statm, "%ld", &mapped_pages) != 1) mapped_pages = 0;
+    std::fclose(statm);
+  }
+  const double left = static_cast<double>(cap.rlim_cur) - static_cast<double>(mapped_pages) * static_cast<double>(page);
+  if (need > left)
+    throw ConfigError(error_message(what, ": ", n_grains, " grains need about ", gigabytes(need),
+                                    " of memory, more than the ", gigabytes(std::max(left, 0.0)),
+                                    " left under this process's address-space limit (ulimit -v)"));
 }
 
-void check_output_path(const std::string& output, const std::vector<std::string>& inputs) {
+void check_lattice(const SceneConfig& config) {
+  const BedSpec& b = config.bed;
+  check_memory(b.n_grains, error_message("key 'bed.n_grains' = ", b.n_grains));
+  if (b.sites_x <= 0) return;  // the default width
+  const int dim = config.physics.dim;
+  const double per_layer = dim == 2 ? double(b.sites_x) : double(b.sites_x) * double(b.sites_x);
+  const double most = std::max(10.0 * b.n_grains, dim == 2 ? 200.0 : 169.0);
+  if (per_layer > most)
+    throw ConfigError(error_message("key 'bed.sites_x' = ", b.sites_x, ": ", per_layer, " lattice sites per layer ",
+                                    "for ", b.n_grains, " grains (bed.n_grains); at most ", most,
+                                    " (10 per grain): the box would be nearly empty"));
+}
+
+class OutputLock {
+ public:
+  OutputLock(std::string path, int fd) : path_(std::move(path)), fd_(fd) {}
+  ~OutputLock() {
+    ::unlink(path_.c_str());  // while still holding the flock: a waiting run then sees another inode and retries
+    ::close(fd_);
+  }
+  OutputLock(const OutputLock&) = delete;
+  OutputLock& operator=(const OutputLock&) = delete;
+
+ private:
+  std::string path_;
+  int fd_;
+};
+
+namespace {
+
+/// The other run's pid as its lock file says, or "unknown".
+std::string lock_holder(int fd) {
+  char buf[32] = {};
+  const ssize_t n = ::pread(fd, buf, sizeof buf - 1, 0);
+  std::string pid = n > 0 ? std::string(buf, static_cast<std::size_t>(n)) : std::string();
+  pid.erase(pid.find_last_not_of(" \n") + 1);
+  return pid.empty() ? "unknown" : pid;
+}
+
+OutputClaim claim_output(const std::string& output) {
+  static std::map<std::string, std::weak_ptr<OutputLock>> held;  // this process's claims, by lock path
+  std::error_code ec;
+  const std::string lock = fs::weakly_canonical(fs::path(output + ".lock"), ec).string();
+  if (const OutputClaim claim = held[lock].lock()) return claim;
+  for (int attempt = 0; attempt < 10; ++attempt) {
+    const int fd = ::open(lock.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+    if (fd < 0) fail_output(output, error_message("cannot create the lock file '", shown_path(lock), "': ",
+                                                  std::strerror(errno)));
+    if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
+      const int err = errno;
+      const std::string pid = lock_holder(fd);
+      ::close(fd);
+      if (err == EWOULDBLOCK)
+        fail_output(output, error_message("another run (pid ", pid, ") is writing it (lock '",
+                                          shown_path(output + ".lock"), "'); this one leaves it alone"));
+      return nullptr;  // a file system without flock: run unlocked, as before locks existed
+    }
+    // the previous holder may have removed the file between our open and our flock: lock the file that is there
+    struct stat have {}, there {};
+    if (::fstat(fd, &have) != 0 || ::stat(lock.c_str(), &there) != 0 || have.st_ino != there.st_ino ||
+        have.st_dev != there.st_dev) {
+      ::close(fd);
+      continue;
+    }
+    // a pid already in the file is a run killed without releasing it (SIGKILL): its flock went with it
+    const std::string pid = std::to_string(::getpid()) + "\n";
+    if (::ftruncate(fd, 0) != 0 || ::pwrite(fd, pid.data(), pid.size(), 0) != static_cast<ssize_t>(pid.size())) {
+      const int err = errno;
+      ::close(fd);
+      ::unlink(lock.c_str());
+      fail_output(output, error_message("cannot write the lock file '", shown_path(lock), "': ", write_error_text(err)));
+    }
+    auto claim = std::make_shared<OutputLock>(lock, fd);
+    held[lock] = claim;
+    return claim;
+  }
+  fail_output(output, error_message("cannot lock '", shown_path(lock), "': it keeps being replaced"));
+}
+
+}  // namespace
+
+OutputClaim check_output_path(const std::string& output, const std::vector<std::string>& inputs) {
   std::error_code ec;
   const fs::path out(output);
   if (output.back() == '/' || fs::is_directory(out, ec)) fail_output(output, "is a directory, not a file name");
@@ -92,6 +194,19 @@ void check_output_path(const std::string& output, const std::vector<std::string>
   if (fd < 0) fail_output(output, error_message("cannot create files there: ", std::strerror(errno)));
   ::close(fd);
   ::unlink(probe.c_str());
+  return claim_output(output);
+}
+
+void check_free_space(const std::string& output, std::size_t file_bytes, int copies) {
+  const fs::path dir = fs::path(output).parent_path().empty() ? fs::path(".") : fs::path(output).parent_path();
+  struct statvfs v {};
+  if (::statvfs(dir.c_str(), &v) != 0) return;  // unknown: the writes themselves are checked
+  const double free_bytes = static_cast<double>(v.f_bavail) * static_cast<double>(v.f_frsize);
+  const double need = 1.25 * static_cast<double>(copies) * static_cast<double>(file_bytes);
+  if (need > free_bytes)
+    fail_output(output, error_message("no space for the run's state files: about ", std::lround(need / 1e3),
+                                      " kB needed (", copies, " files of ", std::lround(file_bytes / 1e3),
+                                      " kB), ", std::lround(free_bytes / 1e3), " kB free on the device"));
 }
 
 void check_run_scales(const SceneConfig& config, double t0, const std::string& box_from, bool dt_derived,
@@ -152,6 +267,51 @@ Bed read_resume_state(const std::string& path, StateFileMeta* meta, std::string*
     *used = prev;
     return read_state_file(prev, meta);
   }
+}
+
+CheckedFile::CheckedFile(const std::string& path, bool append)
+    : path_(path), fd_(::open(path.c_str(), O_WRONLY | O_CREAT | O_CLOEXEC | (append ? O_APPEND : O_TRUNC), 0644)) {
+  if (fd_ < 0) fail(errno);
+  size_ = ::lseek(fd_, 0, SEEK_END);
+}
+
+CheckedFile::~CheckedFile() {
+  if (fd_ >= 0) ::close(fd_);
+}
+
+void CheckedFile::print(const char* format, ...) {
+  std::va_list args, again;
+  va_start(args, format);
+  va_copy(again, args);
+  std::vector<char> buf(512);
+  int n = std::vsnprintf(buf.data(), buf.size(), format, args);
+  if (n >= static_cast<int>(buf.size())) {
+    buf.resize(static_cast<std::size_t>(n) + 1);
+    n = std::vsnprintf(buf.data(), buf.size(), format, again);
+  }
+  va_end(again);
+  va_end(args);
+  if (n < 0) throw std::logic_error("CheckedFile::print: bad format");
+  for (int done = 0; done < n;) {
+    const ssize_t w = ::write(fd_, buf.data() + done, static_cast<std::size_t>(n - done));
+    if (w < 0 && errno == EINTR) continue;
+    if (w <= 0) {
+      const int err = w < 0 ? errno : ENOSPC;
+      if (::ftruncate(fd_, size_) != 0) {}  // the part of the row that fitted goes again (best effort)
+      fail(err);
+    }
+    done += static_cast<int>(w);
+  }
+  size_ += n;
+}
+
+void CheckedFile::close() {
+  const int fd = std::exchange(fd_, -1);
+  if (fd >= 0 && ::close(fd) != 0) fail(errno);
+}
+
+void CheckedFile::fail(int err) {
+  throw FileError(error_message("cannot write '", shown_path(path_), "': ", write_error_text(err)));
 }
 
 void remove_stale_tmp(const std::vector<std::string>& paths) {

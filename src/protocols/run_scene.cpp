@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <csignal>
+#include <signal.h>
 #include <ctime>
 #include <cstdio>
 #include <cstdlib>
@@ -73,9 +74,18 @@ std::string format_duration(double s) {
 // it can resume from; a second signal kills at once — unless it comes within 1 s of the first: `timeout` (and batch
 // systems that signal the process group) send the same signal to the process and to its group, i.e. twice, and the
 // second copy used to kill a run before its checkpoint (seen in CI: status 143, no checkpoint).
+// Outside a run (between the phases of a chain, in a phase's own loops) a signal acts at once, as by default;
+// during start-up (from main's first line to the first run) it waits for the run's first check.
 volatile std::sig_atomic_t g_stop_signal = 0;
+volatile std::sig_atomic_t g_runs = 0;       // run_scene calls in progress
+volatile std::sig_atomic_t g_starting = 0;   // main started and no run has begun yet
 timespec g_first_signal{};  // written by the handler at the first signal only
 extern "C" void request_stop(int sig) {
+  if (g_runs == 0 && g_starting == 0) {
+    std::signal(sig, SIG_DFL);
+    std::raise(sig);
+    return;
+  }
   timespec now{};
   clock_gettime(CLOCK_MONOTONIC, &now);  // async-signal-safe (POSIX)
   if (g_stop_signal == 0) {
@@ -90,16 +100,18 @@ extern "C" void request_stop(int sig) {
     std::raise(sig);
   }
 }
-struct StopOnSignal {
-  StopOnSignal() {
-    g_stop_signal = 0;
-    std::signal(SIGTERM, request_stop);
-    std::signal(SIGINT, request_stop);
+void set_stop_handlers() {
+  std::signal(SIGTERM, request_stop);
+  std::signal(SIGINT, request_stop);
+}
+/// While run_scene runs: signals stop it at its next check
+struct ActiveRun {
+  ActiveRun() {
+    set_stop_handlers();
+    ++g_runs;
+    g_starting = 0;  // a signal of the start-up is the run's now (g_stop_signal stays set)
   }
-  ~StopOnSignal() {
-    std::signal(SIGTERM, SIG_DFL);
-    std::signal(SIGINT, SIG_DFL);
-  }
+  ~ActiveRun() { --g_runs; }
 };
 
 /// --resume continues a run: its physics (the scene, grains, contact, fluid and plate keys, derived defaults
@@ -148,6 +160,26 @@ std::string capped_outcome(const BedDiagnostics& d, double tol, double creep_spe
 constexpr const char* kRunning = "running";  // the outcome of the record a checkpoint carries
 
 }  // namespace
+
+void install_stop_handlers() {
+  g_starting = 1;
+  set_stop_handlers();
+  // a signal blocked by the parent (and maybe already pending) reaches the handler now, not never
+  sigset_t set;
+  sigemptyset(&set);
+  sigaddset(&set, SIGTERM);
+  sigaddset(&set, SIGINT);
+  sigprocmask(SIG_UNBLOCK, &set, nullptr);
+}
+
+void end_of_startup() {
+  if (g_starting == 0) return;
+  g_starting = 0;
+  if (const int sig = g_stop_signal; sig != 0) {  // taken during start-up, and no run came to act on it
+    std::signal(sig, SIG_DFL);
+    std::raise(sig);
+  }
+}
 
 std::string record_number(double x) {
   if (std::isnan(x)) return "nan";
@@ -198,15 +230,16 @@ void record_parameters(const SceneConfig& config, StateFileMeta* meta) {
 }
 
 int run_scene(SceneConfig config, const RunOptions& options) {
-  // from the start: a signal while the bed and the model are built stops the run at its first check
-  const StopOnSignal stop_on_signal;
+  // main installs the handlers before it parses anything; a signal since then (or while the bed and the model
+  // are built) stops the run at its first check with a checkpoint
+  const ActiveRun active;
   // 1. the initial bed; everything that can be checked is checked before the run computes anything
   Bed bed;
   StateFileMeta file_meta;
   std::string input;  // the state file the bed comes from, "" for the lattice
   if (!options.resume.empty()) bed = read_resume_state(options.resume, &file_meta, &input);
   else if (config.bed.source != "lattice") bed = read_state_file(input = config.bed.source, &file_meta);
-  else check_memory(config.bed.n_grains, error_message("key 'bed.n_grains' = ", config.bed.n_grains));
+  else check_lattice(config);
   const bool from_file = !input.empty();
   const std::string bed_origin = from_file ? "state file '" + shown_path(input) + "'" : "the P0 lattice";
   if (from_file) check_memory(bed.n_grains(), bed_origin);
@@ -240,7 +273,8 @@ int run_scene(SceneConfig config, const RunOptions& options) {
     if (!options.history) protocol_history.pop_back();
   }
   const std::string output = config.run.output;
-  check_output_path(output, {input, config.bed.source == "lattice" ? std::string() : config.bed.source});
+  const OutputClaim claim =
+      check_output_path(output, {input, config.bed.source == "lattice" ? std::string() : config.bed.source});
 
   std::unique_ptr<DemModel> model = make_model(config, bed);
   // Verlet → ARKODE or ERK → IMEX/DIRK hand-over (integrator.handover_method): its settings are checked now, not
@@ -250,10 +284,14 @@ int run_scene(SceneConfig config, const RunOptions& options) {
   if (handover) check_integrator_settings(handed_over);
   const bool resumed_after_handover = handover && !options.resume.empty() && file_meta.stats.has("handover_time");
   bool handover_pending = handover && !resumed_after_handover;
-  double slow_since = std::numeric_limits<double>::quiet_NaN();  // first check of the current run of slow checks
+  // a checkpoint's /integrator/resume: what the integrator and this loop carry from one check to the next
+  const ResumeState* resume = !options.resume.empty() && !file_meta.resume.empty() ? &file_meta.resume : nullptr;
+  // first check of the current run of slow checks (kept across a resume: the hold goes on where it was)
+  double slow_since = resume ? resume->number("run.handover_slow_since", std::numeric_limits<double>::quiet_NaN())
+                             : std::numeric_limits<double>::quiet_NaN();
   std::unique_ptr<Integrator> integrator =
       make_integrator(*model, resumed_after_handover ? handed_over : config.integrator, config.neighbor, bed.time,
-                      model->initial_state());
+                      model->initial_state(), resume);
   // after a hand-over: the first part's counters ("verlet_steps", …, or "erk_steps", …) and "handover_time"
   RunStats carried;
   const std::string first_part = is_verlet(config.integrator.method) ? "verlet" : "erk";
@@ -262,6 +300,13 @@ int run_scene(SceneConfig config, const RunOptions& options) {
   const std::string previous = previous_checkpoint(checkpoint);
   const std::string failed = output + ".failed.h5";
   remove_stale_tmp({output, checkpoint, failed});  // left by a write that was killed midway
+  {  // the output's .tmp; checkpoints: a signal's or the wall limit's one, or two kept and a third being written
+    const int copies = config.run.checkpoint_interval > 0 ? 3 : 2;
+    const double t = integrator->time();
+    StateFileMeta meta = make_meta(config, *model, t, integrator->stats(), protocol_history);
+    meta.resume = integrator->resume_state();  // a checkpoint's extra arrays
+    check_free_space(output, state_file_bytes(model->bed_at(t, integrator->state().data()), meta), copies);
+  }
   // statistics of the whole run: a resumed run adds the counters stored with the state it resumed from
   auto run_stats = [&] {
     RunStats s = integrator->stats();
@@ -285,25 +330,55 @@ int run_scene(SceneConfig config, const RunOptions& options) {
     for (const auto& field : options.record) r.push_back(field);
     return r;
   };
+  double t0 = 0.0;  // the origin of the check times (set below; a resumed run keeps the first run's)
   auto save_with = [&](const std::string& path, const std::string& outcome) {
     const double t = integrator->time();
     std::vector<ProtocolRecord> protocol = protocol_history;
     protocol.push_back(phase_record(outcome));
-    write_state_file(path, model->bed_at(t, integrator->state().data()),
-                     make_meta(config, *model, t, run_stats(), std::move(protocol)));
+    StateFileMeta meta = make_meta(config, *model, t, run_stats(), std::move(protocol));
+    if (outcome == kRunning) {  // a state to resume from: what the next step and the next check need
+      meta.resume = integrator->resume_state();
+      meta.resume.numbers.emplace_back("run.check_origin", t0);
+      if (!std::isnan(slow_since)) meta.resume.numbers.emplace_back("run.handover_slow_since", slow_since);
+    }
+    write_state_file(path, model->bed_at(t, integrator->state().data()), meta);
   };
   auto save = [&](const std::string& path) { save_with(path, kRunning); };
   // the last two checkpoints are kept: a kill or a damaged file costs one interval, not the run. After a
   // fallback to the previous checkpoint the newest is the damaged one: replace it instead of keeping it.
   bool rotate = input != previous;
+  double t_checkpoint = std::numeric_limits<double>::quiet_NaN();  // of the last checkpoint written
   auto save_checkpoint = [&] {
     std::error_code ec;
-    if (rotate && std::filesystem::is_regular_file(checkpoint, ec)) std::filesystem::rename(checkpoint, previous, ec);
-    save(checkpoint);
+    const bool rotated =
+        rotate && std::filesystem::is_regular_file(checkpoint, ec) && (std::filesystem::rename(checkpoint, previous, ec), !ec);
+    try {
+      save(checkpoint);
+    } catch (const FileError&) {
+      if (rotated) std::filesystem::rename(previous, checkpoint, ec);  // the last good one stays the newest
+      throw;
+    }
     rotate = true;
+    t_checkpoint = integrator->time();
+  };
+  // a state file or the history that cannot be written (a full disk): the run ends at once, with one line that
+  // names the file and says what a resume would start from; the files already written stay as they are
+  auto stop_on_write_error = [&](const FileError& e) {
+    std::error_code ec;
+    const std::string kept = std::filesystem::is_regular_file(checkpoint, ec)
+                                 ? error_message("; the last good checkpoint is ", shown_path(checkpoint),
+                                                 std::isnan(t_checkpoint) ? std::string()
+                                                                          : error_message(" (t = ", t_checkpoint, ")"))
+                                 : std::string("; no checkpoint was written");
+    std::fprintf(stderr, "demark: %s at t = %.9g%s\n", e.what(), integrator->time(), kept.c_str());
+    if (options.result) options.result->status = kExitBadInput;
+    return kExitBadInput;
   };
 
-  const double t0 = integrator->time(), t_end = config.run.t_end;
+  // check times t0 + k·Δt_chk: a resumed run keeps the grid of the run it continues, so that its checks (and a
+  // hand-over decided at them) fall where the uninterrupted run's would
+  t0 = resume ? resume->number("run.check_origin", integrator->time()) : integrator->time();
+  const double t_begin = integrator->time(), t_end = config.run.t_end;
   const FluidParams& fluid = config.physics.fluid;
   if (!options.quiet) {
     std::string physics = error_message("nu = ", fluid.viscosity);
@@ -318,27 +393,31 @@ int run_scene(SceneConfig config, const RunOptions& options) {
                  static_cast<long long>(bed.n_mobile()), physics.c_str(),
                  method_name(resumed_after_handover ? handed_over.method : config.integrator.method),
                  handover_pending ? ", then " : "", handover_pending ? method_name(handed_over.method) : "",
-                 config.integrator.dt, t0, t_end, config.run.stop_at_rest ? " or rest" : "");
+                 config.integrator.dt, t_begin, t_end, config.run.stop_at_rest ? " or rest" : "");
   }
   Clock::time_point last_progress = start, last_checkpoint = start;
   std::string hook_outcome;  // set when options.stop_when ends the run
   bool at_rest = false;
   const double tol = config.run.stop_tolerance, dt_check = config.run.check_interval;
-  // check times are t_s + k·Δt_chk from the phase's start t_s (§8.0), so a resumed run checks where the
-  // uninterrupted one does (its checkpoint was written at one of them)
-  long long checks_done = static_cast<long long>(std::floor((t0 - phase_start) / dt_check));
+  // the largest k with t0 + k·Δt_chk <= t, in the arithmetic of the check times themselves: the quotient
+  // (t − t0)/Δt_chk alone can round below k when a step lands on a check time, which then never advances
+  auto checks_at_or_before = [&](double t) {
+    auto k = static_cast<long long>(std::floor((t - t0) / dt_check));
+    while (t0 + static_cast<double>(k + 1) * dt_check <= t) ++k;
+    while (k > 0 && t0 + static_cast<double>(k) * dt_check > t) --k;
+    return k;
+  };
+  long long checks_done = checks_at_or_before(integrator->time());  // check times are t0 + k·Δt_chk (§8.0)
   // the rest report as a time series: one row at the first check at or after each multiple of history_interval
   const std::string history_path = output + ".history.csv";
-  std::unique_ptr<std::FILE, int (*)(std::FILE*)> history(nullptr, &std::fclose);
+  std::unique_ptr<CheckedFile> history;
   double next_history = t0;
   if (config.run.history_interval > 0) {
     const bool append = !options.resume.empty() && std::filesystem::exists(history_path);
-    history.reset(std::fopen(history_path.c_str(), append ? "a" : "w"));
-    if (!history) throw FileError(error_message("cannot write the history file '", history_path, "'"));
+    history = std::make_unique<CheckedFile>(history_path, append);
     if (!append)
-      std::fprintf(history.get(), "t,wall_s,kinetic_energy,max_force,max_torque,max_speed,max_spin,contacts,"
-                                  "plate_contacts,at_cap,max_slip_speed,single_contact_spinners,bed_height,"
-                                  "packing_fraction,max_overlap\n");
+      history->print("t,wall_s,kinetic_energy,max_force,max_torque,max_speed,max_spin,contacts,plate_contacts,at_cap,"
+                     "max_slip_speed,single_contact_spinners,bed_height,packing_fraction,max_overlap\n");
   }
   // snapshots at phase_start + k·snapshot_interval (the first check at or after each), and the final state
   std::unique_ptr<SnapshotFile> snapshots;
@@ -352,18 +431,17 @@ int run_scene(SceneConfig config, const RunOptions& options) {
   if (h_snap > 0) {
     const bool resumed = !options.resume.empty();
     snapshots = std::make_unique<SnapshotFile>(output + ".snapshots.h5", bed,
-                                               resumed ? t0 : std::numeric_limits<double>::quiet_NaN());
-    if (resumed) next_snapshot = phase_start + (std::floor((t0 - phase_start) / h_snap) + 1.0) * h_snap;
-    else write_snapshot(t0, integrator->state().data());
+                                               resumed ? t_begin : std::numeric_limits<double>::quiet_NaN());
+    if (resumed) next_snapshot = phase_start + (std::floor((t_begin - phase_start) / h_snap) + 1.0) * h_snap;
+    else write_snapshot(t_begin, integrator->state().data());
   }
   auto write_history = [&](double t, const BedDiagnostics& d) {
-    std::fprintf(history.get(), "%.9g,%.4f,%.6e,%.6e,%.6e,%.6e,%.6e,%lld,%lld,%lld,%.6e,%lld,%.6f,%.6f,%.6e\n", t,
-                 seconds_since(start), d.kinetic_energy, d.max_force, d.max_torque, d.max_speed, d.max_spin,
-                 static_cast<long long>(d.n_contacts), static_cast<long long>(d.n_plate_contacts),
-                 static_cast<long long>(d.n_at_cap), d.max_slip_speed,
-                 static_cast<long long>(d.n_single_contact_spinners), d.bed_height, d.packing_fraction,
-                 d.max_overlap);
-    std::fflush(history.get());
+    history->print("%.9g,%.4f,%.6e,%.6e,%.6e,%.6e,%.6e,%lld,%lld,%lld,%.6e,%lld,%.6f,%.6f,%.6e\n", t,
+                   seconds_since(start), d.kinetic_energy, d.max_force, d.max_torque, d.max_speed, d.max_spin,
+                   static_cast<long long>(d.n_contacts), static_cast<long long>(d.n_plate_contacts),
+                   static_cast<long long>(d.n_at_cap), d.max_slip_speed,
+                   static_cast<long long>(d.n_single_contact_spinners), d.bed_height, d.packing_fraction,
+                   d.max_overlap);
   };
   try {
     while (integrator->time() < t_end) {
@@ -372,12 +450,12 @@ int run_scene(SceneConfig config, const RunOptions& options) {
       const double t_now = integrator->time();
       const double t_stop = plate.active(t_now) && plate.vibration_end < t_end ? plate.vibration_end : t_end;
       // checks_done counts the check times at or before t_now, so this is the next one (one step may pass several)
-      const double t_check = phase_start + static_cast<double>(checks_done + 1) * dt_check;
+      const double t_check = t0 + static_cast<double>(checks_done + 1) * dt_check;
       if (!(t_check > t_now))
         throw ConfigError(error_message("key 'run.check_interval' = ", dt_check, ": does not advance t = ", t_now));
       integrator->advance_past(std::min(t_check, t_stop), t_stop);
       const double t = integrator->time();
-      checks_done = static_cast<long long>(std::floor((t - phase_start) / dt_check));
+      checks_done = checks_at_or_before(t);
       const double* y = integrator->state().data();
       // backstop of the finiteness invariant (the integrators check every step): never test or save NaN
       const std::vector<double>& state = integrator->state();
@@ -417,7 +495,7 @@ int run_scene(SceneConfig config, const RunOptions& options) {
                        d.max_overlap, config.run.overlap_warn);
           warned_overlap = true;
         }
-        const double rate = (t - t0) / std::max(wall, 1e-9);
+        const double rate = (t - t_begin) / std::max(wall, 1e-9);
         std::fprintf(stderr,
                      "  %s t = %-11.6g (%.1f%%)  rate = %.4g t.u./s  ETA %s  KE = %.3e  |F|,|T|,|v|,|w| max = %.2e "
                      "%.2e %.2e %.2e  at cap %lld  slip %.2e  spinners %lld  overlap %.3g\n",
@@ -426,6 +504,24 @@ int run_scene(SceneConfig config, const RunOptions& options) {
                      d.max_torque, d.max_speed, d.max_spin, static_cast<long long>(d.n_at_cap), d.max_slip_speed,
                      static_cast<long long>(d.n_single_contact_spinners), d.max_overlap);
         last_progress = Clock::now();
+      }
+      // before any checkpoint of this check: a run resumed from it must find the hand-over state of this check
+      const bool continues = hook_outcome.empty() && !(at_rest && config.run.stop_at_rest);
+      // hand over once |v|max < handover_speed (plate at rest) has held at every check for handover_hold
+      const double speed = handover_pending && !plate.active(t) ? max_grain_speed(*model, y)
+                                                                  : std::numeric_limits<double>::infinity();
+      const bool slow = speed < config.integrator.handover_speed;
+      if (!slow) slow_since = std::numeric_limits<double>::quiet_NaN();
+      else if (std::isnan(slow_since)) slow_since = t;
+      if (slow && t - slow_since >= config.integrator.handover_hold && continues) {
+        for (const auto& [name, value] : run_stats().counters) carried.set(first_part + "_" + name, value);
+        carried.set("handover_time", t);
+        if (!options.quiet)
+          std::fprintf(stderr, "demark: t = %.6g: |v|max = %.3g < integrator.handover_speed = %.3g since t = %.6g: "
+                               "%s hands over to %s\n", t, speed, config.integrator.handover_speed, slow_since,
+                       method_name(config.integrator.method), method_name(handed_over.method));
+        integrator = make_integrator(*model, handed_over, config.neighbor, t, integrator->state());
+        handover_pending = false;
       }
       if (config.run.checkpoint_interval > 0 && seconds_since(last_checkpoint) >= config.run.checkpoint_interval) {
         save_checkpoint();
@@ -445,23 +541,13 @@ int run_scene(SceneConfig config, const RunOptions& options) {
         return status;
       }
       if (at_rest && config.run.stop_at_rest) break;
-      // hand over once |v|max < handover_speed (plate at rest) has held at every check for handover_hold
-      const double speed = handover_pending && !plate.active(t) ? max_grain_speed(*model, y)
-                                                                  : std::numeric_limits<double>::infinity();
-      const bool slow = speed < config.integrator.handover_speed;
-      if (!slow) slow_since = std::numeric_limits<double>::quiet_NaN();
-      else if (std::isnan(slow_since)) slow_since = t;
-      if (slow && t - slow_since >= config.integrator.handover_hold) {
-        for (const auto& [name, value] : run_stats().counters) carried.set(first_part + "_" + name, value);
-        carried.set("handover_time", t);
-        if (!options.quiet)
-          std::fprintf(stderr, "demark: t = %.6g: |v|max = %.3g < integrator.handover_speed = %.3g since t = %.6g: "
-                               "%s hands over to %s\n", t, speed, config.integrator.handover_speed, slow_since,
-                       method_name(config.integrator.method), method_name(handed_over.method));
-        integrator = make_integrator(*model, handed_over, config.neighbor, t, integrator->state());
-        handover_pending = false;
-      }
     }
+  } catch (const FileError& e) {
+    try {  // a history row that did not fit: a checkpoint may still fit, and the run continues from there
+      save_checkpoint();
+    } catch (const FileError&) {
+    }
+    return stop_on_write_error(e);
   } catch (const IntegrationError& e) {
     std::fprintf(stderr, "demark: integration failed: %s\n", e.what());
     try {
@@ -481,7 +567,11 @@ int run_scene(SceneConfig config, const RunOptions& options) {
                               : at_rest             ? "rest"
                               : options.creep_speed > 0 ? capped_outcome(d, tol, options.creep_speed)
                                                         : "done";
-  save_with(output, outcome);
+  try {
+    save_with(output, outcome);
+  } catch (const FileError& e) {
+    return stop_on_write_error(e);
+  }
   std::error_code ec;
   std::filesystem::remove(checkpoint, ec);  // the output supersedes them
   std::filesystem::remove(previous, ec);
