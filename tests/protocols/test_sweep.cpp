@@ -163,7 +163,7 @@ BOOST_AUTO_TEST_CASE(a_sweep_runs_skips_extends_and_matches_snakemake) {
   BOOST_TEST_REQUIRE(manifest3.size() == 4u);
   BOOST_TEST(field(manifest3, 1, "job") == field(manifest, 1, "job"));
   const std::string job3 = field(manifest3, 3, "directory");
-  BOOST_TEST_REQUIRE(shell("cd '" + job3 + "' && '" DEM_BINARY "' chain chain.toml --quiet --set run.wall_limit=0.05 "
+  BOOST_TEST_REQUIRE(shell("cd '" + job3 + "' && '" DEM_BINARY "' chain chain.toml --quiet --set run.wall_limit=1e-9 "
                            ">/dev/null 2>&1") == 3);
   BOOST_TEST(demark("sweep " + a + " --status").out.find("2 done 1 started") != std::string::npos);
   const robust::Result extended = demark("sweep " + a);
