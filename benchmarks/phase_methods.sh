@@ -3,13 +3,16 @@
 # handing over to IMEX ARK548L2SAb (rtol 1e-5, klu_reduced, lsetup_frequency 20) once |v|max < 1e-5, the methods
 # alternated in each repeat, one run at a time. Run it on a quiet machine.
 #   bash benchmarks/phase_methods.sh BUILD_DIR OUT_DIR VIBRATED.h5 CONTROL.h5 [REPEATS]
+# PHASES (default "settle theta flow") and METHODS (default "verlet erk_imex") choose a part; rows are appended
+# to an existing CSV.
 # VIBRATED.h5: a bed after P1 (the settle starts from it); CONTROL.h5: a control bed with its surface (P3, P4).
 # Writes OUT_DIR/phase_methods.csv: phase, method, repeat, wall_s (the phase's own), outcome, duration reached.
 set -euo pipefail
 build=$1 out=$2 vibrated=$3 control=$4 repeats=${5:-1}
 demark="$build/src/app/demark"
 mkdir -p "$out"
-verlet=(--set 'integrator.method="verlet"' --set 'integrator.handover_method="none"')
+verlet=(--set 'integrator.method="verlet"' --set 'integrator.handover_method="none"' --set 'integrator.handover_table=""'
+        --set integrator.handover_rtol=0.0)
 erk_imex=(--set 'integrator.method="erk"' --set 'integrator.table="ARKODE_BOGACKI_SHAMPINE_4_2_3"'
           --set integrator.rtol=1e-3 --set 'integrator.handover_method="imex"' --set integrator.handover_speed=1e-5
           --set 'integrator.handover_table="ARK548L2SAb"' --set integrator.handover_rtol=1e-5
@@ -19,7 +22,8 @@ theta=(--set protocol.theta_min=0.3 --set protocol.theta_max=0.3 --set protocol.
        --set protocol.flow_duration=2e5)
 flow=(--set protocol.theta_c=0.54 --set protocol.window=1e4)
 csv="$out/phase_methods.csv"
-echo "phase,method,repeat,wall_s,outcome,duration" > "$csv"
+[ -f "$csv" ] || echo "phase,method,repeat,wall_s,outcome,duration" > "$csv"
+phases=${PHASES:-settle theta flow}
 record() {  # the last /protocol record of a state file: wall_s, outcome, t_end - t_start
   /usr/bin/python3 - "$1" <<'PY'
 import sys, h5py
@@ -30,16 +34,22 @@ with h5py.File(sys.argv[1], "r") as f:
 PY
 }
 for rep in $(seq 1 "$repeats"); do
-  for method in verlet erk_imex; do
+  for method in ${METHODS:-verlet erk_imex}; do
     declare -n m=$method
-    d="$out/$method.$rep"
+    d="$out/$method.$rep.${phases// /_}"
     rm -rf "$d" && mkdir -p "$d"
-    "$demark" phase settle "$vibrated" "$d/settle.h5" --quiet "${m[@]}" --set protocol.rest_cap=1e7 > /dev/null
-    echo "settle,$method,$rep,$(record "$d/settle.h5")" >> "$csv"
-    "$demark" phase theta-c "$control" "$d/theta.h5" --quiet "${m[@]}" "${theta[@]}" > /dev/null
-    echo "theta_c_run,$method,$rep,$(record "$d/theta.runs/theta_0.3000.h5")" >> "$csv"
-    "$demark" phase flow "$control" "$d/flow.h5" --quiet "${m[@]}" "${flow[@]}" > /dev/null
-    echo "flow,$method,$rep,$(record "$d/flow.h5")" >> "$csv"
+    if [[ " $phases " == *" settle "* ]]; then
+      "$demark" phase settle "$vibrated" "$d/settle.h5" --quiet "${m[@]}" --set protocol.rest_cap=1e7 > /dev/null
+      echo "settle,$method,$rep,$(record "$d/settle.h5")" >> "$csv"
+    fi
+    if [[ " $phases " == *" theta "* ]]; then
+      "$demark" phase theta-c "$control" "$d/theta.h5" --quiet "${m[@]}" "${theta[@]}" > /dev/null
+      echo "theta_c_run,$method,$rep,$(record "$d/theta.runs/theta_0.3000.h5")" >> "$csv"
+    fi
+    if [[ " $phases " == *" flow "* ]]; then
+      "$demark" phase flow "$control" "$d/flow.h5" --quiet "${m[@]}" "${flow[@]}" > /dev/null
+      echo "flow,$method,$rep,$(record "$d/flow.h5")" >> "$csv"
+    fi
     echo "phase_methods: repeat $rep, $method done" >&2
   done
 done

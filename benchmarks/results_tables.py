@@ -323,6 +323,17 @@ def flow_methods(d):
     return md(["bed, span", "method", "wall s", "work", "Verlet wall / this wall"], out, "llrlr")
 
 
+def phase_methods(d):
+    rows = rows_of(os.path.join(d, "phase_methods.csv"))
+    names = {"settle": "P2 settle after P1, to S(1e-10)", "theta_c_run": "P5, one Θ = 0.3 run, to S(1e-10)",
+             "flow": "P7 flow response, Θ = 0.432, T_w = 1e4"}
+    methods = {"verlet": "Verlet dt = t_c/50", "erk_imex": "ERK BS3 rtol 1e-3 → IMEX ARK548L2SAb rtol 1e-5"}
+    verlet = {r["phase"]: fnum(r["wall_s"]) for r in rows if r["method"] == "verlet"}
+    out = [[names[r["phase"]], methods[r["method"]], f"{fnum(r['wall_s']):.3g}", r["outcome"],
+            f"{fnum(r['duration']):,.0f}", f"{verlet[r['phase']] / fnum(r['wall_s']):.3g}"] for r in rows]
+    return md(["phase", "method", "wall s", "outcome", "time units", "Verlet wall / this wall"], out, "llrlrr")
+
+
 TABLES = {
     "wp_summary": wp_summary, "wp_per_eval": wp_per_eval,
     "stability_r1": stability_r1, "stability_pile2d_mu1": stability_pile2d_mu1,
@@ -330,6 +341,7 @@ TABLES = {
     "long_settle_imex_tables": imex_tables, "time_to_rest": time_to_rest,
     "implicit_scaling": implicit_scaling, "implicit_full_klu": implicit_full_klu,
     "lammps": lammps, "verlet_scaling": verlet_scaling, "flow_methods": flow_methods,
+    "phase_methods": phase_methods,
 }
 
 BLOCK = re.compile(r"(<!-- table:(\w+) -->\n)(.*?)(<!-- end -->)", re.S)

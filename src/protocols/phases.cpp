@@ -195,7 +195,8 @@ int report(const std::string& phase, const RunResult& res, const std::string& ou
   if (res.status != kExitDone) return res.status;
   std::printf("%s: %s at t = %.9g after %.6g time units, wall %.2f s%s; %s\n", phase.c_str(), res.outcome.c_str(),
               res.t_end, res.t_end - res.t_start, res.wall_s, extra.c_str(), output.c_str());
-  if (res.outcome == "creep" || res.outcome == "capped")
+  // a flow response (P7) runs for its window whether or not the bed rests: reaching it is no warning
+  if ((res.outcome == "creep" || res.outcome == "capped") && phase != "flow")
     std::fprintf(stderr, "demark: warning: phase '%s' ended '%s' (not at rest within its cap)\n", phase.c_str(),
                  res.outcome.c_str());
   return kExitDone;
