@@ -266,8 +266,10 @@ int run_scene(SceneConfig config, const RunOptions& options) {
   // record as "running", which a resumed run takes up again
   std::vector<ProtocolRecord> protocol_history = options.history ? *options.history : file_meta.protocol;
   double phase_start = bed.time, wall_before = 0.0;
+  const ProtocolRecord* running = nullptr;  // the checkpoint's record of this phase, when resuming
   if (!options.resume.empty() && !file_meta.protocol.empty() &&
       record_field(file_meta.protocol.back(), "outcome") == kRunning) {
+    running = &file_meta.protocol.back();
     phase_start = std::strtod(record_field(file_meta.protocol.back(), "t_start").c_str(), nullptr);
     wall_before = std::strtod(record_field(file_meta.protocol.back(), "wall_s").c_str(), nullptr);
     if (!options.history) protocol_history.pop_back();
@@ -316,8 +318,9 @@ int run_scene(SceneConfig config, const RunOptions& options) {
     return s;
   };
   const Clock::time_point start = Clock::now();
-  double max_overlap_seen = 0.0;
-  bool warned_overlap = false;
+  double max_overlap_seen = 0.0;  // P1's, at the checks; a resumed vibration goes on from its checkpoint's
+  if (running) max_overlap_seen = std::strtod(record_field(*running, "max_overlap_at_checks").c_str(), nullptr);
+  bool warned_overlap = max_overlap_seen > config.run.overlap_warn;
   // this phase's /protocol record: what it was, how it ended, what it cost, then the phase's own fields
   auto phase_record = [&](const std::string& outcome) {
     ProtocolRecord r{{"phase", options.phase}, {"outcome", outcome}, {"t_start", record_number(phase_start)},
