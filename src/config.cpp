@@ -353,6 +353,11 @@ SceneConfig parse_config(const std::string& text, const std::string& origin) {
   return cfg;
 }
 
+std::string override_key(const std::string& assignment) {
+  const std::size_t eq = assignment.find('=');
+  return eq == std::string::npos ? std::string() : trim(std::string_view(assignment).substr(0, eq));
+}
+
 SceneConfig load_config(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw FileError(error_message("cannot read config file '", path, "'"));

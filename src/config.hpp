@@ -141,6 +141,8 @@ SceneConfig load_config(const std::string& path);
 /// `text_origin` names the text in a syntax error (the config file).
 std::string apply_overrides(const std::string& text, const std::vector<std::string>& assignments,
                             const std::string& text_origin = "<string>");
+/// The dotted key of a "key=value" assignment, trimmed ("" if there is no '=').
+std::string override_key(const std::string& assignment);
 /// Every config key ("table.key"), in schema order.
 std::vector<std::string> config_keys();
 /// Whether the TOML text sets the dotted key (e.g. "scene.dim") itself.

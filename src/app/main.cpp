@@ -54,12 +54,8 @@ std::vector<std::string> state_file_defaults(const std::string& source, bool res
                                              const std::vector<std::string>& overrides) {
   if (source == "lattice") return {};
   auto user_sets = [&](const std::string& key) {
-    for (const std::string& o : overrides) {
-      std::string k = o.substr(0, o.find('='));
-      k.erase(0, k.find_first_not_of(" \t"));
-      k.erase(k.find_last_not_of(" \t") + 1);
-      if (k == key) return true;
-    }
+    for (const std::string& o : overrides)
+      if (dem::override_key(o) == key) return true;
     return !user_text.empty() && dem::config_sets(user_text, key, user_origin);
   };
   dem::StateFileMeta meta;

@@ -11,6 +11,7 @@
 #include <fstream>
 #include <functional>
 #include <memory>
+#include <optional>
 
 #include "code_version.hpp"
 #include "config_schema.hpp"
@@ -31,6 +32,9 @@ double seconds_since(Clock::time_point t0) { return std::chrono::duration<double
 
 /// The keys a phase sets itself: an override of one of them could not take effect, so it is refused.
 const std::vector<std::string> kPhaseKeys = {"run.t_end", "bed.source", "run.output"};
+/// The keys that do not change results (progress, checkpoints, a batch job's limit): no part of a request's key,
+/// so a phase stopped by run.wall_limit is the same request when rerun without it.
+const std::vector<std::string> kRunControlKeys = {"run.wall_limit", "run.progress_interval", "run.checkpoint_interval"};
 
 struct Input {
   bool lattice = false;
@@ -71,9 +75,7 @@ double number_field(const ProtocolRecord& r, const std::string& name) {
 SceneConfig phase_config(const PhaseRequest& r, const Input& in, std::vector<std::string> fixed,
                          const std::string& output) {
   for (const std::string& o : r.overrides) {
-    std::string key = o.substr(0, o.find('='));
-    key.erase(0, key.find_first_not_of(" \t"));
-    key.erase(key.find_last_not_of(" \t") + 1);
+    const std::string key = override_key(o);
     if (std::find(kPhaseKeys.begin(), kPhaseKeys.end(), key) != kPhaseKeys.end())
       throw ConfigError(error_message("key '", key, "' (--set): set by the phase '", r.kind, "' itself (durations "
                                       "are protocol.* keys and count from the phase's start)"));
@@ -150,11 +152,10 @@ ProtocolRecord static_record(const PhaseRequest& r, double t, Clock::time_point 
 /// The key of a sub-run (P5's runs, P6's two parts): its resolved config with the run-control keys at their
 /// defaults (request_key leaves them out too)
 std::string run_key(const SceneConfig& c) {
-  const RunSettings d;
-  return text_key(apply_overrides(c.text, {"run.wall_limit=" + toml_number(d.wall_limit),
-                                           "run.progress_interval=" + toml_number(d.progress_interval),
-                                           "run.checkpoint_interval=" + toml_number(d.checkpoint_interval)},
-                                  "<phase>"));
+  const SceneConfig defaults;
+  std::vector<std::string> reset;
+  for (const std::string& key : kRunControlKeys) reset.push_back(key + "=" + toml_text(find_config_key(key)->get(defaults)));
+  return text_key(apply_overrides(c.text, reset, "<phase>"));
 }
 
 /// A finished output of another request is never overwritten: the user removes it to rerun.
@@ -275,19 +276,24 @@ int fix_base(const PhaseRequest& r, Input in) {
   return kExitDone;
 }
 
+/// P4 on `bed`: its surface set stored in bed.surface; the set's size and the bed height as record fields.
+ProtocolRecord identify_surface(Bed& bed, double box_length) {
+  std::vector<Eigen::Index> surf;
+  const double height = probe_bed_height(bed, box_length, &surf);
+  bed.surface.assign(static_cast<std::size_t>(bed.n_grains()), 0);
+  for (const Eigen::Index g : surf) bed.surface[static_cast<std::size_t>(g)] = 1;
+  return {{"n_surface", std::to_string(surf.size())}, {"bed_height", record_number(height)}};
+}
+
 int surface(const PhaseRequest& r, Input in) {
   const Clock::time_point start = Clock::now();
-  const double box = box_length_of(in.meta, r.input);
-  std::vector<Eigen::Index> surf;
-  const double height = probe_bed_height(in.bed, box, &surf);
-  in.bed.surface.assign(static_cast<std::size_t>(in.bed.n_grains()), 0);
-  for (const Eigen::Index g : surf) in.bed.surface[static_cast<std::size_t>(g)] = 1;
   ProtocolRecord rec = static_record(r, in.bed.time, start);
-  rec.emplace_back("n_surface", std::to_string(surf.size()));
-  rec.emplace_back("bed_height", record_number(height));
+  const ProtocolRecord found = identify_surface(in.bed, box_length_of(in.meta, r.input));
+  rec.insert(rec.end(), found.begin(), found.end());
   const OutputClaim claim = check_output_path(r.output, {r.input});
   write_with_record(r.output, in.bed, in.meta, rec);
-  std::printf("surface: %zu surface grains, bed height %.4f; %s\n", surf.size(), height, r.output.c_str());
+  std::printf("surface: %s surface grains, bed height %.4f; %s\n", record_field(found, "n_surface").c_str(),
+              number_field(found, "bed_height"), r.output.c_str());
   return kExitDone;
 }
 
@@ -527,11 +533,7 @@ int condition(const PhaseRequest& r, Input in) {
   }
   // the conditioned bed: the rest state with its own surface set
   Input conditioned = read_input(rest_out);
-  const double box = box_length_of(conditioned.meta, rest_out);
-  std::vector<Eigen::Index> surf;
-  const double height = probe_bed_height(conditioned.bed, box, &surf);
-  conditioned.bed.surface.assign(static_cast<std::size_t>(conditioned.bed.n_grains()), 0);
-  for (const Eigen::Index g : surf) conditioned.bed.surface[static_cast<std::size_t>(g)] = 1;
+  const ProtocolRecord found = identify_surface(conditioned.bed, box_length_of(conditioned.meta, rest_out));
   ProtocolRecord rec = static_record(r, conditioned.bed.time, start);
   rec.emplace_back("theta_c", record_number(theta_c));
   rec.emplace_back("theta_p", record_number(theta_p));
@@ -539,13 +541,12 @@ int condition(const PhaseRequest& r, Input in) {
   rec.emplace_back("flow_outcome", flow.result.outcome);
   rec.emplace_back("flow_f_p", record_number(flow.f_p));
   rec.emplace_back("rest_outcome", rest.outcome);
-  rec.emplace_back("n_surface", std::to_string(surf.size()));
-  rec.emplace_back("bed_height", record_number(height));
+  rec.insert(rec.end(), found.begin(), found.end());
   const OutputClaim claim = check_output_path(r.output, {r.input});
   write_with_record(r.output, conditioned.bed, conditioned.meta, rec);
-  std::printf("condition: Theta_p = %.4g (%.3g Theta_c): flow %s (f_p = %.3f), rest %s, %zu surface grains, wall "
+  std::printf("condition: Theta_p = %.4g (%.3g Theta_c): flow %s (f_p = %.3f), rest %s, %s surface grains, wall "
               "%.1f s; %s\n", theta_p, c.protocol.theta_ratio, flow.result.outcome.c_str(), flow.f_p,
-              rest.outcome.c_str(), surf.size(), seconds_since(start), r.output.c_str());
+              rest.outcome.c_str(), record_field(found, "n_surface").c_str(), seconds_since(start), r.output.c_str());
   if (rest.outcome != "rest")
     std::fprintf(stderr, "demark: warning: phase 'condition' rest ended '%s'\n", rest.outcome.c_str());
   return kExitDone;
@@ -730,20 +731,27 @@ const std::vector<std::string>& phase_kinds() {
   return kinds;
 }
 
-bool phase_done(const std::string& path, const std::string& kind) {
+namespace {
+/// The last /protocol record of `path` if it is a finished output of a phase of this kind; nothing if the file is
+/// missing, damaged (run again) or unfinished.
+std::optional<ProtocolRecord> finished_record(const std::string& path, const std::string& kind) {
   std::error_code ec;
-  if (!fs::is_regular_file(path, ec)) return false;
+  if (!fs::is_regular_file(path, ec)) return std::nullopt;
   try {
     StateFileMeta meta;
     read_state_file(path, &meta);
-    if (meta.protocol.empty()) return false;
-    const ProtocolRecord& last = meta.protocol.back();
-    const std::string outcome = record_field(last, "outcome");
-    return record_field(last, "phase") == kind && !outcome.empty() && outcome != "running";
+    if (meta.protocol.empty()) return std::nullopt;
+    const std::string outcome = record_field(meta.protocol.back(), "outcome");
+    if (record_field(meta.protocol.back(), "phase") != kind || outcome.empty() || outcome == "running")
+      return std::nullopt;
+    return meta.protocol.back();
   } catch (const FileError&) {
-    return false;  // damaged: run again
+    return std::nullopt;
   }
 }
+}  // namespace
+
+bool phase_done(const std::string& path, const std::string& kind) { return finished_record(path, kind).has_value(); }
 
 std::string text_key(const std::string& text) {
   std::uint64_t h = 1469598103934665603ull;  // FNV-1a, 64 bits
@@ -754,25 +762,17 @@ std::string text_key(const std::string& text) {
 }
 
 std::string request_key(const PhaseRequest& r) {
-  // --set of the keys that do not change results (progress, checkpoints, a batch job's limit) leaves the key
-  // alone, so a phase stopped by run.wall_limit is the same request when rerun without it
-  static const std::vector<std::string> kRunControl = {"run.wall_limit", "run.progress_interval",
-                                                       "run.checkpoint_interval"};
   std::string text = r.kind + '\0' + r.input + '\0' + r.config_text;
-  for (const std::string& o : r.overrides) {
-    std::string key = o.substr(0, o.find('='));
-    key.erase(0, key.find_first_not_of(" \t"));
-    key.erase(key.find_last_not_of(" \t") + 1);
-    if (std::find(kRunControl.begin(), kRunControl.end(), key) == kRunControl.end()) text += '\0' + o;
-  }
+  for (const std::string& o : r.overrides)
+    if (std::find(kRunControlKeys.begin(), kRunControlKeys.end(), override_key(o)) == kRunControlKeys.end())
+      text += '\0' + o;
   return text_key(text);
 }
 
 PhaseOutput phase_output(const std::string& path, const std::string& kind, const std::string& key) {
-  if (!phase_done(path, kind)) return PhaseOutput::Missing;
-  StateFileMeta meta;
-  read_state_file(path, &meta);
-  return record_field(meta.protocol.back(), "request") == key ? PhaseOutput::Done : PhaseOutput::Other;
+  const std::optional<ProtocolRecord> last = finished_record(path, kind);
+  if (!last) return PhaseOutput::Missing;
+  return record_field(*last, "request") == key ? PhaseOutput::Done : PhaseOutput::Other;
 }
 
 int run_phase(const PhaseRequest& r) {

@@ -472,7 +472,9 @@ int run_scene(SceneConfig config, const RunOptions& options) {
         if (options.stop_when) hook_outcome = options.stop_when(t, now);
         if (options.on_check) options.on_check(t, now);
       }
-      if (plate.vibrate) {  // P1: the largest overlap at the checks, recorded and warned about once (§12.1)
+      // P1: the largest overlap at the checks while the plate moves (a full diagnostics pass: not after it),
+      // recorded and warned about once (§12.1)
+      if (plate.vibrate && t <= plate.vibration_end) {
         max_overlap_seen = std::max(max_overlap_seen, model->diagnostics(t, y, tol).max_overlap);
         if (!warned_overlap && max_overlap_seen > config.run.overlap_warn) {
           std::fprintf(stderr, "demark: warning: overlap %.3g exceeds run.overlap_warn = %.3g (SPEC §12.1)\n",
