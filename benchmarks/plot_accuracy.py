@@ -79,6 +79,13 @@ def series_label(k):
     return lab
 
 
+def setting_label(r):
+    """A point's step, t_c/n for a fixed step, or its rtol for an adaptive one."""
+    if r["kind"] == "fixed":
+        return f"t_c/{1 / fnum(r['dt_over_tc']):.3g}"
+    return f"rtol {fnum(r['setting']):.0e}"
+
+
 def wp_chart(path):
     rows = list(csv.DictReader(open(path)))
     scene = rows[0]["scene"]
@@ -113,7 +120,7 @@ def wp_chart(path):
                     if ek == "err1" and xk == "rhs_total":
                         dropped += 1
                     continue
-                good.append((fnum(r["setting"]), x, e))
+                good.append((fnum(r["setting"]), x, e, setting_label(r)))
             good.sort()
             if not good:
                 continue
@@ -123,6 +130,10 @@ def wp_chart(path):
                          marker=TABLE_MARKER.get(t, "o"), ms=6, lw=lw, mfc="none" if ls_style == "--" else None,
                          zorder=5 if m == "verlet" else 3)
             handles[series_label(k)] = h
+            if ax is axes[0]:  # each point's step (dt as a fraction of t_c) or tolerance (rtol), in the first panel
+                for g in good:
+                    ax.annotate(g[3], (g[1], g[2]), textcoords="offset points", xytext=(4, 3), fontsize=6,
+                                color=FAMILY_COLOUR.get(m, "red"))
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel(xl)
@@ -138,10 +149,12 @@ def wp_chart(path):
                 ax.plot([x], [y_top], "x", color=c, ms=8, mew=2, clip_on=False)
     nfail = sum(1 for r in rows if r["status"] != "ok")
     failed = (f"{nfail} failed runs marked x on the top edge" if nfail else "no run failed")
-    hidden = (f"{dropped} runs more accurate than 100× the reference's own error not shown" if dropped
+    hidden = (f"{dropped} run{'s' if dropped > 1 else ''} more accurate than 100× the reference's own error not shown"
+              if dropped
               else "every run shown")
     fig.suptitle(f"{TITLE.get(scene, scene)}: error against cost for each integrator\n"
-                 f"{len(rows)} runs, lower left is better; {failed}; {hidden}", fontsize=11)
+                 f"{len(rows)} runs, lower left is better; {failed}; {hidden}; labels: fixed step dt or rtol",
+                 fontsize=11)
     labels = sorted(handles, key=lambda s: (not s.startswith("Verlet"), s))
     fails = Line2D([], [], marker="x", ls="none", color="k", mew=2, label="failed (see CSV)")
     fig.legend([handles[l] for l in labels] + [fails], labels + ["failed (see CSV)"], loc="lower center",
