@@ -47,14 +47,22 @@ template struct PairTable<2>;
 template struct PairTable<3>;
 
 template <int D, int kConvention>
-void verlet_pairs(const VerletPairArgs<D>& args) {
+void verlet_pairs(const PairArgs<D>& args) {
   if (simd_width() == 8) verlet_pairs_avx512<D, kConvention>(args);
   else verlet_pairs_avx2<D, kConvention>(args);
 }
 
-template void verlet_pairs<2, 0>(const VerletPairArgs<2>&);
-template void verlet_pairs<2, 1>(const VerletPairArgs<2>&);
-template void verlet_pairs<3, 0>(const VerletPairArgs<3>&);
-template void verlet_pairs<3, 1>(const VerletPairArgs<3>&);
+template <int D>
+bool rate_pairs(const PairArgs<D>& args) {
+  return simd_width() == 8 ? rate_pairs_avx512<D>(args) : rate_pairs_avx2<D>(args);
+}
+
+template bool rate_pairs<2>(const PairArgs<2>&);
+template bool rate_pairs<3>(const PairArgs<3>&);
+
+template void verlet_pairs<2, 0>(const PairArgs<2>&);
+template void verlet_pairs<2, 1>(const PairArgs<2>&);
+template void verlet_pairs<3, 0>(const PairArgs<3>&);
+template void verlet_pairs<3, 1>(const PairArgs<3>&);
 
 }  // namespace dem::models::simd

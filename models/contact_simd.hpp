@@ -66,11 +66,16 @@ struct OtherSlotResult {
   double f[D], t_i[kS], t_j[kS];
 };
 
+/// What both passes read and write: the Verlet update (verlet_pairs) and the continuous rhs (rate_pairs).
 template <int D>
-struct VerletPairArgs {
+struct PairArgs {
   const PairTable<D>* table = nullptr;
   const double *x = nullptr, *v = nullptr, *w = nullptr;  ///< state blocks of y
-  double* zeta = nullptr;                                  ///< ζ block of y: updated in place
+  double* zeta = nullptr;                                  ///< Verlet: ζ block of y, updated in place
+  const double* zeta_in = nullptr;                         ///< rate_pairs: ζ block of y (read only)
+  double* zeta_rate = nullptr;                             ///< rate_pairs: ζ block of ydot (u written, E12/E13b)
+  double mu_kn = 0, overlap_limit = 0;                     ///< rate_pairs: the law's μK (E11); the overlap limit
+  bool spins = true;                                       ///< rate_pairs: ω in the state (torques added)
   double *f = nullptr, *t = nullptr;                       ///< force and torque blocks of ydot: added to
   double k_n = 1, dt = 0;                                  ///< K (E8), the step
   double k_t = 1, mu = 0, cap_slope = 0;                   ///< the grain law's K_t, μ and μK/K_t (E11, E13)
@@ -84,12 +89,24 @@ struct VerletPairArgs {
 /// The three passes above with the widest kernel available (simd_width() > 0 required, simd_width.hpp).
 /// kConvention: 0 SPEC forms, 1 LAMMPS forms (contact_kernel.hpp).
 template <int D, int kConvention>
-void verlet_pairs(const VerletPairArgs<D>& args);
+void verlet_pairs(const PairArgs<D>& args);
+
+/// The continuous rhs's pairs of mobile grains (the usual model in rhs_terms: every contact term on, E13b, W
+/// weighted, SPEC forms; with friction or with no spins at all): forces and torques added into ydot as the scalar
+/// loop adds them, u written to zeta_rate for the pairs in contact (ydot passed zeroed). The same numbers as
+/// the scalar loop, bit for bit. Returns false as soon as an in-contact pair's overlap is above overlap_limit
+/// (ydot then partly written; the rhs returns "recoverable").
+template <int D>
+bool rate_pairs(const PairArgs<D>& args);
 
 // the kernels of each instruction set (contact_simd_avx2.cpp, contact_simd_avx512.cpp)
 template <int D, int kConvention>
-void verlet_pairs_avx2(const VerletPairArgs<D>& args);
+void verlet_pairs_avx2(const PairArgs<D>& args);
 template <int D, int kConvention>
-void verlet_pairs_avx512(const VerletPairArgs<D>& args);
+void verlet_pairs_avx512(const PairArgs<D>& args);
+template <int D>
+bool rate_pairs_avx2(const PairArgs<D>& args);
+template <int D>
+bool rate_pairs_avx512(const PairArgs<D>& args);
 
 }  // namespace dem::models::simd

@@ -66,6 +66,10 @@ struct S {
   static DEM_SIMD_INLINE M le(V a, V b) { return _mm256_cmp_pd(a, b, _CMP_LE_OQ); }
   static DEM_SIMD_INLINE M ge(V a, V b) { return _mm256_cmp_pd(a, b, _CMP_GE_OQ); }
   static DEM_SIMD_INLINE M gt(V a, V b) { return _mm256_cmp_pd(a, b, _CMP_GT_OQ); }
+  static DEM_SIMD_INLINE M mand(M a, M b) { return _mm256_and_pd(a, b); }
+  static DEM_SIMD_INLINE V high32(V a) {  // the low 32 bits of each lane cleared
+    return _mm256_and_pd(a, _mm256_castsi256_pd(_mm256_set1_epi64x(static_cast<long long>(0xffffffff00000000ull))));
+  }
   static DEM_SIMD_INLINE M mor(M a, M b) { return _mm256_or_pd(a, b); }
   static DEM_SIMD_INLINE V sel(M m, V a, V b) { return _mm256_blendv_pd(b, a, m); }
   static DEM_SIMD_INLINE unsigned bits(M m) { return static_cast<unsigned>(_mm256_movemask_pd(m)); }
@@ -95,14 +99,22 @@ struct S {
 }  // namespace
 
 template <int D, int kConvention>
-void verlet_pairs_avx2(const VerletPairArgs<D>& args) {
+void verlet_pairs_avx2(const PairArgs<D>& args) {
   run<D, kConvention>(args);
 }
 
-template void verlet_pairs_avx2<2, 0>(const VerletPairArgs<2>&);
-template void verlet_pairs_avx2<2, 1>(const VerletPairArgs<2>&);
-template void verlet_pairs_avx2<3, 0>(const VerletPairArgs<3>&);
-template void verlet_pairs_avx2<3, 1>(const VerletPairArgs<3>&);
+template void verlet_pairs_avx2<2, 0>(const PairArgs<2>&);
+template void verlet_pairs_avx2<2, 1>(const PairArgs<2>&);
+template void verlet_pairs_avx2<3, 0>(const PairArgs<3>&);
+template void verlet_pairs_avx2<3, 1>(const PairArgs<3>&);
+
+template <int D>
+bool rate_pairs_avx2(const PairArgs<D>& args) {
+  return run_rates<D>(args);
+}
+
+template bool rate_pairs_avx2<2>(const PairArgs<2>&);
+template bool rate_pairs_avx2<3>(const PairArgs<3>&);
 
 template <int D>
 void phi_terms_avx2(const PhiArgs<D>& args) {

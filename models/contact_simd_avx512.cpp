@@ -45,6 +45,10 @@ struct S {
   static DEM_SIMD_INLINE M le(V a, V b) { return _mm512_cmp_pd_mask(a, b, _CMP_LE_OQ); }
   static DEM_SIMD_INLINE M ge(V a, V b) { return _mm512_cmp_pd_mask(a, b, _CMP_GE_OQ); }
   static DEM_SIMD_INLINE M gt(V a, V b) { return _mm512_cmp_pd_mask(a, b, _CMP_GT_OQ); }
+  static DEM_SIMD_INLINE M mand(M a, M b) { return static_cast<M>(a & b); }
+  static DEM_SIMD_INLINE V high32(V a) {  // the low 32 bits of each lane cleared
+    return _mm512_castsi512_pd(_mm512_and_si512(_mm512_castpd_si512(a), _mm512_set1_epi64(static_cast<long long>(0xffffffff00000000ull))));
+  }
   static DEM_SIMD_INLINE M mor(M a, M b) { return static_cast<M>(a | b); }
   static DEM_SIMD_INLINE V sel(M m, V a, V b) { return _mm512_mask_blend_pd(m, b, a); }
   static DEM_SIMD_INLINE unsigned bits(M m) { return static_cast<unsigned>(m); }
@@ -148,14 +152,22 @@ struct S {
 }  // namespace
 
 template <int D, int kConvention>
-void verlet_pairs_avx512(const VerletPairArgs<D>& args) {
+void verlet_pairs_avx512(const PairArgs<D>& args) {
   run<D, kConvention>(args);
 }
 
-template void verlet_pairs_avx512<2, 0>(const VerletPairArgs<2>&);
-template void verlet_pairs_avx512<2, 1>(const VerletPairArgs<2>&);
-template void verlet_pairs_avx512<3, 0>(const VerletPairArgs<3>&);
-template void verlet_pairs_avx512<3, 1>(const VerletPairArgs<3>&);
+template void verlet_pairs_avx512<2, 0>(const PairArgs<2>&);
+template void verlet_pairs_avx512<2, 1>(const PairArgs<2>&);
+template void verlet_pairs_avx512<3, 0>(const PairArgs<3>&);
+template void verlet_pairs_avx512<3, 1>(const PairArgs<3>&);
+
+template <int D>
+bool rate_pairs_avx512(const PairArgs<D>& args) {
+  return run_rates<D>(args);
+}
+
+template bool rate_pairs_avx512<2>(const PairArgs<2>&);
+template bool rate_pairs_avx512<3>(const PairArgs<3>&);
 
 template <int D>
 void phi_terms_avx512(const PhiArgs<D>& args) {

@@ -3,7 +3,7 @@
 // with S defined there:
 //   W lanes; V (W doubles, GCC vector operators + − * / and unary −), M (mask), I (W int32);
 //   set1, load, gather(base, I), loadi, seti, iota (0, 1, …), gatheri(base, I), addi, storei, sqrt, le/ge/gt
-//   (ordered: false on NaN), mor, sel(m, a, b) = m ? a : b, bits(M) (lane l → bit l), store, scatter(base, I, V)
+//   (ordered: false on NaN), mor, mand, high32 (the low 32 bits of each lane cleared), sel(m, a, b) = m ? a : b, bits(M) (lane l → bit l), store, scatter(base, I, V)
 //   (base[idx_l] = lane l; equal indices only with equal values), compress(dst, I, bits)
 //   (stores the lanes whose bit is set, in order, to dst, which has room for W; returns their number),
 //   store_lanes<R>(rows, out) (R = 2, 3 rows of W lanes → out[l][0..R) = lane l of each row: a transpose);
@@ -78,30 +78,33 @@ DEM_SIMD_INLINE void add_scaled3(double* dst, double c, const double* src) {
 
 /// Pass C's running force and torque of one grain, in registers: the same additions, in the same order, as
 /// f += F and add_scaled3() (2D: t += c·lever) into memory, which load() and store() begin and end.
-template <int D>
+template <int D, bool kSpins = true>
 struct Running {
   __m128d f01 = _mm_setzero_pd(), t01 = _mm_setzero_pd();  // f[0..2); 3D: t[0..2)
   double f2 = 0.0, t2 = 0.0;                                 // 3D: f[2], t[2]; 2D: t2 is the torque
   DEM_SIMD_INLINE void load(const double* f, const double* t) {
     f01 = _mm_loadu_pd(f);
-    if constexpr (D == 3) f2 = f[2], t01 = _mm_loadu_pd(t), t2 = t[2];
-    else t2 = t[0];
+    if constexpr (D == 3) f2 = f[2];
+    if constexpr (D == 3 && kSpins) t01 = _mm_loadu_pd(t), t2 = t[2];
+    else if constexpr (kSpins) t2 = t[0];
   }
   DEM_SIMD_INLINE void store(double* f, double* t) const {
     _mm_storeu_pd(f, f01);
-    if constexpr (D == 3) f[2] = f2, _mm_storeu_pd(t, t01), t[2] = t2;
-    else t[0] = t2;
+    if constexpr (D == 3) f[2] = f2;
+    if constexpr (D == 3 && kSpins) _mm_storeu_pd(t, t01), t[2] = t2;
+    else if constexpr (kSpins) t[0] = t2;
   }
   DEM_SIMD_INLINE void add(const double* force, double c, const double* lever) {  // lever: 3D a row, 2D a value
     f01 = _mm_add_pd(f01, _mm_load_pd(force));
-    if constexpr (D == 3) f2 += force[2], add_scaled3(t01, t2, c, lever);
-    else t2 += c * lever[0];
+    if constexpr (D == 3) f2 += force[2];
+    if constexpr (D == 3 && kSpins) add_scaled3(t01, t2, c, lever);
+    else if constexpr (kSpins) t2 += c * lever[0];
   }
 };
 
-template <int D>
+template <int D, bool kSpins = true>
 DEM_SIMD_INLINE void add_other(const OtherSlotResult<D>& o, double* f, double* t) {
-  constexpr int kS = OtherSlotResult<D>::kS;
+  constexpr int kS = kSpins ? OtherSlotResult<D>::kS : 0;
   if (o.i >= 0) {
     const std::ptrdiff_t i = o.i;
     for (int c = 0; c < D; ++c) f[D * i + c] += o.f[c];
@@ -114,8 +117,12 @@ DEM_SIMD_INLINE void add_other(const OtherSlotResult<D>& o, double* f, double* t
   }
 }
 
-template <int D, int kConvention, bool kTangential>
-DEM_SIMD_INLINE void run(const VerletPairArgs<D>& a) {
+/// The passes of contact_simd.hpp. kContinuous: the continuous rhs (ζ read only, its rate u written to
+/// a.zeta_rate, E13b in u, E11's stick/slip test); else the Verlet update (ζ ← ζ + dt u, E13a). kTangential: μ > 0
+/// and the tangential term on; kSpins: the state has spins (torques added, zero without kTangential). Returns false
+/// (continuous only) as soon as an in-contact pair's overlap is above a.overlap_limit (the scalar loop's test).
+template <int D, int kConvention, bool kTangential, bool kContinuous, bool kSpins>
+DEM_SIMD_INLINE bool run(const PairArgs<D>& a) {
   using V = typename S::V;
   using M = typename S::M;
   using I = typename S::I;
@@ -145,7 +152,8 @@ DEM_SIMD_INLINE void run(const VerletPairArgs<D>& a) {
     const unsigned b_apart = S::bits(apart) & valid, b_touch = ~S::bits(apart) & valid;
     const std::int32_t p32 = static_cast<std::int32_t>(p);
     n_touch += S::compress(list + n_touch, S::addi(S::seti(p32), S::iota()), b_touch);
-    n_apart += S::compress(apart_slots + n_apart, S::loadi(tslot + p), b_apart);
+    if constexpr (!kContinuous) n_apart += S::compress(apart_slots + n_apart, S::loadi(tslot + p), b_apart);
+    else (void)b_apart;  // (the rhs leaves u = 0 for them: ydot is passed zeroed)
   }
   for (std::size_t q = 0; q < n_apart; ++q)
     for (int c = 0; c < D; ++c) a.zeta[D * apart_slots[q] + c] = 0.0;
@@ -154,7 +162,7 @@ DEM_SIMD_INLINE void run(const VerletPairArgs<D>& a) {
   double *const f = a.f, *const t = a.t;
   // the slots are sorted by their first grain, so a grain's contributions as i come in a run: summed in registers
   // (Running), stored when the run ends or before another slot's result is added (it may touch the same grain)
-  Running<D> run_i;
+  Running<D, kSpins> run_i;
   std::ptrdiff_t run_grain = -1;
   auto end_run = [&]() __attribute__((always_inline)) {
     if (run_grain >= 0) run_i.store(f + D * run_grain, t + kS * run_grain);
@@ -168,6 +176,8 @@ DEM_SIMD_INLINE void run(const VerletPairArgs<D>& a) {
   const double k_n = a.k_n, k_t = a.k_t, mu = a.mu, dt = a.dt;
   // (the cap's slope μK/K_t from the law, TangentialCundallStrack::cap_slope(); 1/K_t as the scalar code has it)
   const double cap_per_delta = a.cap_slope, inv_kt = 1.0 / k_t;
+  const double mu_kn = a.mu_kn;  // the Coulomb bound's μK (E11), as the law has it
+  (void)mu_kn, (void)inv_kt;
   // the listed pairs' table data, contiguous: copied again only when the list has changed since the last pass,
   // and then from the first group that differs on (a contact formed or broken shifts the entries after it)
   TouchingPairs<D>& tp = *a.touching;
@@ -216,7 +226,55 @@ DEM_SIMD_INLINE void run(const VerletPairArgs<D>& a) {
     const V v_n = dot<D>(vij, n_);
     const V f_n = k_n * delta + (-S::load(tp.dashpot.data() + q)) * v_n;
     for (int c = 0; c < D; ++c) F[c] = f_n * n_[c];
-    if constexpr (tangential) {
+    V u[D];  // kContinuous and kTangential: dζ/dt (E12, E13b)
+    if constexpr (kContinuous) {
+      // the scalar loop's overlap test, on the lanes in contact (the repeats of the last group are a real pair)
+      if (S::bits(S::gt(delta, S::set1(a.overlap_limit))) & ~b_out) return false;
+    }
+    if constexpr (tangential && kContinuous) {
+      const I kD = times<D>(kk), iS = times<kS>(ii), jS = times<kS>(jj);
+      S::gather_rows<D>(a.zeta_in, kD, z);
+      V zt[D];
+      const V zn = dot<D>(z, n_);
+      for (int c = 0; c < D; ++c) zt[c] = z[c] - zn * n_[c];
+      const V c_i = S::load(tp.c_i.data() + q), c_j = S::load(tp.c_j.data() + q);
+      V w_ij[kS];
+      S::gather_rows<kS>(a.w, iS, gi), S::gather_rows<kS>(a.w, jS, gj);
+      for (int c = 0; c < kS; ++c) w_ij[c] = c_i * gi[c] + c_j * gj[c];
+      // E12: u = v_ij − v_n n − W × r − (ζ_t·v_ij/|r|) n
+      const V turn = dot<D>(zt, vij) * inv_r;
+      V wr[D];
+      cross_spin<D>(w_ij, r, wr);
+      for (int c = 0; c < D; ++c) u[c] = ((vij[c] - v_n * n_[c]) - wr[c]) - turn * n_[c];
+      // E13b (TangentialCundallStrack::sweep): where |ζ_t| ≥ ρ = (μK/K_t)δ, ζ_t ≠ 0 and ζ̂·u > ρ̇ = −(μK/K_t) v_n,
+      // u ← u − (ζ̂·u − ρ̇) ζ̂ (the square root and divisions only when some lane is on the cap)
+      const V z2 = dot<D>(zt, zt);
+      const V rho = cap_per_delta * delta;
+      const M off_cap = S::mor(S::le(z2, zero), S::gt(rho * rho, z2));
+      if ((~S::bits(off_cap) & ((1u << W) - 1)) != 0) {
+        const V rho_dot = -cap_per_delta * v_n;
+        const V root = S::sqrt(z2);
+        V zhat[D];
+        for (int c = 0; c < D; ++c) zhat[c] = zt[c] / root;
+        const V outward = dot<D>(zhat, u);
+        const M outwards = S::gt(outward, rho_dot);
+        const V excess = outward - rho_dot;
+        for (int c = 0; c < D; ++c) u[c] = S::sel(off_cap, u[c], S::sel(outwards, u[c] - excess * zhat[c], u[c]));
+      }
+      // E11: F^t = −K_t ζ_t if K_t²|ζ_t|² ≤ F_max² (F_max = μKδ), else −(F_max/|ζ_t|) ζ_t
+      const V f_max = mu_kn * delta;
+      const M stick = S::le((k_t * k_t) * z2, f_max * f_max);
+      V ft[D];
+      if (S::bits(stick) == (1u << W) - 1) {
+        for (int c = 0; c < D; ++c) ft[c] = -k_t * zt[c];
+      } else {
+        const V slip = -(f_max / S::sqrt(z2));
+        for (int c = 0; c < D; ++c) ft[c] = S::sel(stick, -k_t * zt[c], slip * zt[c]);
+      }
+      for (int c = 0; c < D; ++c) F[c] = F[c] + ft[c];
+      cross_force<D>(ft, r, lever);
+      S::store(cib, c_i), S::store(cjb, c_j);
+    } else if constexpr (tangential) {
       const I kD = times<D>(kk), iS = times<kS>(ii), jS = times<kS>(jj);
       S::gather_rows<D>(a.zeta, kD, z);
       V zt[D];
@@ -272,29 +330,42 @@ DEM_SIMD_INLINE void run(const VerletPairArgs<D>& a) {
     if constexpr (kS == 3) S::template store_lanes<3>(lever, lb);
     else S::store(lb1, lever[0]);
     S::storei(ib, ii), S::storei(jb, jj), S::storei(kb, kk);
+    alignas(64) double ub[kContinuous && tangential ? W : 1][4];
+    if constexpr (kContinuous && tangential) S::template store_lanes<D>(u, ub);
     const int lanes = n_touch - q >= static_cast<std::size_t>(W) ? W : static_cast<int>(n_touch - q);
     for (int l = 0; l < lanes; ++l) {
       const std::int32_t k = kb[l];
       if (b_out >> l & 1u) continue;  // (rare) separated after all: nothing added (ζ zeroed above, E14)
       if (other != others_end && other->slot < k) {
         end_run();
-        while (other != others_end && other->slot < k) add_other<D>(*other++, f, t);
+        while (other != others_end && other->slot < k) add_other<D, kSpins>(*other++, f, t);
       }
       const std::ptrdiff_t i = ib[l], j = jb[l];  // (j ≠ i: the run's grain is never touched through j)
       if (i != run_grain) end_run(), run_i.load(f + D * i, t + kS * i), run_grain = i;
       if constexpr (kS == 3) run_i.add(fb[l], cib[l], lb[l]);
       else run_i.add(fb[l], cib[l], lb1 + l);
       sub_from<D>(f + D * j, fb[l]);
-      if constexpr (kS == 3) add_scaled3(t + 3 * j, cjb[l], lb[l]);
-      else t[j] += cjb[l] * lb1[l];
+      if constexpr (kS == 3 && kSpins) add_scaled3(t + 3 * j, cjb[l], lb[l]);
+      else if constexpr (kSpins) t[j] += cjb[l] * lb1[l];
+      if constexpr (kContinuous && tangential)
+        for (int c = 0; c < D; ++c) a.zeta_rate[D * k + c] = ub[l][c];
     }
   }
   end_run();
-  while (other != others_end) add_other<D>(*other++, f, t);
+  while (other != others_end) add_other<D, kSpins>(*other++, f, t);
+  return true;
 }
 
 template <int D, int kConvention>
-DEM_SIMD_INLINE void run(const VerletPairArgs<D>& a) {
-  if (a.mu > 0.0) run<D, kConvention, true>(a);
-  else run<D, kConvention, false>(a);
+DEM_SIMD_INLINE void run(const PairArgs<D>& a) {
+  if (a.mu > 0.0) run<D, kConvention, true, false, true>(a);
+  else run<D, kConvention, false, false, true>(a);
+}
+
+// the continuous rhs (SPEC forms): with spins, μ > 0 or not; without spins (no friction anywhere)
+template <int D>
+DEM_SIMD_INLINE bool run_rates(const PairArgs<D>& a) {
+  if (!a.spins) return run<D, 0, false, true, false>(a);
+  if (a.mu > 0.0) return run<D, 0, true, true, true>(a);
+  return run<D, 0, false, true, true>(a);
 }

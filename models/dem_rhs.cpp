@@ -3,6 +3,7 @@
 // fused Verlet history update (SecondOrderSystem) and the fresh force pass of the stopping test S(tol) (§8.0).
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <type_traits>
 
 #include "body_simd.hpp"
@@ -50,7 +51,7 @@ int DemSystem<D>::contact_pass(double t, const double* y, double* ydot, TermMask
     if (usual && simd_width() > 0) {
       if (ctx.lammps) contact_loop<true, 1, true, true>(ctx, y, ydot, dt, discrete, xi_out, false);
       else contact_loop<true, 0, true, true>(ctx, y, ydot, dt, discrete, xi_out, false);
-      models::simd::VerletPairArgs<D> a;
+      models::simd::PairArgs<D> a;
       a.table = &pair_table_;
       a.x = y + layout_.x.offset, a.v = y + layout_.v.offset, a.w = y + layout_.w.offset, a.zeta = xi_out;
       a.f = ydot + layout_.v.offset, a.t = ydot + layout_.w.offset;
@@ -62,6 +63,31 @@ int DemSystem<D>::contact_pass(double t, const double* y, double* ydot, TermMask
       if (ctx.lammps) models::simd::verlet_pairs<D, 1>(a);
       else models::simd::verlet_pairs<D, 0>(a);
       return kRhsOk;  // (the Verlet pass does not check overlaps)
+    }
+  } else {
+    // the continuous rhs with every contact term, E13b and W weighted, SPEC forms, and the tangential term on
+    // exactly when the state has spins (ERK, and the implicit part of the default IMEX split): the pairs of
+    // mobile grains in SIMD lanes as well (contact_simd.hpp: the same numbers), after the other slots
+    const bool lanes = ctx.spring && ctx.dashpot && ctx.sweep && ctx.weighted && !ctx.lammps &&
+                       ctx.tangential == friction_ && simd_width() > 0;
+    if (lanes) {
+      const int status = ctx.tangential ? contact_loop<false, 0, true, true>(ctx, y, ydot, 0.0, false, nullptr, check_overlap)
+                                        : contact_loop<false, 0, false, true>(ctx, y, ydot, 0.0, false, nullptr, check_overlap);
+      if (status != kRhsOk) return status;
+      models::simd::PairArgs<D> a;
+      a.table = &pair_table_;
+      a.x = y + layout_.x.offset, a.v = y + layout_.v.offset, a.w = y + layout_.w.offset;
+      a.zeta_in = y + layout_.xi.offset, a.zeta_rate = ydot + layout_.xi.offset;
+      a.f = ydot + layout_.v.offset, a.t = ydot + layout_.w.offset;
+      a.k_n = ctx.k_n;
+      a.k_t = grain_law_.k_t, a.mu = grain_law_.mu, a.cap_slope = grain_law_.cap_slope();
+      a.mu_kn = grain_law_.mu * grain_law_.k_n;
+      a.overlap_limit = check_overlap ? options_.overlap_limit : std::numeric_limits<double>::infinity();
+      a.spins = friction_;
+      a.scratch = pair_scratch_.data();
+      a.touching = &touching_pairs_;
+      a.others = other_results_.data(), a.n_others = other_results_.size();
+      return models::simd::rate_pairs<D>(a) ? kRhsOk : kRhsRecoverable;
     }
   }
   if (ctx.lammps)
@@ -156,8 +182,9 @@ DEM_FLATTEN int DemSystem<D>::contact_loop(const models::ContactContext<D>& cont
     other_results_.clear();
     for (const std::int32_t k : pair_table_.others) {
       const Slot& s = slots[k];
-      if (s.plate) slot(std::integral_constant<int, kPlate>(), k, s, std::true_type());
-      else slot(std::integral_constant<int, kFixed>(), k, s, std::true_type());
+      const bool ok = s.plate ? slot(std::integral_constant<int, kPlate>(), k, s, std::true_type())
+                              : slot(std::integral_constant<int, kFixed>(), k, s, std::true_type());
+      if (!ok) return kRhsRecoverable;
     }
     return kRhsOk;
   }

@@ -10,6 +10,8 @@
 // (e) the Verlet contact pass in SIMD lanes (models/contact_simd.hpp, AVX2 or AVX-512 when the CPU has them) gives
 //     the scalar loop's state bit for bit after 400 steps: SPEC and LAMMPS forms, a fixed grain, and μ = 0
 //     between grains with μ_wall > 0 (the pairs without tangential term); so results do not depend on the CPU.
+// (f) the continuous rhs's pairs in lanes (rate_pairs): ydot bit for bit at Verlet states, with ζ pushed beyond the
+//     cap (the E13b sweep and E11's slip branch), an ERK run's final state, and the overlap limit.
 //     The rebuild test's largest displacement in lanes equals the scalar one (a wrong one would only show as
 //     missed contacts, after enough motion).
 // Meaningfulness checks (d): rebuilds happened, some contact sat on the Coulomb cap |ζ| = 3μδ (sliding), the
@@ -247,6 +249,105 @@ void check_vector_kernels() {
   check_vector_kernel<D>(flow, one_fixed, "Shields 0.5, a fixed grain");
 }
 
+/// (f) the continuous rhs (rhs_terms: ERK, IMEX's implicit part) with its pairs of mobile grains in lanes
+/// (contact_simd.hpp, rate_pairs) against the scalar loop, bit for bit: ydot at states of a Verlet run, the same
+/// states with ζ pushed beyond the Coulomb cap (E13b's sweep, outwards and inwards, and E11's slip branch), an
+/// ERK run's final state, and an overlap above the limit refused at every width.
+template <int D>
+void check_rate_kernel(const PhysicsParams& p, const Bed& bed, const std::string& what) {
+  auto at_width = [](int width, auto&& body) {
+    set_max_simd_width(width);
+    body();
+    set_max_simd_width(8);
+  };
+  Run r = make_run(p, bed, verlet(verlet_dt(), false));
+  int states = 0, swept = 0, slipping = 0;
+  for (int part = 0; part < 4; ++part) {
+    r.integrator->advance_to(bed.time + (part + 1) * 100 * verlet_dt());
+    auto& model = dynamic_cast<DemSystem<D>&>(*r.model);
+    const StateLayout& l = model.layout();
+    std::vector<double> y = r.integrator->state();
+    for (int push = 0; push < 2; ++push) {
+      if (push == 1)  // every other ζ 3× (beyond the cap where it was near it), every third reversed
+        for (Eigen::Index k = 0; k < l.xi.size / D; ++k)
+          for (int c = 0; c < D; ++c) y[l.xi.offset + D * k + c] *= (k % 2 == 0 ? 3.0 : 1.0) * (k % 3 == 0 ? -1.0 : 1.0);
+      for (Eigen::Index k = 0; k < l.n_slots; ++k) {
+        const int b = model.slot_branch(k, r.integrator->time(), y.data());
+        swept += b >= 0 && (b & 2) ? 1 : 0, slipping += b >= 0 && (b & 1) ? 1 : 0;
+      }
+      std::vector<double> scalar(y.size()), lanes(y.size());
+      int s_status = 0;
+      at_width(0, [&] { s_status = model.rhs(r.integrator->time(), y.data(), scalar.data()); });
+      for (const int width : {4, 8}) {
+        int l_status = -5;
+        at_width(width, [&] { l_status = model.rhs(r.integrator->time(), y.data(), lanes.data()); });
+        BOOST_TEST(l_status == s_status);
+        BOOST_TEST(std::memcmp(lanes.data(), scalar.data(), scalar.size() * sizeof(double)) == 0,
+                   D << "D " << what << ": ydot at width " << width << ", state " << states);
+      }
+      ++states;
+    }
+  }
+  BOOST_TEST_MESSAGE(D << "D " << what << ": " << states << " states, " << swept << " slots swept (E13b), " << slipping
+                       << " slipping (E11)");
+  if (p.contact.friction > 0.0) {  // the branches were compared
+    BOOST_TEST(swept > 0);
+    BOOST_TEST(slipping > 0);
+  }
+
+  // an ERK run: the final state
+  IntegratorSettings erk;
+  erk.method = IntegratorMethod::Erk;
+  erk.table = "ARKODE_BOGACKI_SHAMPINE_4_2_3";
+  erk.rtol = 1e-5;
+  std::vector<double> erk_scalar, erk_lanes;
+  at_width(0, [&] {
+    Run e = make_run(p, bed, erk);
+    e.integrator->advance_to(bed.time + 10.0);
+    erk_scalar = e.integrator->state();
+  });
+  for (const int width : {4, 8}) {
+    at_width(width, [&] {
+      Run e = make_run(p, bed, erk);
+      e.integrator->advance_to(bed.time + 10.0);
+      erk_lanes = e.integrator->state();
+    });
+    BOOST_TEST_REQUIRE(erk_lanes.size() == erk_scalar.size());
+    BOOST_TEST(std::memcmp(erk_lanes.data(), erk_scalar.data(), erk_scalar.size() * sizeof(double)) == 0,
+               D << "D " << what << ": ERK final state at width " << width);
+  }
+
+  // an overlap above the limit (the large–large lattice neighbours overlap by 0.1): refused at every width
+  ModelOptions tight;
+  tight.overlap_limit = 0.05;
+  auto model = DemModel::create(p, bed, tight);
+  const std::vector<double> y0 = model->initial_state();
+  std::vector<double> ydot(y0.size());
+  for (const int width : {0, 4, 8})
+    at_width(width, [&] { BOOST_TEST(model->rhs(bed.time, y0.data(), ydot.data()) == kRhsRecoverable); });
+}
+
+template <int D>
+void check_rate_kernels() {
+  const Bed bed = pile(D, 7);
+  PhysicsParams p = pile_physics(D);
+  check_rate_kernel<D>(p, bed, "SPEC forms");
+  Bed one_fixed = bed;
+  one_fixed.fixed[3] = 1;
+  one_fixed.v.col(3).setZero(), one_fixed.w.col(3).setZero();
+  check_rate_kernel<D>(p, one_fixed, "SPEC forms, a fixed grain");
+  PhysicsParams wall_only = p;
+  wall_only.contact.friction = 0.0;
+  wall_only.contact.wall_friction = 0.5;
+  check_rate_kernel<D>(wall_only, bed, "mu = 0, mu_wall = 0.5");
+  PhysicsParams frictionless = wall_only;
+  frictionless.contact.wall_friction = 0.0;
+  check_rate_kernel<D>(frictionless, bed, "frictionless (no spins, no ζ)");
+  PhysicsParams flow = p;
+  flow.fluid.shields = 0.5;
+  check_rate_kernel<D>(flow, one_fixed, "Shields 0.5, a fixed grain");
+}
+
 }  // namespace
 
 /// max_k |x_k − x0_k|² in lanes (body_simd.hpp) against the scalar loop, the largest in every grain position
@@ -283,6 +384,8 @@ BOOST_AUTO_TEST_CASE(max_displacement_lanes_3d) { check_max_displacement<3>(); }
 
 BOOST_AUTO_TEST_CASE(vector_kernel_2d) { check_vector_kernels<2>(); }
 BOOST_AUTO_TEST_CASE(vector_kernel_3d) { check_vector_kernels<3>(); }
+BOOST_AUTO_TEST_CASE(rate_kernel_2d) { check_rate_kernels<2>(); }
+BOOST_AUTO_TEST_CASE(rate_kernel_3d) { check_rate_kernels<3>(); }
 
 BOOST_AUTO_TEST_CASE(invariance_2d_verlet) { check_invariance<2>("verlet"); }
 BOOST_AUTO_TEST_CASE(invariance_3d_verlet) { check_invariance<3>("verlet"); }

@@ -40,6 +40,33 @@ double quadrature(int dim, double R, double r, double d, int n = 200000) {
 
 BOOST_AUTO_TEST_SUITE(intersections)
 
+/// E23's acos (fluid_drag.hpp, fdlibm's algorithm) against libm's: at most 1 ulp over 2·10⁶ points of [−1, 1]
+/// (uniform, and dense near ±1 and ±1/2 where its branches meet), exact at ±1, 0, ±1/2; NaN stays NaN.
+BOOST_AUTO_TEST_CASE(acos_within_one_ulp) {
+  auto ulps = [](double a, double b) {
+    return std::fabs(a - b) / (std::nextafter(std::fabs(b), INFINITY) - std::fabs(b));
+  };
+  double worst = 0.0, worst_x = 0.0;
+  long exact = 0, n = 0;
+  auto check = [&](double x) {
+    const double e = ulps(models::acos_fdlibm(x), std::acos(x));
+    exact += e == 0.0 ? 1 : 0, ++n;
+    if (e > worst) worst = e, worst_x = x;
+  };
+  for (int k = 0; k <= 1000000; ++k) check(-1.0 + 2.0 * k / 1000000.0);
+  for (double centre : {-1.0, -0.5, 0.5, 1.0})
+    for (int k = -250000; k <= 250000; ++k) {
+      const double x = centre + k * 1e-12;
+      if (x >= -1.0 && x <= 1.0) check(x);
+    }
+  BOOST_TEST_MESSAGE("acos_fdlibm against libm: " << n << " points, " << exact << " equal, largest " << worst
+                                                  << " ulp at x = " << worst_x);
+  BOOST_TEST(worst <= 1.0);
+  BOOST_TEST(exact > n / 2);  // (mostly the same double: the two are different roundings of the same function)
+  for (double x : {-1.0, -0.5, 0.0, 0.5, 1.0}) BOOST_TEST(models::acos_fdlibm(x) == std::acos(x), "x = " << x);
+  BOOST_TEST(std::isnan(models::acos_fdlibm(std::nan(""))));
+}
+
 BOOST_AUTO_TEST_CASE(closed_cases) {
   for (double R : {1.2, 1.4, 0.5}) {
     for (double r : {0.5, 0.7, 1.3}) {
