@@ -24,3 +24,7 @@ target_link_libraries(tile_bed PRIVATE dem_core dem_warnings)
 # Debian's serial N_Vector operations against the compiled ones, ns per component (issue 10 §2)
 add_executable(bench_vector_ops bench_vector_ops.cpp)
 target_link_libraries(bench_vector_ops PRIVATE dem_integrators CLI11::CLI11 dem_warnings)
+
+# one force evaluation: Verlet's force pass against the continuous rhs of an ERK stage
+add_executable(bench_evaluation bench_evaluation.cpp)
+target_link_libraries(bench_evaluation PRIVATE dem_core dem_models dem_integrators CLI11::CLI11 dem_warnings)
