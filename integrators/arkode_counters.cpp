@@ -37,7 +37,7 @@ RunStats ArkodeIntegrator::stats() const {
   s.integrator = choice_.label;
   for (const Counter& c : counters_)
     s.set(c.name, c.pending ? c.banked : c.banked + static_cast<double>(c.read(mem()) - c.base));
-  if (choice_.method != Method::kErk) s.add("jac_evals", prec_jac_evals_);  // spgmr: J for the preconditioner
+  if (implicit()) s.add("jac_evals", prec_jac_evals_);  // spgmr: J for the preconditioner
   if (reduced_) {  // klu_reduced or gmres_reduced: totals over the solvers of every rebuild, sizes of the last
     const ReducedKluStats& r = reduced_->stats();
     ReducedKluStats total = reduced_banked_;
@@ -60,7 +60,7 @@ RunStats ArkodeIntegrator::stats() const {
       s.set("lu_nnz", static_cast<double>(r.nnz_lu));
       s.set("lu_nnz_max", static_cast<double>(total.nnz_lu_max));
     }
-  } else if (choice_.linear_solver == LinearSolverKind::kKlu && choice_.method != Method::kErk) {
+  } else if (choice_.linear_solver == LinearSolverKind::kKlu && implicit()) {
     note_klu_fill();
     s.set("lu_nnz_max", static_cast<double>(klu_lu_nnz_max_));
   }

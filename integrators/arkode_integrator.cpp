@@ -12,6 +12,16 @@
 //   dirk  ARKStep fully implicit, f_I = rhs_terms(kTermAll), f_E = NULL. Table: any DIRK name, or an ARK
 //         base name (its DIRK part). Default ARKODE_ARK436L2SA_DIRK_6_3_4 (L-stable ESDIRK with stage
 //         order 2, the implicit half of the imex default, so imex-vs-dirk runs differ only in the split).
+//   mri   MRIStep (multirate), y' = f_slow + f_fast with f_slow = rhs_terms(slow_terms), f_fast = rhs_terms(~slow_terms).
+//         The slow part (default: fluid forcing and quadratic drag, the terms that need the packing fractions φ_i)
+//         is evaluated once per slow stage of a fixed slow step H = settings.slow_step with an explicit MRI
+//         coupling (settings.slow_table, default ARKODE_MIS_KW3); the fast part (contacts, gravity, linear drag,
+//         kinematics, …) is integrated inside each slow stage by an adaptive explicit ARKStep (ARKStepCreate(f_fast,
+//         NULL, …), table settings.table, default ARKODE_BOGACKI_SHAMPINE_4_2_3; the usual tolerance vector, h_init,
+//         h_max) wrapped by ARKStepCreateMRIStepInnerStepper. MRIStep in 6.4.1 has fixed slow steps only, so
+//         integrator.fixed_step is refused, and so are root events (a slow step cannot be re-integrated to an
+//         event the way protocol item 2 does). MRIStep's fixed step ending past the stop time is cut there by
+//         ARKODE itself (arkEvolve's "fixedstep + tstop" patch), so stop times work as for the other methods.
 //   Implicit stages: Newton with J = ∂f_I/∂y from OdeSystem::jacobian_* (ARKODE forms I − γJ itself).
 //     klu    SUNSparseMatrix CSC with the model's pattern (fixed between rebuilds), SUNLinSol_KLU.
 //     klu_reduced  the same matrix, solved by ReducedKlu (reduced_klu.hpp) behind a custom SUNLinearSolver:
@@ -62,7 +72,25 @@
 //   C callbacks never let an exception escape: they store its text (added to the error message) and
 //   return −1.
 //
-// Two SUNDIALS 6.4.1 behaviours the adapter works around (both found with the toy tests):
+// mri follows the same protocol, one slow step at a time, with these differences:
+//   - Reset: MRIStepReset, which resets the fast ARKStep to the same state (ARKStepReset); the fast stepper's first
+//     step after it is its last one (ARKStepSetInitStep before the Reset).
+//   - Resize: ARKStepResize of the fast stepper, then a new MRIStep (and MRIStepInnerStepper wrapper) at the new y
+//     in place of MRIStepResize (workaround c below), then the fast stepper's tolerance vector. MRIStep's counters
+//     restart with it; they are banked like every counter (class Counter).
+//   - Failures: MRIStep reports a slow stage's recoverable rhs failure as ARK_UNREC_RHSFUNC_ERR, one of the fast
+//     stepper as ARK_INNERSTEP_FAIL (the inner flag, MRIStepGetLastInnerStepFlag, is then ARK_UNREC_RHSFUNC_ERR,
+//     or ARK_ERR_FAILURE after 7 error-test failures), and one at the state that ends a step (MRIStep's full rhs)
+//     or starts an inner integration (ARKStep's) as ARK_RHSFUNC_FAIL; the last one counts as recoverable when the
+//     model's last rhs returned > 0. The adapter then restarts from the last accepted state with the slow step
+//     H/4 and the fast stepper's next step /4 (rhs_retries, or failure_retries for error-test failures), and goes
+//     back to H after the next accepted step; at most kMaxConsecutiveRetries in a row.
+//   - Counters: steps = slow steps, fast_steps / fast_attempted_steps / error_test_failures of the fast stepper,
+//     rhs_evals_slow (MRIStep: every slow stage, and once more at the end of every step) and rhs_evals_fast (the fast
+//     stepper's stages, and once at the end of every slow step and after every Reset or Resize).
+//   - resume_state: "arkode.h_next" is the fast stepper's next step (given back as its h_init).
+//
+// Three SUNDIALS 6.4.1 behaviours the adapter works around (a and b found with the toy tests, c with the DEM):
 //   a. FSAL misdetection of non-FSAL tables with c_s = 1: see arkode_tables.cpp.
 //   b. Stale Newton matrices with KLU. With the default ARKStepSetLSetupFrequency (20), I − γJ is kept over
 //      steps whose γ differs by up to 20 %, while ARKStep tests the first Newton update of a stage with the
@@ -72,6 +100,11 @@
 //      dense or KLU alike. The klu path therefore refreshes I − γJ every step
 //      (ARKStepSetLSetupFrequency = 1; J itself is still re-evaluated only when ARKODE decides); spgmr
 //      applies the exact I − γJ matrix-free and keeps the default.
+//   c. MRIStepResize always fails (mri). Its last part, mriStepInnerStepper_Resize, takes the SUNTRUE that
+//      arkResizeVecArray returns on success for an error and returns ARK_MEM_FAIL ("Unable to resize vector"),
+//      whatever the sizes (upstream: llnl/sundials PR #677, "Bugfix: Resizing MRI", fixed in 7.3.0). The adapter
+//      therefore resizes the fast ARKStep (ARKStepResize works) and builds a new MRIStep and inner-stepper wrapper
+//      around it at every rebuild (create_slow_stepper): the same restart at (t, y_new) that a Resize would make.
 // Newton (imex, dirk): kMaxNonlinIters = 5 instead of ARKODE's 3. (The maximum-order predictor,
 //   ARKStepSetPredictorMethod(1), cut Newton iterations by ~15% but raised the R1 error at rtol = 1e-9 to
 //   1.3e-6 δ_max — above rtol·1e3 — in tests/integrators/test_arkode_closed_forms.cpp, so the trivial
@@ -145,6 +178,48 @@ const StepperApi kArkApi{"ARKStep",
                          ARKStepGetNumErrTestFails,
                          ARKStepGetNumGEvals};
 
+// MRIStep 6.4.1 lacks these calls (StepperApi): the stubs fail loudly if the adapter ever reaches them
+namespace {
+int mri_missing_set(void*, realtype) { return ARK_ILL_INPUT; }
+int mri_missing_get(void*, realtype* v) {
+  *v = 0;
+  return ARK_ILL_INPUT;
+}
+int mri_missing_count(void*, long* v) {
+  *v = 0;
+  return ARK_ILL_INPUT;
+}
+int mri_missing_tolerances(void*, realtype, N_Vector) { return ARK_ILL_INPUT; }
+// MRIStepResize has no step scale (its steps are fixed)
+int mri_resize(void* mem, N_Vector y, realtype /*hscale*/, realtype t, ARKVecResizeFn f, void* data) {
+  return MRIStepResize(mem, y, t, f, data);
+}
+}  // namespace
+
+const StepperApi kMriApi{"MRIStep",
+                         mri_missing_tolerances,
+                         MRIStepRootInit,
+                         MRIStepSetNoInactiveRootWarn,
+                         MRIStepSetRootDirection,
+                         MRIStepSetMaxNumSteps,
+                         mri_missing_set,
+                         mri_missing_set,
+                         MRIStepSetStopTime,
+                         MRIStepSetFixedStep,
+                         MRIStepSetUserData,
+                         MRIStepSetErrHandlerFn,
+                         MRIStepEvolve,
+                         mri_resize,
+                         MRIStepReset,
+                         MRIStepGetLastStep,
+                         mri_missing_get,
+                         MRIStepGetCurrentTime,
+                         MRIStepGetRootInfo,
+                         MRIStepGetNumSteps,
+                         mri_missing_count,
+                         mri_missing_count,
+                         MRIStepGetNumGEvals};
+
 ArkodeIntegrator::ArkodeIntegrator(OdeSystem& system, const IntegratorSettings& settings,
                                    const NeighborSettings& neighbor, double t0, std::vector<double> y0)
     : system_(system), settings_(settings), neighbor_(neighbor), choice_(choose_method(settings)), t_(t0),
@@ -157,11 +232,15 @@ ArkodeIntegrator::ArkodeIntegrator(OdeSystem& system, const IntegratorSettings& 
     explicit_mask_ = kTermAll & ~implicit_mask_;
   } else if (choice_.method == Method::kDirk) {
     implicit_mask_ = kTermAll;
+  } else if (choice_.method == Method::kMri) {
+    slow_mask_ = settings_.slow_terms & kTermAll;
+    fast_mask_ = kTermAll & ~slow_mask_;
+    slow_h_ = settings_.slow_step;
   }
-  api_ = choice_.method == Method::kErk ? &kErkApi : &kArkApi;
+  api_ = choice_.method == Method::kErk ? &kErkApi : choice_.method == Method::kMri ? &kMriApi : &kArkApi;
 
   // optional model capabilities fail at setup, not in the first step
-  if (choice_.method != Method::kErk) {
+  if (implicit()) {
     try {
       system_.jacobian_pattern(implicit_mask_);
       has_preconditioner_ = true;
@@ -204,6 +283,9 @@ void ArkodeIntegrator::create_stepper(double t0) {
   } else if (choice_.method == Method::kImex) {
     ark_mem_.reset(
         sun::check_ptr(ARKStepCreate(rhs_explicit, rhs_implicit, t0, y_nv(), ctx_.get()), "ARKStepCreate"));
+  } else if (choice_.method == Method::kMri) {
+    create_fast_stepper(t0);
+    create_slow_stepper(t0, y_nv());  // (its coupling, fixed step, handlers and step limit too)
   } else {
     ark_mem_.reset(sun::check_ptr(ARKStepCreate(nullptr, rhs_implicit, t0, y_nv(), ctx_.get()), "ARKStepCreate"));
   }
@@ -215,6 +297,8 @@ void ArkodeIntegrator::create_stepper(double t0) {
   if (choice_.method == Method::kErk) {
     const sun::ButcherTable be = load_table(choice_.explicit_table, true);
     sun::check(ERKStepSetTable(mem(), be.get()), "ERKStepSetTable");
+  } else if (choice_.method == Method::kMri) {
+    // (create_slow_stepper)
   } else {
     const sun::ButcherTable bi = load_table(choice_.implicit_table, false);
     const sun::ButcherTable be =
@@ -223,12 +307,20 @@ void ArkodeIntegrator::create_stepper(double t0) {
   }
 
   set_tolerances();
-  if (settings_.h_init > 0) sun::check(api_->set_init_step(mem(), settings_.h_init), call("SetInitStep").c_str());
-  if (settings_.h_max > 0) sun::check(api_->set_max_step(mem(), settings_.h_max), call("SetMaxStep").c_str());
   sun::check(api_->set_max_num_steps(mem(), settings_.max_steps), call("SetMaxNumSteps").c_str());
-  if (settings_.fixed_step) sun::check(api_->set_fixed_step(mem(), settings_.dt), call("SetFixedStep").c_str());
+  if (choice_.method == Method::kMri) {
+    // the step controls other than the slow step are the fast stepper's (ARKStepSetMaxNumSteps: per inner
+    // integration, i.e. per slow stage)
+    if (settings_.h_init > 0) sun::check(ARKStepSetInitStep(fast_mem(), settings_.h_init), "ARKStepSetInitStep (fast)");
+    if (settings_.h_max > 0) sun::check(ARKStepSetMaxStep(fast_mem(), settings_.h_max), "ARKStepSetMaxStep (fast)");
+    sun::check(ARKStepSetMaxNumSteps(fast_mem(), settings_.max_steps), "ARKStepSetMaxNumSteps (fast)");
+  } else {
+    if (settings_.h_init > 0) sun::check(api_->set_init_step(mem(), settings_.h_init), call("SetInitStep").c_str());
+    if (settings_.h_max > 0) sun::check(api_->set_max_step(mem(), settings_.h_max), call("SetMaxStep").c_str());
+    if (settings_.fixed_step) sun::check(api_->set_fixed_step(mem(), settings_.dt), call("SetFixedStep").c_str());
+  }
 
-  if (choice_.method != Method::kErk) setup_linear_solver();
+  if (implicit()) setup_linear_solver();
   setup_roots();
 
   auto get = [](int (*f)(void*, long*)) {
@@ -245,15 +337,40 @@ void ArkodeIntegrator::create_stepper(double t0) {
   };
   std::vector<Def> defs;
   defs.push_back({"steps", get(api_->get_num_steps)});
-  defs.push_back({"attempted_steps", get(api_->get_num_step_attempts)});
-  defs.push_back({"error_test_failures", get(api_->get_num_err_test_fails)});
+  if (choice_.method == Method::kMri) {
+    // the fast stepper's counters (read from fast_mem(), whatever the mem() handed to read); ARKODE keeps them, and
+    // MRIStep's, over Reset and Resize, and the explicit ones have no lazy restarts
+    auto fast = [this](int (*f)(void*, long*)) {
+      return [this, f](void*) {
+        long v = 0;
+        f(fast_mem(), &v);
+        return v;
+      };
+    };
+    defs.push_back({"fast_steps", fast(ARKStepGetNumSteps)});
+    defs.push_back({"fast_attempted_steps", fast(ARKStepGetNumStepAttempts)});
+    defs.push_back({"error_test_failures", fast(ARKStepGetNumErrTestFails)});
+    defs.push_back({"rhs_evals_slow", [](void* m) {
+                      long fse = 0, fsi = 0;
+                      MRIStepGetNumRhsEvals(m, &fse, &fsi);
+                      return fse;
+                    }});
+    defs.push_back({"rhs_evals_fast", [this](void*) {
+                      long fe = 0, fi = 0;
+                      ARKStepGetNumRhsEvals(fast_mem(), &fe, &fi);
+                      return fe;
+                    }});
+  } else {
+    defs.push_back({"attempted_steps", get(api_->get_num_step_attempts)});
+    defs.push_back({"error_test_failures", get(api_->get_num_err_test_fails)});
+  }
   if (choice_.method == Method::kErk) {
     defs.push_back({"rhs_evals_explicit", get(ERKStepGetNumRhsEvals)});
     // same columns as the implicit methods, so tables of runs line up
     for (const char* name : {"rhs_evals_implicit", "jac_evals", "newton_iters", "newton_conv_failures",
                              "lin_setups", "lin_iters"})
       defs.push_back({name, [](void*) { return 0L; }});
-  } else {
+  } else if (implicit()) {
     defs.push_back({"rhs_evals_explicit", [](void* m) {
                       long fe = 0, fi = 0;
                       ARKStepGetNumRhsEvals(m, &fe, &fi);
@@ -299,7 +416,36 @@ void ArkodeIntegrator::set_tolerances() {
   fill(l.v, settings_.atol_v);
   fill(l.w, settings_.atol_w);
   fill(l.xi, settings_.atol_xi);
-  sun::check(api_->sv_tolerances(mem(), settings_.rtol, atol.get()), call("SVtolerances").c_str());
+  if (choice_.method == Method::kMri)  // the fast stepper's error test (MRIStep's slow steps are fixed)
+    sun::check(ARKStepSVtolerances(fast_mem(), settings_.rtol, atol.get()), "ARKStepSVtolerances (fast)");
+  else
+    sun::check(api_->sv_tolerances(mem(), settings_.rtol, atol.get()), call("SVtolerances").c_str());
+}
+
+// mri: an explicit ARKStep on the fast terms, its table loaded as for erk (workaround a), wrapped for MRIStep
+void ArkodeIntegrator::create_fast_stepper(double t0) {
+  fast_mem_.reset(sun::check_ptr(ARKStepCreate(rhs_fast, nullptr, t0, y_nv(), ctx_.get()), "ARKStepCreate (fast)"));
+  sun::check(ARKStepSetUserData(fast_mem(), this), "ARKStepSetUserData (fast)");
+  sun::check(ARKStepSetErrHandlerFn(fast_mem(), err_fn, this), "ARKStepSetErrHandlerFn (fast)");
+  const sun::ButcherTable be = load_table(choice_.explicit_table, true);
+  sun::check(ARKStepSetTables(fast_mem(), be.get()->q, be.get()->p, nullptr, be.get()), "ARKStepSetTables (fast)");
+}
+
+// mri: MRIStep at (t0, y0) around the fast stepper, through a new MRIStepInnerStepper wrapper (whose forcing vectors
+// MRIStep allocates at the size of y0); at the start and after every rebuild, in place of MRIStepResize (SUNDIALS
+// 6.4.1 workaround c in the header)
+void ArkodeIntegrator::create_slow_stepper(double t0, N_Vector y0) {
+  mri_mem_.reset();  // before the wrapper it uses
+  MRIStepInnerStepper inner = nullptr;
+  sun::check(ARKStepCreateMRIStepInnerStepper(fast_mem(), &inner), "ARKStepCreateMRIStepInnerStepper");
+  inner_stepper_.reset(inner);
+  mri_mem_.reset(sun::check_ptr(MRIStepCreate(rhs_slow, nullptr, t0, y0, inner, ctx_.get()), "MRIStepCreate"));
+  sun::check(MRIStepSetUserData(mem(), this), "MRIStepSetUserData");
+  sun::check(MRIStepSetErrHandlerFn(mem(), err_fn, this), "MRIStepSetErrHandlerFn");
+  const sun::MriCoupling coupling = load_coupling(choice_.slow_table);  // (MRIStep keeps a copy)
+  sun::check(MRIStepSetCoupling(mem(), coupling.get()), "MRIStepSetCoupling");
+  sun::check(MRIStepSetFixedStep(mem(), slow_h_), "MRIStepSetFixedStep");
+  sun::check(MRIStepSetMaxNumSteps(mem(), settings_.max_steps), "MRIStepSetMaxNumSteps");
 }
 
 // ---- stepping ----
@@ -325,6 +471,10 @@ void ArkodeIntegrator::advance_past(double t_check, double t_stop) {
     realtype t_ret = t_;
     const int flag = api_->evolve(mem(), t_out, y_nv(), &t_ret, ARK_ONE_STEP);
     lazy_resets_done();
+    if (choice_.method == Method::kMri && flag < 0) {
+      if (retry_mri_step(flag)) continue;
+      fail(call("Evolve"), flag);
+    }
 
     // a recoverable RHS failure at a trial stage, or (adaptive) a step whose error test or Newton iteration failed
     // more often than ARKODE allows in one step: restart from the last accepted state with a smaller step
@@ -386,6 +536,10 @@ void ArkodeIntegrator::advance_past(double t_check, double t_stop) {
     std::copy(yv, yv + y_.size(), y_.begin());
     ++steps_this_call;
     ++steps_since_rebuild_;
+    if (choice_.method == Method::kMri && slow_h_ != settings_.slow_step) {  // back from a cut step
+      slow_h_ = settings_.slow_step;
+      sun::check(MRIStepSetFixedStep(mem(), slow_h_), "MRIStepSetFixedStep");
+    }
     after_accepted_step();
     if (settings_.max_steps > 0 && steps_this_call >= settings_.max_steps && t_ < t_check)
       fail(call("Evolve"), ARK_TOO_MUCH_WORK,
@@ -396,11 +550,40 @@ void ArkodeIntegrator::advance_past(double t_check, double t_stop) {
   rebase_counters();
 }
 
+// mri: a failed slow step (protocol above). Returns false if the failure is not one a smaller step can help.
+bool ArkodeIntegrator::retry_mri_step(int flag) {
+  int inner_flag = 0;
+  MRIStepGetLastInnerStepFlag(mem(), &inner_flag);
+  const int f = flag == ARK_INNERSTEP_FAIL ? inner_flag : flag;
+  const bool step_failed = f == ARK_ERR_FAILURE || f == ARK_CONV_FAILURE;
+  const bool rhs_refused = f == ARK_UNREC_RHSFUNC_ERR || (f == ARK_RHSFUNC_FAIL && last_rhs_status_ > 0);
+  if (!step_failed && !rhs_refused) return false;
+  if (consecutive_retries_ >= kMaxConsecutiveRetries)
+    fail(call("Evolve"), flag, error_message(consecutive_retries_, " consecutive step-size cuts did not help"));
+  const double h = 0.25 * slow_h_;
+  if (!(h > 8 * std::numeric_limits<double>::epsilon() * std::max(1.0, std::fabs(t_))))
+    fail(call("Evolve"), flag, error_message("slow step cut to ", h, " below round-off"));
+  realtype h_fast = 0;  // the fast step ARKStep would have tried next
+  ARKStepGetCurrentStep(fast_mem(), &h_fast);
+  ++consecutive_retries_;
+  ++(step_failed ? failure_retries_ : rhs_retries_);
+  slow_h_ = h;
+  sun::check(MRIStepSetFixedStep(mem(), slow_h_), "MRIStepSetFixedStep");
+  restart_at(t_, std::min(0.25 * h_fast, h));
+  return true;
+}
+
 void ArkodeIntegrator::restart_at(double t, double h_init) {
   bank_counters();  // Reset restarts some counters (e.g. root-function evaluations)
   copy_to_nv(y_nv());
-  sun::check(api_->set_init_step(mem(), h_init), call("SetInitStep").c_str());
-  sun::check(api_->reset(mem(), t, y_nv()), call("Reset").c_str());
+  if (choice_.method == Method::kMri) {
+    // h_init is the fast stepper's; MRIStepReset resets it to (t, y) too (ARKStepReset)
+    sun::check(ARKStepSetInitStep(fast_mem(), h_init), "ARKStepSetInitStep (fast)");
+    sun::check(MRIStepReset(mem(), t, y_nv()), "MRIStepReset");
+  } else {
+    sun::check(api_->set_init_step(mem(), h_init), call("SetInitStep").c_str());
+    sun::check(api_->reset(mem(), t, y_nv()), call("Reset").c_str());
+  }
   rebase_counters();
   expect_lazy_reset(kLazyOnReset);
 }
@@ -412,10 +595,15 @@ bool ArkodeIntegrator::after_accepted_step(double h_restart) {
   if (history_changed) ++history_resets_;
   if (maybe_rebuild()) return true;  // Resize restarts from y_
   if (!history_changed) return false;
-  realtype h_last = h_restart;
-  if (!(h_last > 0)) api_->get_last_step(mem(), &h_last);
-  restart_at(t_, h_last);
+  restart_at(t_, h_restart > 0 ? h_restart : restart_step());
   return true;
+}
+
+double ArkodeIntegrator::restart_step() const {
+  realtype h = 0;
+  if (choice_.method == Method::kMri) ARKStepGetLastStep(fast_mem(), &h);
+  else api_->get_last_step(mem(), &h);
+  return h;
 }
 
 bool ArkodeIntegrator::maybe_rebuild() {
@@ -436,11 +624,17 @@ void ArkodeIntegrator::reinitialize_after_rebuild() {
   bank_counters();
   sun::NVector y_new = sun::make_serial_vector(n, ctx_.get());
   copy_to_nv(y_new.get());
-  // NULL resize function: ARKODE re-clones its internal vectors from y_new and restarts at (t_, y_new)
-  sun::check(api_->resize(mem(), y_new.get(), 1.0, t_, nullptr, nullptr), call("Resize").c_str());
+  // NULL resize function: ARKODE re-clones its internal vectors from y_new and restarts at (t_, y_new); mri: the
+  // fast stepper, and a new MRIStep around it (workaround c: MRIStepResize always fails in 6.4.1)
+  if (choice_.method == Method::kMri) {
+    sun::check(ARKStepResize(fast_mem(), y_new.get(), 1.0, t_, nullptr, nullptr), "ARKStepResize (fast)");
+    create_slow_stepper(t_, y_new.get());
+  } else {
+    sun::check(api_->resize(mem(), y_new.get(), 1.0, t_, nullptr, nullptr), call("Resize").c_str());
+  }
   yout_ = std::move(y_new);
   set_tolerances();
-  if (choice_.method != Method::kErk) setup_linear_solver();
+  if (implicit()) setup_linear_solver();
   setup_roots();
   rebase_counters();
   expect_lazy_reset(kLazyOnResize);
@@ -449,18 +643,34 @@ void ArkodeIntegrator::reinitialize_after_rebuild() {
 
 ResumeState ArkodeIntegrator::resume_state() const {
   realtype h_next = 0;
-  api_->get_current_step(mem(), &h_next);
+  if (choice_.method == Method::kMri) ARKStepGetCurrentStep(fast_mem(), &h_next);  // (the slow step is fixed)
+  else api_->get_current_step(mem(), &h_next);
   return ResumeState{{{"arkode.h_next", h_next}}, {}};
 }
 
 void ArkodeIntegrator::fail(const std::string& call_name, int flag, const std::string& extra) {
   realtype h_last = 0, h_try = 0, t_ark = t_;
   api_->get_last_step(mem(), &h_last);
-  api_->get_current_step(mem(), &h_try);
   api_->get_current_time(mem(), &t_ark);
-  std::string msg = error_message(call_name, " failed with ", sun::ark_flag_name(flag), " (flag ", flag,
-                                  ") at t = ", t_, " (last accepted; ARKODE at t = ", t_ark,
-                                  "), last step h = ", h_last, ", attempted step h = ", h_try);
+  std::string msg;
+  if (choice_.method == Method::kMri) {
+    realtype h_fast_last = 0, h_fast_try = 0, t_fast = t_;
+    int inner_flag = 0;
+    ARKStepGetLastStep(fast_mem(), &h_fast_last);
+    ARKStepGetCurrentStep(fast_mem(), &h_fast_try);
+    ARKStepGetCurrentTime(fast_mem(), &t_fast);
+    MRIStepGetLastInnerStepFlag(mem(), &inner_flag);
+    msg = error_message(call_name, " failed with ", sun::ark_flag_name(flag), " (flag ", flag, ") at t = ", t_,
+                        " (last accepted; MRIStep at t = ", t_ark, "), slow step H = ", slow_h_,
+                        ", last slow step = ", h_last, "; fast stepper at t = ", t_fast, ", last fast step h = ",
+                        h_fast_last, ", attempted fast step h = ", h_fast_try, ", last fast flag ",
+                        sun::ark_flag_name(inner_flag));
+  } else {
+    api_->get_current_step(mem(), &h_try);
+    msg = error_message(call_name, " failed with ", sun::ark_flag_name(flag), " (flag ", flag, ") at t = ", t_,
+                        " (last accepted; ARKODE at t = ", t_ark, "), last step h = ", h_last,
+                        ", attempted step h = ", h_try);
+  }
   if (!extra.empty()) msg += ": " + extra;
   if (!ark_message_.empty()) msg += "; ARKODE: " + ark_message_;
   if (!callback_message_.empty()) msg += "; " + callback_message_;
@@ -486,6 +696,22 @@ int ArkodeIntegrator::rhs_explicit(realtype t, N_Vector y, N_Vector ydot, void* 
 int ArkodeIntegrator::rhs_implicit(realtype t, N_Vector y, N_Vector ydot, void* data) {
   return guarded(data, "rhs_terms (implicit part)", [&](ArkodeIntegrator& self) {
     return self.system_.rhs_terms(t, N_VGetArrayPointer(y), N_VGetArrayPointer(ydot), self.implicit_mask_);
+  });
+}
+
+int ArkodeIntegrator::rhs_slow(realtype t, N_Vector y, N_Vector ydot, void* data) {
+  return guarded(data, "rhs_terms (slow part)", [&](ArkodeIntegrator& self) {
+    self.last_rhs_status_ = kRhsFatal;  // (if it throws)
+    return self.last_rhs_status_ =
+               self.system_.rhs_terms(t, N_VGetArrayPointer(y), N_VGetArrayPointer(ydot), self.slow_mask_);
+  });
+}
+
+int ArkodeIntegrator::rhs_fast(realtype t, N_Vector y, N_Vector ydot, void* data) {
+  return guarded(data, "rhs_terms (fast part)", [&](ArkodeIntegrator& self) {
+    self.last_rhs_status_ = kRhsFatal;  // (if it throws)
+    return self.last_rhs_status_ =
+               self.system_.rhs_terms(t, N_VGetArrayPointer(y), N_VGetArrayPointer(ydot), self.fast_mask_);
   });
 }
 

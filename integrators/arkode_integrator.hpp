@@ -1,4 +1,5 @@
-// arkode_integrator.hpp — SUNDIALS 6.4.1 ARKODE adapters: ERKStep (method "erk") and ARKStep ("imex", "dirk").
+// arkode_integrator.hpp — SUNDIALS 6.4.1 ARKODE adapters: ERKStep (method "erk"), ARKStep ("imex", "dirk") and
+// MRIStep with an explicit ARKStep inside ("mri").
 #pragma once
 
 #include "integrator.hpp"

@@ -4,6 +4,7 @@
 
 #include <arkode/arkode_arkstep.h>
 #include <arkode/arkode_erkstep.h>
+#include <arkode/arkode_mristep.h>
 
 #include <cstdint>
 #include <functional>
@@ -34,9 +35,12 @@ constexpr double kRootTau = 1e-12;
 constexpr double kRootBracket = 2.5;
 constexpr int kMaxRootIterations = 12;
 
-/// ERKStep and ARKStep share these calls (same signatures); the adapter goes through one table.
+/// ERKStep and ARKStep share these calls (same signatures); the adapter goes through one table. MRIStep (mri) has
+/// most of them; where it has none (SetInitStep, SetMaxStep, GetCurrentStep, GetNumStepAttempts,
+/// GetNumErrTestFails, SVtolerances of its explicit fixed steps) its table holds stubs that fail with ARK_ILL_INPUT,
+/// and the adapter calls the fast (inner) ARKStep instead.
 struct StepperApi {
-  std::string prefix;  ///< "ERKStep" or "ARKStep", prepended to call names in messages
+  std::string prefix;  ///< "ERKStep", "ARKStep" or "MRIStep", prepended to call names in messages
   int (*sv_tolerances)(void*, realtype, N_Vector);
   int (*root_init)(void*, int, ARKRootFn);
   int (*set_no_inactive_root_warn)(void*);
@@ -61,7 +65,7 @@ struct StepperApi {
   int (*get_num_g_evals)(void*, long*);
 };
 
-extern const StepperApi kErkApi, kArkApi;
+extern const StepperApi kErkApi, kArkApi, kMriApi;
 
 /// ARKODE 6.4.1 restarts some counters only inside the next Evolve call after a Resize or Reset
 /// (when it re-initialises the nonlinear solver and the root finder); measured with the toy systems.
@@ -115,6 +119,8 @@ class ArkodeIntegrator final : public Integrator {
   void setup_reduced_klu();
   sun::Matrix pattern_matrix() const;  ///< a CSC SUNSparseMatrix with pattern_ (the diagonal stored), values 0
   void note_klu_fill() const;
+  void create_fast_stepper(double t0);               ///< mri: the inner ARKStep
+  void create_slow_stepper(double t0, N_Vector y0);  ///< mri: a new MRIStep (and wrapper) around it
   void setup_roots();
   void enable_roots();
   void step_exactly_to_root(double t_root);
@@ -122,6 +128,8 @@ class ArkodeIntegrator final : public Integrator {
   // step protocol
   bool after_accepted_step(double h_restart = 0.0);
   bool maybe_rebuild();
+  bool retry_mri_step(int flag);  ///< mri: restart a failed slow step with H/4 if the failure is recoverable
+  double restart_step() const;    ///< the step a restart begins with: the last (mri: fast) step
   void reinitialize_after_rebuild();
   void restart_at(double t, double h_init);
   [[noreturn]] void fail(const std::string& call, int flag, const std::string& extra = "");
@@ -131,7 +139,9 @@ class ArkodeIntegrator final : public Integrator {
   void expect_lazy_reset(unsigned kind);
   void lazy_resets_done();
 
-  void* mem() const { return erk_mem_ ? erk_mem_.get() : ark_mem_.get(); }
+  void* mem() const { return erk_mem_ ? erk_mem_.get() : mri_mem_ ? mri_mem_.get() : ark_mem_.get(); }
+  void* fast_mem() const { return fast_mem_.get(); }  ///< mri: the inner ARKStep (else null)
+  bool implicit() const { return choice_.method == Method::kImex || choice_.method == Method::kDirk; }
   std::string call(const char* name) const { return api_->prefix + name; }
   N_Vector y_nv() const { return yout_.get(); }
   void copy_to_nv(N_Vector v) const { std::copy(y_.begin(), y_.end(), N_VGetArrayPointer(v)); }
@@ -142,6 +152,8 @@ class ArkodeIntegrator final : public Integrator {
   static int rhs_all(realtype t, N_Vector y, N_Vector ydot, void* data);
   static int rhs_explicit(realtype t, N_Vector y, N_Vector ydot, void* data);
   static int rhs_implicit(realtype t, N_Vector y, N_Vector ydot, void* data);
+  static int rhs_slow(realtype t, N_Vector y, N_Vector ydot, void* data);
+  static int rhs_fast(realtype t, N_Vector y, N_Vector ydot, void* data);
   static int jac_fn(realtype t, N_Vector y, N_Vector fy, SUNMatrix J, void* data, N_Vector, N_Vector, N_Vector);
   static int jtimes_fn(N_Vector v, N_Vector Jv, realtype t, N_Vector y, N_Vector fy, void* data, N_Vector);
   static int psetup_fn(realtype t, N_Vector y, N_Vector fy, booleantype jok, booleantype* jcur, realtype gamma,
@@ -159,6 +171,8 @@ class ArkodeIntegrator final : public Integrator {
   const StepperApi* api_ = nullptr;
   TermMask explicit_mask_ = 0;  ///< terms in f_E (imex)
   TermMask implicit_mask_ = 0;  ///< terms in f_I and in the Jacobian (imex, dirk)
+  TermMask slow_mask_ = 0;      ///< mri: terms of the slow part (MRIStep)
+  TermMask fast_mask_ = 0;      ///< mri: terms of the fast part (the inner ARKStep)
   bool has_preconditioner_ = false;  ///< spgmr: the model has a Jacobian pattern
 
   // SUNDIALS objects, destroyed in reverse order: stepper memory first, then the linear solver and
@@ -171,6 +185,10 @@ class ArkodeIntegrator final : public Integrator {
   std::unique_ptr<ReducedKlu> reduced_;  ///< klu_reduced, gmres_reduced: the solver behind linear_solver_ (per rebuild)
   sun::ErkStepMem erk_mem_;
   sun::ArkStepMem ark_mem_;
+  // mri: the fast ARKStep, its MRIStepInnerStepper wrapper and MRIStep, freed in this reverse order
+  sun::ArkStepMem fast_mem_;
+  sun::MriInnerStepper inner_stepper_;
+  sun::MriStepMem mri_mem_;
 
   // per-rebuild data
   CscPattern pattern_;                 ///< copy of system.jacobian_pattern(implicit_mask_)
@@ -187,6 +205,8 @@ class ArkodeIntegrator final : public Integrator {
   std::vector<double> y_;
   long steps_since_rebuild_ = 0;
   int consecutive_retries_ = 0;
+  double slow_h_ = 0.0;       ///< mri: the fixed slow step set now (settings.slow_step, or a cut one while retrying)
+  int last_rhs_status_ = 0;   ///< mri: what the last slow or fast rhs call returned
 
   // statistics
   std::vector<Counter> counters_;

@@ -1,5 +1,5 @@
-// arkode_tables.cpp — the ERK, DIRK and ARK tables of SUNDIALS 6.4.1 by name, the method a configuration
-// names, and one SUNDIALS 6.4.1 problem worked around here:
+// arkode_tables.cpp — the ERK, DIRK and ARK tables and the explicit MRI couplings of SUNDIALS 6.4.1 by name, the
+// method a configuration names, and one SUNDIALS 6.4.1 problem worked around here:
 //   a. FSAL misdetection. At the end of a step ERKStep/ARKStep reuse the last stage's RHS as f(y_{n+1})
 //      whenever the last node c_s == 1 (within 1e-10), without checking that the last stage equals the
 //      solution (A[s−1][·] == b). For tables with c_s = 1 that are not FSAL (HEUN_EULER, SAYFY_ABURUB,
@@ -14,6 +14,7 @@
 
 #include <arkode/arkode_butcher_dirk.h>
 #include <arkode/arkode_butcher_erk.h>
+#include <arkode/arkode_mristep.h>
 
 #include <algorithm>
 #include <cmath>
@@ -58,7 +59,24 @@ constexpr ArkPair kArkPairs[] = {
     {"ARK548L2SAb", "ARKODE_ARK548L2SAb_DIRK_8_4_5", "ARKODE_ARK548L2SAb_ERK_8_4_5"},
 };
 
+// ---- MRI couplings (SUNDIALS 6.4.1 arkode_mristep.h): the explicit ones, with their order. The implicit and
+// IMEX couplings need an implicit slow part (MRIStepCreate's fsi), which the adapter does not give MRIStep.
+
+struct MriCouplingName {
+  const char* name;
+  int order;
+};
+constexpr MriCouplingName kMriCouplings[] = {
+    {"ARKODE_MIS_KW3", 3}, {"ARKODE_MRI_GARK_ERK33a", 3}, {"ARKODE_MRI_GARK_ERK45a", 4}};
+constexpr const char* kImplicitMriCouplings[] = {
+    "ARKODE_MRI_GARK_IRK21a", "ARKODE_MRI_GARK_ESDIRK34a", "ARKODE_MRI_GARK_ESDIRK46a",
+    "ARKODE_IMEX_MRI_GARK3a", "ARKODE_IMEX_MRI_GARK3b",    "ARKODE_IMEX_MRI_GARK4"};
+
 constexpr const char* kDefaultErkTable = "ARKODE_DORMAND_PRINCE_7_4_5";
+/// mri: MRIStep's own default explicit coupling of order 3 (MRISTEP_DEFAULT_EXPL_3), and a cheap third-order fast
+/// stepper whose adaptive steps follow the contacts
+constexpr const char* kDefaultMriCoupling = "ARKODE_MIS_KW3";
+constexpr const char* kDefaultFastTable = "ARKODE_BOGACKI_SHAMPINE_4_2_3";
 constexpr const char* kDefaultArkPair = "ARK436L2SA";
 constexpr const char* kDefaultDirkTable = "ARKODE_ARK436L2SA_DIRK_6_3_4";
 
@@ -96,15 +114,45 @@ ConfigError table_error(const std::string& table, const std::string& why,
   return ConfigError(error_message("key '", key, "' = \"", table, "\": ", why));
 }
 
-/// Throw unless the named table has an embedding (needed for adaptive steps).
-void require_embedding(ARKodeButcherTable table, const std::string& name, const std::string& key) {
+/// Throw unless the named table has an embedding (needed for adaptive steps); `why` ends the message.
+void require_embedding(ARKodeButcherTable table, const std::string& name, const std::string& key,
+                       const std::string& why = "so it needs integrator.fixed_step = true") {
   sun::ButcherTable owner(table);
   if (!owner) throw table_error(name, "SUNDIALS cannot load this table", key);
-  if (owner.get()->d == nullptr)
-    throw table_error(name, "the table has no embedded method, so it needs integrator.fixed_step = true", key);
+  if (owner.get()->d == nullptr) throw table_error(name, "the table has no embedded method, " + why, key);
+}
+
+const MriCouplingName* find_coupling(const std::string& name) {
+  for (const MriCouplingName& m : kMriCouplings)
+    if (name == m.name) return &m;
+  return nullptr;
+}
+
+std::string coupling_names() {
+  std::string s;
+  for (const MriCouplingName& m : kMriCouplings) s += (s.empty() ? "" : ", ") + std::string(m.name);
+  return s;
+}
+
+/// The explicit coupling of that name; ConfigError naming integrator.slow_table otherwise.
+const MriCouplingName& require_coupling(const std::string& name) {
+  if (const MriCouplingName* m = find_coupling(name)) return *m;
+  const std::string why = in_list(name, kImplicitMriCouplings)
+                              ? "an implicit or IMEX coupling; the slow part of integrator.method = \"mri\" is explicit"
+                              : "unknown MRI coupling";
+  throw table_error(name, why + " (known: " + coupling_names() + ")", "integrator.slow_table");
 }
 
 }  // namespace
+
+sun::MriCoupling load_coupling(const std::string& name) {
+  require_coupling(name);
+  sun::MriCoupling c(MRIStepCoupling_LoadTableByName(name.c_str()));
+  if (!c) throw table_error(name, "SUNDIALS cannot load this coupling", "integrator.slow_table");
+  if (c.get()->G != nullptr)
+    throw table_error(name, "not an explicit coupling", "integrator.slow_table");
+  return c;
+}
 
 sun::ButcherTable load_table(const std::string& name, bool erk) {
   sun::ButcherTable b(erk ? ARKodeButcherTable_LoadERKByName(name.c_str())
@@ -155,10 +203,37 @@ MethodChoice choose_method(const IntegratorSettings& s) {
     if (!s.fixed_step)
       require_embedding(ARKodeButcherTable_LoadDIRKByName(c.implicit_table.c_str()), c.implicit_table, s.table_key);
     c.label = "dirk:" + c.implicit_table;
+  } else if (s.method == IntegratorMethod::Mri) {
+    c.method = Method::kMri;
+    // checked first: they name the key to change, and fixed_step would otherwise be blamed on integrator.dt
+    if (s.fixed_step)
+      throw ConfigError("key 'integrator.fixed_step' = true: not supported with integrator.method = \"mri\" (the "
+                        "slow step is always fixed, integrator.slow_step; the fast steps are adaptive)");
+    if (s.root_events)
+      throw ConfigError("key 'integrator.root_events' = true: not supported with integrator.method = \"mri\" "
+                        "(MRIStep cannot re-integrate a slow step to a contact event)");
+    if (!(s.slow_step > 0.0))
+      throw ConfigError(error_message("key 'integrator.slow_step' = ", s.slow_step,
+                                      ": must be > 0 with integrator.method = \"mri\""));
+    if ((s.slow_terms & kTermAll) == 0)
+      throw ConfigError("key 'integrator.slow_terms': empty slow part for integrator.method = \"mri\" (with "
+                        "nothing slow, use \"erk\")");
+    if ((s.slow_terms & kTermAll) == kTermAll)
+      throw ConfigError("key 'integrator.slow_terms': every term is slow, the fast part of integrator.method = "
+                        "\"mri\" is empty (use \"erk\")");
+    c.explicit_table = t.empty() ? kDefaultFastTable : t;
+    if (!in_list(c.explicit_table, kErkTables))
+      throw table_error(t, "unknown ERK table for the fast stepper of integrator.method = \"mri\" (known: " +
+                               join(kErkTables) + ")", s.table_key);
+    require_embedding(ARKodeButcherTable_LoadERKByName(c.explicit_table.c_str()), c.explicit_table, s.table_key,
+                      "and the fast steps of integrator.method = \"mri\" are adaptive");
+    c.slow_table = s.slow_table.empty() ? kDefaultMriCoupling : s.slow_table;
+    c.slow_order = require_coupling(c.slow_table).order;
+    c.label = "mri:" + c.slow_table + "/fast:" + c.explicit_table;
   } else {
     throw ConfigError(error_message("key 'integrator.method' = \"", method_name(s.method), "\": not an ARKODE method"));
   }
-  if (c.method != Method::kErk) {
+  if (c.method == Method::kImex || c.method == Method::kDirk) {
     switch (s.linear_solver) {
       case LinearSolver::Klu: c.linear_solver = LinearSolverKind::kKlu; break;
       case LinearSolver::KluReduced: c.linear_solver = LinearSolverKind::kKluReduced; break;

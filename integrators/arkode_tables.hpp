@@ -1,4 +1,4 @@
-// arkode_tables.hpp — which ARKODE stepper and Butcher tables an IntegratorSettings names (validated, with
+// arkode_tables.hpp — which ARKODE stepper, Butcher tables and MRI coupling an IntegratorSettings names (validated, with
 // ConfigErrors naming the key), and loading a table so that SUNDIALS 6.4.1 treats it correctly.
 #pragma once
 
@@ -9,7 +9,7 @@
 
 namespace dem::arkode {
 
-enum class Method { kErk, kImex, kDirk };
+enum class Method { kErk, kImex, kDirk, kMri };
 enum class LinearSolverKind { kKlu, kKluReduced, kSpgmr, kGmresReduced };
 
 /// Everything the settings decide before any SUNDIALS object exists.
@@ -17,7 +17,9 @@ struct MethodChoice {
   Method method = Method::kErk;
   LinearSolverKind linear_solver = LinearSolverKind::kKlu;
   std::string implicit_table;  ///< DIRK table name (imex, dirk)
-  std::string explicit_table;  ///< ERK table name (erk, imex)
+  std::string explicit_table;  ///< ERK table name (erk, imex; mri: the fast stepper's)
+  std::string slow_table;      ///< MRI coupling name (mri)
+  int slow_order = 0;          ///< the coupling's order (mri)
   std::string label;           ///< RunStats::integrator
 };
 
@@ -26,5 +28,8 @@ MethodChoice choose_method(const IntegratorSettings& s);
 
 /// A copy of the named ERK (erk = true) or DIRK table that ARKODE 6.4.1 will not mistake for FSAL.
 sundials::ButcherTable load_table(const std::string& name, bool erk);
+
+/// The named explicit MRI coupling (mri); ConfigError naming integrator.slow_table if it is not one.
+sundials::MriCoupling load_coupling(const std::string& name);
 
 }  // namespace dem::arkode

@@ -1,4 +1,4 @@
-// integrator.hpp — common interface of every time stepper (Verlet, ERKStep, ARKStep).
+// integrator.hpp — common interface of every time stepper (Verlet, ERKStep, ARKStep, MRIStep).
 //
 // An Integrator owns the state vector y and the time; it drives an OdeSystem through ode_system.hpp only.
 // Rebuilds of the neighbour list happen between accepted steps, inside advance_to().

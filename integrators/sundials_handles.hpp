@@ -6,11 +6,14 @@
 // the adapter attaches a new solver (ARKStepSetLinearSolver) before it drops the old owner.
 //
 // Handles: Context (SUNContext), NVector (N_Vector), Matrix (SUNMatrix), LinearSolver (SUNLinearSolver),
-// ErkStepMem / ArkStepMem (void* stepper memory from ERKStepCreate / ARKStepCreate), ButcherTable.
+// ErkStepMem / ArkStepMem / MriStepMem (void* stepper memory from ERKStepCreate / ARKStepCreate / MRIStepCreate),
+// MriInnerStepper (MRIStepInnerStepper), ButcherTable, MriCoupling (MRIStepCoupling). MRIStep's memory must be
+// freed before its inner stepper and the inner stepper before the ARKStep memory it wraps.
 #pragma once
 
 #include <arkode/arkode_arkstep.h>
 #include <arkode/arkode_erkstep.h>
+#include <arkode/arkode_mristep.h>
 #include <nvector/nvector_serial.h>
 #include <sundials/sundials_context.h>
 #include <sundials/sundials_linearsolver.h>
@@ -77,6 +80,15 @@ struct ErkStepDeleter {
 struct ArkStepDeleter {
   void operator()(void* mem) const { ARKStepFree(&mem); }
 };
+struct MriStepDeleter {
+  void operator()(void* mem) const { MRIStepFree(&mem); }
+};
+struct MriInnerStepperDeleter {
+  void operator()(MRIStepInnerStepper s) const { MRIStepInnerStepper_Free(&s); }
+};
+struct MriCouplingDeleter {
+  void operator()(MRIStepCoupling c) const { MRIStepCoupling_Free(c); }
+};
 struct ButcherTableDeleter {
   void operator()(ARKodeButcherTable b) const { ARKodeButcherTable_Free(b); }
 };
@@ -88,9 +100,12 @@ using Matrix = UniqueHandle<SUNMatrix, MatrixDeleter>;
 using LinearSolver = UniqueHandle<SUNLinearSolver, LinearSolverDeleter>;
 using ErkStepMem = UniqueHandle<void*, ErkStepDeleter>;
 using ArkStepMem = UniqueHandle<void*, ArkStepDeleter>;
+using MriStepMem = UniqueHandle<void*, MriStepDeleter>;
+using MriInnerStepper = UniqueHandle<MRIStepInnerStepper, MriInnerStepperDeleter>;
 using ButcherTable = UniqueHandle<ARKodeButcherTable, ButcherTableDeleter>;
+using MriCoupling = UniqueHandle<MRIStepCoupling, MriCouplingDeleter>;
 
-/// Name of an ARKODE return flag, e.g. "ARK_ERR_FAILURE" (ERKStep and ARKStep share the flag table).
+/// Name of an ARKODE return flag, e.g. "ARK_ERR_FAILURE" (ERKStep, ARKStep and MRIStep share the flag table).
 inline std::string ark_flag_name(long flag) {
   char* name = ARKStepGetReturnFlagName(flag);  // malloc'ed by SUNDIALS
   std::string s = name != nullptr ? name : "unknown flag";
@@ -98,7 +113,7 @@ inline std::string ark_flag_name(long flag) {
   return s;
 }
 
-/// Throw IntegrationError if an ARKODE call (ARKStep*, ERKStep*) returned a negative flag:
+/// Throw IntegrationError if an ARKODE call (ARKStep*, ERKStep*, MRIStep*) returned a negative flag:
 ///   "ARKStepSetJacFn failed: flag -22 (ARK_ILL_INPUT)".
 inline void check(int flag, const char* call) {
   if (flag < 0)

@@ -29,7 +29,7 @@ struct BedSpec {
 };
 
 /// Time steppers (SPEC §11); config names in method_name().
-enum class IntegratorMethod { Verlet, VerletContinuous, Erk, Imex, Dirk };
+enum class IntegratorMethod { Verlet, VerletContinuous, Erk, Imex, Dirk, Mri };
 /// Linear solvers of the implicit stages: sparse direct (KLU) on the whole Newton matrix, KLU on its Schur
 /// complement on (v | ω) (x and ζ eliminated), or matrix-free Krylov (SPGMR).
 enum class LinearSolver { Klu, KluReduced, Spgmr, GmresReduced };
@@ -37,7 +37,8 @@ enum class LinearSolver { Klu, KluReduced, Spgmr, GmresReduced };
 /// (integrator.handover_method).
 enum class HandoverMethod { None, Erk, Imex, Dirk };
 
-/// Config names: "verlet", "verlet_continuous", "erk", "imex", "dirk"; "klu", "klu_reduced", "spgmr", "gmres_reduced".
+/// Config names: "verlet", "verlet_continuous", "erk", "imex", "dirk", "mri"; "klu", "klu_reduced", "spgmr",
+/// "gmres_reduced".
 const char* method_name(IntegratorMethod method);
 const char* linear_solver_name(LinearSolver solver);
 /// The method of a config name; ConfigError naming key 'integrator.method' if there is none.
@@ -67,6 +68,12 @@ struct IntegratorSettings {
   LinearSolver linear_solver = LinearSolver::KluReduced;
   long lsetup_frequency = 1;       ///< klu_reduced, gmres_reduced: ARKStepSetLSetupFrequency; > 1 with the restarted Newton test
   TermMask implicit_terms = kDefaultImplicitTerms;
+  /// mri (MRIStep): the slow terms, integrated with the fixed outer step slow_step and the explicit MRI coupling
+  /// slow_table (empty = ARKODE_MIS_KW3); every other term is fast, integrated by an adaptive explicit ARKStep with
+  /// `table` (empty = ARKODE_BOGACKI_SHAMPINE_4_2_3), rtol/atol, h_init and h_max
+  TermMask slow_terms = kDefaultSlowTerms;
+  double slow_step = 2.0;          ///< [time] the fixed slow step H (mri)
+  std::string slow_table;          ///< MRI coupling name (mri); empty = ARKODE_MIS_KW3
   bool post_step_truncation = false;  ///< ARKODE: apply E13a in the post-step hook (voids error control)
   /// Verlet → ARKODE or ERK → IMEX/DIRK hand-over: at the first check with |v|max < handover_speed (plate at
   /// rest), the run goes on with handover_method and the ARKODE settings above (None: the method to the end),

@@ -91,18 +91,19 @@ const std::vector<std::pair<std::string, Term>>& term_names() {
   return names;
 }
 
-ConfigKey implicit_terms_key() {
+/// a StringList key of distinct term names (ode_system.hpp) setting a TermMask
+template <typename Field>
+ConfigKey term_list_key(const char* dotted, const char* doc, Field field) {
   std::vector<std::string> names;
   for (const auto& [name, bit] : term_names()) names.push_back(name);
-  ConfigKey k{"integrator.implicit_terms", KeyKind::StringList, "–", kAny, "",
-              "terms in the implicit part f_I of IMEX (§11); the rest are explicit", names, false, {}, {}};
-  k.get = [](const SceneConfig& c) {
+  ConfigKey k{dotted, KeyKind::StringList, "–", kAny, "", doc, names, false, {}, {}};
+  k.get = [field](const SceneConfig& c) {
     std::vector<std::string> listed;
     for (const auto& [name, bit] : term_names())
-      if (c.integrator.implicit_terms & bit) listed.push_back(name);
+      if (field(c) & bit) listed.push_back(name);
     return KeyValue(listed);
   };
-  k.set = [](SceneConfig& c, const KeyValue& v) {
+  k.set = [field](SceneConfig& c, const KeyValue& v) {
     TermMask mask = 0;
     for (const std::string& name : std::get<std::vector<std::string>>(v)) {
       for (const auto& [known, bit] : term_names()) {
@@ -111,7 +112,7 @@ ConfigKey implicit_terms_key() {
         mask |= bit;
       }
     }
-    c.integrator.implicit_terms = mask;
+    field(c) = mask;
   };
   return k;
 }
@@ -197,11 +198,15 @@ std::vector<ConfigKey> make_schema() {
           "ω_b = 1)",
           DEM_FIELD(physics.plate.vibration_end)),
       // [integrator] (§11)
-      choice("integrator.method", "time stepper (§11)", {"verlet", "verlet_continuous", "erk", "imex", "dirk"},
+      choice("integrator.method",
+             "time stepper (§11); `mri` = multirate MRIStep: `slow_terms` with the fixed step `slow_step`, the rest "
+             "by an adaptive explicit inner stepper",
+             {"verlet", "verlet_continuous", "erk", "imex", "dirk", "mri"},
              DEM_FIELD(integrator.method)),
       key("integrator.dt", "time", kNonNegative, "", "fixed step; 0 = t_c,ss/50 ≈ 0.044 (Verlet)",
           DEM_FIELD(integrator.dt)),
-      key("integrator.table", "–", kAny, "", "ARKODE Butcher table name; \"\" = the method's default",
+      key("integrator.table", "–", kAny, "",
+          "ARKODE Butcher table name (`mri`: the fast stepper's ERK table); \"\" = the method's default",
           DEM_FIELD(integrator.table)),
       key("integrator.rtol", "–", kPositive, "", "ARKODE relative tolerance", DEM_FIELD(integrator.rtol)),
       key("integrator.atol_x", "σ_s", kPositive, "", "absolute tolerance of positions", DEM_FIELD(integrator.atol_x)),
@@ -232,7 +237,20 @@ std::vector<ConfigKey> make_schema() {
           "above 1 the Newton test restarts its convergence-rate estimate at every stage (arkode_linear_solver.cpp), "
           "which makes the reuse safe",
           DEM_FIELD(integrator.lsetup_frequency)),
-      implicit_terms_key(),
+      term_list_key("integrator.implicit_terms", "terms in the implicit part f_I of IMEX (§11); the rest are explicit",
+                    DEM_FIELD(integrator.implicit_terms)),
+      term_list_key("integrator.slow_terms",
+                    "`mri`: terms in the slow part, evaluated once per slow stage (default: the two that need the "
+                    "packing fractions φ_i, E22); the rest are fast, integrated by the inner explicit stepper",
+                    DEM_FIELD(integrator.slow_terms)),
+      key("integrator.slow_step", "time", kPositive, "",
+          "`mri`: the fixed slow step H (MRIStep); the fast steps inside it are adaptive (`table`, `rtol`, `atol_*`, "
+          "`h_max`)",
+          DEM_FIELD(integrator.slow_step)),
+      key("integrator.slow_table", "–", kAny, "",
+          "`mri`: the explicit MRI coupling, `ARKODE_MIS_KW3` (order 3), `ARKODE_MRI_GARK_ERK33a` (3) or "
+          "`ARKODE_MRI_GARK_ERK45a` (4); \"\" = `ARKODE_MIS_KW3`",
+          DEM_FIELD(integrator.slow_table)),
       key("integrator.post_step_truncation", "–", kAny, "",
           "ARKODE: apply E13a after each step (voids error control; the default is E13b)",
           DEM_FIELD(integrator.post_step_truncation)),

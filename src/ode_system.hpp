@@ -7,7 +7,8 @@
 //     retry), < 0 fatal. They never throw (a trampoline would turn an exception into −1 anyway).
 //  3. size() and layout() are fixed between rebuilds. rebuild() may only be called between accepted
 //     steps; it may change the size and the slot order of y and bumps topology_version().
-//  4. Terms are split by TermMask for IMEX: f = f_E + f_I with each physical term in exactly one part.
+//  4. Terms are split by TermMask for IMEX (f = f_E + f_I) and for the multirate method (f = f_slow + f_fast),
+//     each physical term in exactly one part.
 #pragma once
 
 #include <cstdint>
@@ -38,6 +39,10 @@ using TermMask = unsigned;
 /// and the kinematics implicit; gravity, fluid forcing and quadratic drag explicit.
 constexpr TermMask kDefaultImplicitTerms = kTermKinematics | kTermNormalSpring | kTermNormalDashpot |
                                            kTermTangential | kTermDragLinear | kTermDragRotational;
+
+/// Default slow part of the multirate method (integrator.method = "mri", integrator.slow_terms): the terms that need
+/// the packing fractions φ_i (E22), which change with y only through the positions. Every other term is fast.
+constexpr TermMask kDefaultSlowTerms = kTermFluidForcing | kTermDragQuadratic;
 
 /// Rhs return codes (ARKODE convention).
 enum RhsStatus : int { kRhsOk = 0, kRhsRecoverable = 1, kRhsFatal = -1 };

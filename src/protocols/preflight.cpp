@@ -245,6 +245,8 @@ void check_run_scales(const SceneConfig& config, double t0, const std::string& b
     require_resolvable(in.dt, key);
     // a step longer than run.check_interval is fine: checks never cut a step (§8.0), one step may pass several
   }
+  if (in.method == IntegratorMethod::Mri)
+    require_resolvable(in.slow_step, error_message("key 'integrator.slow_step' = ", in.slow_step));
 }
 
 std::string previous_checkpoint(const std::string& checkpoint) {
