@@ -297,9 +297,7 @@ void ArkodeIntegrator::create_stepper(double t0) {
   if (choice_.method == Method::kErk) {
     const sun::ButcherTable be = load_table(choice_.explicit_table, true);
     sun::check(ERKStepSetTable(mem(), be.get()), "ERKStepSetTable");
-  } else if (choice_.method == Method::kMri) {
-    // (create_slow_stepper)
-  } else {
+  } else if (implicit()) {  // (mri: create_fast_stepper and create_slow_stepper)
     const sun::ButcherTable bi = load_table(choice_.implicit_table, false);
     const sun::ButcherTable be =
         choice_.method == Method::kImex ? load_table(choice_.explicit_table, true) : sun::ButcherTable();
