@@ -312,12 +312,12 @@ SceneConfig parse_config(const std::string& text, const std::string& origin) {
                             format_double(min_length), " for the minimum image"));
   }
   const IntegratorSettings& it = cfg.integrator;
-  const bool from_erk = it.method == IntegratorMethod::Erk;
-  if (it.handover_method != HandoverMethod::None && !is_verlet(it.method) &&
+  const bool from_erk = it.method == IntegratorMethod::Erk || it.method == IntegratorMethod::Mri;
+  if (it.handover_method != HandoverMethod::None && !is_verlet(it.method) && it.method != IntegratorMethod::Auto &&
       !(from_erk && it.handover_method != HandoverMethod::Erk))
     r.fail_key("integrator.handover_method", r.shown("integrator.handover_method", ""),
-               from_erk ? std::string("an ERK run hands over only to an implicit method, \"imex\" or \"dirk\"")
-                        : error_message("hands a Verlet run over to ARKODE, or an ERK run to \"imex\" or \"dirk\": "
+               from_erk ? std::string("an ERK or MRI run hands over only to an implicit method, \"imex\" or \"dirk\"")
+                        : error_message("hands a Verlet run over to ARKODE, or an ERK or MRI run to \"imex\" or \"dirk\": "
                                         "not integrator.method = \"", method_name(it.method), "\""));
   if (it.handover_method == HandoverMethod::None) {  // (the hand-over's own settings mean nothing without it)
     if (!it.handover_table.empty())

@@ -29,7 +29,7 @@ struct BedSpec {
 };
 
 /// Time steppers (SPEC §11); config names in method_name().
-enum class IntegratorMethod { Verlet, VerletContinuous, Erk, Imex, Dirk, Mri };
+enum class IntegratorMethod { Verlet, VerletContinuous, Erk, Imex, Dirk, Mri, Auto };
 /// Linear solvers of the implicit stages: sparse direct (KLU) on the whole Newton matrix, KLU on its Schur
 /// complement on (v | ω) (x and ζ eliminated), or matrix-free Krylov (SPGMR).
 enum class LinearSolver { Klu, KluReduced, Spgmr, GmresReduced };
@@ -37,7 +37,8 @@ enum class LinearSolver { Klu, KluReduced, Spgmr, GmresReduced };
 /// (integrator.handover_method).
 enum class HandoverMethod { None, Erk, Imex, Dirk };
 
-/// Config names: "verlet", "verlet_continuous", "erk", "imex", "dirk", "mri"; "klu", "klu_reduced", "spgmr",
+/// Config names: "verlet", "verlet_continuous", "erk", "imex", "dirk", "mri", "auto" (resolved by
+/// protocols::resolve_auto_method before a run; no integrator is made for it); "klu", "klu_reduced", "spgmr",
 /// "gmres_reduced".
 const char* method_name(IntegratorMethod method);
 const char* linear_solver_name(LinearSolver solver);

@@ -200,8 +200,8 @@ std::vector<ConfigKey> make_schema() {
       // [integrator] (§11)
       choice("integrator.method",
              "time stepper (§11); `mri` = multirate MRIStep: `slow_terms` with the fixed step `slow_step`, the rest "
-             "by an adaptive explicit inner stepper",
-             {"verlet", "verlet_continuous", "erk", "imex", "dirk", "mri"},
+             "by an adaptive explicit inner stepper; `auto` = chosen by the scene (docs/integrators.md \"auto\")",
+             {"verlet", "verlet_continuous", "erk", "imex", "dirk", "mri", "auto"},
              DEM_FIELD(integrator.method)),
       key("integrator.dt", "time", kNonNegative, "", "fixed step; 0 = t_c,ss/50 ≈ 0.044 (Verlet)",
           DEM_FIELD(integrator.dt)),

@@ -123,6 +123,8 @@ TrialResult DislodgingTrial::run(double force, Bed* end_state) const {
   const std::unique_ptr<DemModel> model = DemModel::create(p, bed_, options);
   const std::vector<double> y0 = model->initial_state();
   IntegratorSettings s = settings_.integrator;
+  // integrator.method = "auto": the trials keep Verlet, with which they were measured (one grain moves)
+  if (s.method == IntegratorMethod::Auto) s = IntegratorSettings{}, s.dt = settings_.integrator.dt;
   if (!(s.dt > 0)) s.dt = default_time_step(p);
   const std::unique_ptr<Integrator> integrator = make_integrator(*model, s, settings_.neighbor, 0.0, y0);
   const int dim = p.dim;

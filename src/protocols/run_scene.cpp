@@ -1,5 +1,7 @@
 #include "run_scene.hpp"
 
+#include "auto_method.hpp"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -253,6 +255,9 @@ int run_scene(SceneConfig config, const RunOptions& options) {
                   : error_message("keys 'bed.sites_x' = ", config.bed.sites_x, ", 'bed.lattice_factor' = ",
                                   config.bed.lattice_factor, ", 'grains.size_ratio' (derived box length)");
   config.physics.box_length = resolve_box_length(config, from_file ? &file_meta : nullptr);
+  // integrator.method = "auto": the method its rules choose for this scene (auto_method.hpp), named in the
+  // banner and the record
+  const std::string auto_rule = protocols::resolve_auto_method(config);
   const bool dt_derived = config.integrator.dt <= 0;
   if (dt_derived) config.integrator.dt = default_time_step(config.physics);
   check_run_scales(config, bed.time, box_from, dt_derived, bed_origin);
@@ -296,7 +301,7 @@ int run_scene(SceneConfig config, const RunOptions& options) {
                       model->initial_state(), resume);
   // after a hand-over: the first part's counters ("verlet_steps", …, or "erk_steps", …) and "handover_time"
   RunStats carried;
-  const std::string first_part = is_verlet(config.integrator.method) ? "verlet" : "erk";
+  const std::string first_part = is_verlet(config.integrator.method) ? "verlet" : method_name(config.integrator.method);
 
   const std::string checkpoint = output + ".checkpoint.h5";
   const std::string previous = previous_checkpoint(checkpoint);
@@ -328,6 +333,7 @@ int run_scene(SceneConfig config, const RunOptions& options) {
                      {"wall_s", record_number(wall_before + seconds_since(start))},
                      {"integrator", method_name(config.integrator.method)}};
     if (handover) r.emplace_back("handover_method", method_name(handed_over.method));
+    if (!auto_rule.empty()) r.emplace_back("auto", auto_rule);
     if (plate.vibrate) r.emplace_back("max_overlap_at_checks", record_number(max_overlap_seen));
     for (const auto& [name, value] : run_stats().counters) r.emplace_back("stats." + name, record_number(value));
     for (const auto& field : options.record) r.push_back(field);
@@ -397,6 +403,7 @@ int run_scene(SceneConfig config, const RunOptions& options) {
                  method_name(resumed_after_handover ? handed_over.method : config.integrator.method),
                  handover_pending ? ", then " : "", handover_pending ? method_name(handed_over.method) : "",
                  config.integrator.dt, t_begin, t_end, config.run.stop_at_rest ? " or rest" : "");
+    if (!auto_rule.empty()) std::fprintf(stderr, "demark: integrator.method = \"auto\": %s\n", auto_rule.c_str());
   }
   Clock::time_point last_progress = start, last_checkpoint = start;
   std::string hook_outcome;  // set when options.stop_when ends the run

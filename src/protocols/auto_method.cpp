@@ -1,0 +1,45 @@
+// auto_method.cpp — the rules of integrator.method = "auto" (auto_method.hpp).
+#include "auto_method.hpp"
+
+namespace dem::protocols {
+
+namespace {
+
+// the hand-over of rules 2 and 3: IMEX for the quiet end of a run (benchmarks/RESULTS.md "Workflow phases")
+void hand_over_to_imex(IntegratorSettings& s) {
+  s.handover_method = HandoverMethod::Imex;
+  s.handover_table = "ARK548L2SAb";
+  s.handover_rtol = 1e-5;
+  s.handover_speed = 1e-5;
+  s.linear_solver = LinearSolver::KluReduced;
+  s.lsetup_frequency = 20;
+}
+
+}  // namespace
+
+std::string resolve_auto_method(SceneConfig& config) {
+  IntegratorSettings& s = config.integrator;
+  if (s.method != IntegratorMethod::Auto) return "";
+  const PhysicsParams& p = config.physics;
+  s.table_key = "integrator.method";  // (a table error names the key that chose it)
+  s.handover_method = HandoverMethod::None;
+  s.handover_table.clear(), s.handover_rtol = 0.0;
+  if (p.plate.vibrate) {
+    s.method = IntegratorMethod::Verlet;
+    s.table.clear();
+    return "the plate vibrates: verlet";
+  }
+  s.table = "ARKODE_BOGACKI_SHAMPINE_4_2_3";
+  s.rtol = 1e-3;
+  hand_over_to_imex(s);
+  if (p.fluid.shields > 0 && p.fluid.viscosity > 0) {
+    s.method = IntegratorMethod::Mri;
+    s.slow_step = 20.0;
+    s.slow_table.clear();
+    return "the fluid flows: mri (fast ERK BS3 rtol 1e-3, slow step 20), then imex at |v|max < 1e-5";
+  }
+  s.method = IntegratorMethod::Erk;
+  return "the fluid is at rest: erk BS3 rtol 1e-3, then imex at |v|max < 1e-5";
+}
+
+}  // namespace dem::protocols
