@@ -9,7 +9,7 @@
 //     (MRIStep cuts its fixed step there), with 2 slow evaluations per MIS_KW3 step plus one at its end.
 //  3. recoverable failures: the toy refuses (+1, like the DEM's skin/2 guard) any stage that moved the slow
 //     coordinate more than 0.1 from the last accepted state, in the fast part (the inner ARKStep fails) or in the slow part (a slow
-//     stage fails); the adapter retries with H/4 and the run stays accurate.
+//     stage fails); the adapter retries with H/4 and the run stays accurate. A fatal rhs (−1) is not retried.
 //  4. the DEM model under flow: a 50-grain 2D pile with Θ = 10, mri against tight ERK over 30 time units through
 //     neighbour rebuilds (Resize) and history resets (E14): positions within the stated bound, closer with a
 //     smaller slow step, and far fewer slow evaluations than fast ones.
@@ -57,8 +57,9 @@ class TwoScaleToy : public OdeSystem {
   static constexpr double kOmega2 = 100.0, kDamp = 0.5, kSoft = 1.0, kCouple = 5.0, kDrag = 0.2, kForce = 0.3;
 
   /// guard > 0: rhs = +1 at a stage where a moved more than guard from the last rebuild() call (the last
-  /// accepted step), for the terms in `guarded`
-  explicit TwoScaleToy(double guard = 0.0, TermMask guarded = kTermAll) : guard_(guard), guarded_(guarded) {
+  /// accepted step), for the terms in `guarded`; after t_fatal every rhs call returns −1
+  explicit TwoScaleToy(double guard = 0.0, TermMask guarded = kTermAll, double t_fatal = HUGE_VAL)
+      : guard_(guard), guarded_(guarded), t_fatal_(t_fatal) {
     layout_ = StateLayout::make(2, 1, 0, false);
     last_ = initial_state();
   }
@@ -74,8 +75,9 @@ class TwoScaleToy : public OdeSystem {
 
   std::vector<double> initial_state() const { return {1.0, 0.1, 0.0, 0.0}; }
 
-  int rhs_terms(double, const double* y, double* ydot, TermMask mask) override {
+  int rhs_terms(double t, const double* y, double* ydot, TermMask mask) override {
     ++calls_[mask];
+    if (t > t_fatal_) return kRhsFatal;
     if (guard_ > 0 && (mask & guarded_) && std::fabs(y[0] - last_[0]) > guard_) return kRhsRecoverable;
     return terms(y, ydot, mask);
   }
@@ -118,6 +120,7 @@ class TwoScaleToy : public OdeSystem {
   StateLayout layout_;
   double guard_;
   TermMask guarded_;
+  double t_fatal_;
   std::vector<double> last_;
   std::map<TermMask, long> calls_;
 };
@@ -227,6 +230,18 @@ BOOST_AUTO_TEST_CASE(refused_stages_are_retried_with_a_quarter_slow_step) {
     BOOST_TEST(st.get("steps") > std::round(t_end / h), what);  // the cut steps
     BOOST_TEST(err < 2 * plain, what);  // steps of H and H/4: no worse than the steps of H alone
   }
+}
+
+BOOST_AUTO_TEST_CASE(a_fatal_rhs_failure_stops_at_the_last_accepted_step) {
+  TwoScaleToy toy(0.0, kTermAll, 1.05);
+  auto integ = make_integrator(toy, mri(0.25, "", 1e-8), NeighborSettings{}, 0.0, toy.initial_state());
+  BOOST_CHECK_EXCEPTION(integ->advance_to(4.0), IntegrationError, [](const IntegrationError& e) {
+    const std::string what = e.what();
+    BOOST_TEST_MESSAGE("  " << what);
+    return what.find("MRIStepEvolve failed") != std::string::npos && what.find("slow step H = 0.25") != std::string::npos;
+  });
+  BOOST_TEST(integ->time() == 1.0);  // the last accepted slow step
+  BOOST_TEST(integ->stats().get("rhs_retries") == 0);  // −1 is not retried
 }
 
 // ---- 4. the DEM model under flow ----
