@@ -17,8 +17,8 @@ verlet=(--set 'integrator.method="verlet"' "${none[@]}")
 erk=(--set 'integrator.method="erk"' --set 'integrator.table="ARKODE_BOGACKI_SHAMPINE_4_2_3"' --set integrator.rtol=1e-3
      "${none[@]}")
 mri=(--set 'integrator.method="mri"' --set 'integrator.table="ARKODE_BOGACKI_SHAMPINE_4_2_3"' --set integrator.rtol=1e-3
-     "${none[@]}")
-auto=(--set 'integrator.method="auto"' "${none[@]}")
+     --set integrator.slow_step=20.0 "${none[@]}")
+auto=(--set 'integrator.method="auto"' --set 'integrator.table=""' --set integrator.rtol=1e-6 "${none[@]}")
 csv="$out/flow_performance.csv"
 [ -f "$csv" ] || echo "bed,theta_ratio,span,method,round,wall_s,steps,rhs_evals,fast_rhs_evals,f_p,u_g_mean,contacts" > "$csv"
 record() {  # the flow record of a state file and its stored contacts
@@ -28,9 +28,9 @@ with h5py.File(sys.argv[1], "r") as f:
     g = f["protocol"]
     a = g[sorted(g.keys())[-1]].attrs
     s = lambda k: float(a.get("stats." + k, 0) or 0)
-    contacts = f["contacts/keys"].shape[0] if "contacts/keys" in f else 0
-    evals = s("rhs_evals_explicit") + s("rhs_evals_implicit")
-    print(f'{float(a["wall_s"]):.3f},{s("steps"):.0f},{evals:.0f},{s("fast_rhs_evals"):.0f},'
+    contacts = f["contacts/first"].shape[0] if "contacts/first" in f else 0  # (stored ζ: the contacts)
+    evals = s("rhs_evals_explicit") + s("rhs_evals_implicit") + s("rhs_evals_slow")
+    print(f'{float(a["wall_s"]):.3f},{s("steps"):.0f},{evals:.0f},{s("rhs_evals_fast"):.0f},'
           f'{float(a["f_p"]):.6g},{float(a["u_g_mean"]):.6g},{contacts}')
 PY
 }

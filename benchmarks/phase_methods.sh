@@ -3,7 +3,7 @@
 # handing over to IMEX ARK548L2SAb (rtol 1e-5, klu_reduced, lsetup_frequency 20) once |v|max < 1e-5, the methods
 # alternated in each repeat, one run at a time. Run it on a quiet machine.
 #   bash benchmarks/phase_methods.sh BUILD_DIR OUT_DIR VIBRATED.h5 CONTROL.h5 [REPEATS]
-# PHASES (default "settle theta flow") and METHODS (default "verlet erk_imex") choose a part; rows are appended
+# PHASES (default "settle theta flow") and METHODS (default "verlet erk_imex"; also "auto") choose a part; rows are appended
 # to an existing CSV.
 # VIBRATED.h5: a bed after P1 (the settle starts from it); CONTROL.h5: a control bed with its surface (P3, P4).
 # Writes OUT_DIR/phase_methods.csv: phase, method, repeat, wall_s (the phase's own), outcome, duration reached.
@@ -17,6 +17,9 @@ erk_imex=(--set 'integrator.method="erk"' --set 'integrator.table="ARKODE_BOGACK
           --set integrator.rtol=1e-3 --set 'integrator.handover_method="imex"' --set integrator.handover_speed=1e-5
           --set 'integrator.handover_table="ARK548L2SAb"' --set integrator.handover_rtol=1e-5
           --set 'integrator.linear_solver="klu_reduced"' --set integrator.lsetup_frequency=20)
+# integrator.method = "auto" (the keys it chooses reset to their defaults: a bed's /config may carry a method's)
+auto=(--set 'integrator.method="auto"' --set 'integrator.table=""' --set integrator.rtol=1e-6
+      --set 'integrator.handover_method="none"' --set 'integrator.handover_table=""' --set integrator.handover_rtol=0.0)
 # one Θ of P5 (Θ = 0.3, T_d = 2e5, stopping at rest), and P7 (Θ = 0.8 · 0.54, T_w = 1e4)
 theta=(--set protocol.theta_min=0.3 --set protocol.theta_max=0.3 --set protocol.theta_refine=0.0
        --set protocol.flow_duration=2e5)

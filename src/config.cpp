@@ -319,6 +319,16 @@ SceneConfig parse_config(const std::string& text, const std::string& origin) {
                from_erk ? std::string("an ERK or MRI run hands over only to an implicit method, \"imex\" or \"dirk\"")
                         : error_message("hands a Verlet run over to ARKODE, or an ERK or MRI run to \"imex\" or \"dirk\": "
                                         "not integrator.method = \"", method_name(it.method), "\""));
+  if (it.method == IntegratorMethod::Auto) {  // (auto_method.hpp: these are its choice; a value set here would be lost)
+    const IntegratorSettings d;
+    const std::string why = "integrator.method = \"auto\" chooses it (docs/integrators.md); name a method to set it";
+    if (!it.table.empty()) r.fail_key("integrator.table", r.shown("integrator.table", ""), why);
+    if (it.rtol != d.rtol) r.fail_key("integrator.rtol", r.shown("integrator.rtol", ""), why);
+    if (it.handover_method != HandoverMethod::None)
+      r.fail_key("integrator.handover_method", r.shown("integrator.handover_method", ""), why);
+    if (it.slow_step != d.slow_step) r.fail_key("integrator.slow_step", r.shown("integrator.slow_step", ""), why);
+    if (!it.slow_table.empty()) r.fail_key("integrator.slow_table", r.shown("integrator.slow_table", ""), why);
+  }
   if (it.handover_method == HandoverMethod::None) {  // (the hand-over's own settings mean nothing without it)
     if (!it.handover_table.empty())
       r.fail_key("integrator.handover_table", r.shown("integrator.handover_table", ""),

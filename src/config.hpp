@@ -131,10 +131,17 @@ struct ProtocolSettings {
   std::string reference;           ///< the control bed's file (P7 ⟨u_g⟩*, P9 ΔM_c, P10 Δ⟨φ⟩); "" = none
 };
 
+/// The integrator settings of a scene: those of IntegratorSettings with the method "auto" (auto_method.hpp).
+inline IntegratorSettings scene_integrator_defaults() {
+  IntegratorSettings s;
+  s.method = IntegratorMethod::Auto;
+  return s;
+}
+
 struct SceneConfig {
   PhysicsParams physics;
   BedSpec bed;
-  IntegratorSettings integrator;
+  IntegratorSettings integrator = scene_integrator_defaults();
   NeighborSettings neighbor;
   RunSettings run;
   ProtocolSettings protocol;

@@ -117,11 +117,12 @@ inline void expect_unchanged(const Snapshot& before, const fs::path& dir, const 
 /// `--set run.output="<path>"` as shell text.
 inline std::string output_to(const std::string& path) { return "--set 'run.output=\"" + path + "\"'"; }
 
-/// The tiny good run: 40 grains, 10 sites per row, to t = t_end.
+/// The tiny good run: 40 grains, 10 sites per row, to t = t_end, with Verlet (the tests of the run machinery count
+/// its fixed steps and compare resumed runs bit for bit; the default method, auto, would choose ERK).
 inline std::string tiny_run(const std::string& output, double t_end = 50) {
   std::ostringstream os;
   os << "run --set bed.n_grains=40 --set bed.sites_x=10 --set run.t_end=" << t_end << " " << output_to(output)
-     << " --quiet";
+     << " --quiet --set integrator.method=verlet";
   return os.str();
 }
 

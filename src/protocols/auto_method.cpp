@@ -36,10 +36,10 @@ std::string resolve_auto_method(SceneConfig& config) {
     s.method = IntegratorMethod::Mri;
     s.slow_step = 20.0;
     s.slow_table.clear();
-    return "the fluid flows: mri (fast ERK BS3 rtol 1e-3, slow step 20), then imex at |v|max < 1e-5";
+    return "the fluid flows: mri (fast ERK BS3 rtol 1e-3; slow step 20) then imex at |v|max < 1e-5";
   }
   s.method = IntegratorMethod::Erk;
-  return "the fluid is at rest: erk BS3 rtol 1e-3, then imex at |v|max < 1e-5";
+  return "the fluid is at rest: erk BS3 rtol 1e-3 then imex at |v|max < 1e-5";
 }
 
 }  // namespace dem::protocols

@@ -11,7 +11,7 @@ namespace dem::protocols {
 
 /// If config.integrator.method is Auto: replace the method, its table and rtol, the multirate slow step and the
 /// hand-over (method, table, rtol, speed, linear solver, setup frequency) by the first rule that matches, and
-/// return the rule's one-line description; every other integrator key (atol_*, h_max, max_steps, …) keeps its
+/// return the rule's one-line description (no commas: it is a CSV field of the sweep tables); every other integrator key (atol_*, h_max, max_steps, …) keeps its
 /// value. Otherwise leave config as it is and return "".
 ///   1. the plate vibrates (P1)             → verlet (dt = t_c/50)
 ///   2. the fluid flows (Θ > 0, ν > 0)       → mri: fast ERK BS3(2) rtol 1e-3, slow step 20, MIS_KW3

@@ -289,8 +289,9 @@ BOOST_AUTO_TEST_CASE(parameters_record_every_key) {
 BOOST_AUTO_TEST_CASE(verlet_hands_over_to_arkode) {
   TempDir dir;
   const std::string settle = "run --quiet --set bed.n_grains=40 --set bed.sites_x=10 --set grains.gravity=1e-3 "
-                             "--set run.check_interval=100 ";
+                             "--set run.check_interval=100 --set integrator.method=verlet ";
   const std::string handover = "--set integrator.handover_method=imex --set integrator.handover_speed=1e-5 ";
+  const std::string verlet_run = "integrator.method=verlet --set ";
   const std::string verlet = dir.file("verlet.h5"), handed = dir.file("handed.h5");
   BOOST_REQUIRE(demark(dir, settle + "--set run.t_end=1e5 " + output_to(verlet)).status == 0);
   BOOST_REQUIRE(demark(dir, settle + handover + "--set run.t_end=1e5 --set run.history_interval=100 " +
@@ -349,7 +350,7 @@ BOOST_AUTO_TEST_CASE(verlet_hands_over_to_arkode) {
   const std::string part = dir.file("part.h5"), rest = dir.file("rest.h5");
   BOOST_REQUIRE(demark(dir, settle + handover + "--set run.t_end=" + std::to_string(t_h + 50) + " " +
                                 output_to(part)).status == 0);
-  BOOST_REQUIRE(demark(dir, "run --quiet --resume '" + part + "' --set grains.gravity=1e-3 " + handover +
+  BOOST_REQUIRE(demark(dir, "run --quiet --resume '" + part + "' --set grains.gravity=1e-3 --set integrator.method=verlet " + handover +
                                 "--set run.t_end=1e5 " + output_to(rest)).status == 0);
   dem::StateFileMeta mr;
   const dem::Bed br = dem::read_state_file(rest, &mr);
@@ -364,16 +365,16 @@ BOOST_AUTO_TEST_CASE(verlet_hands_over_to_arkode) {
                {"'integrator.handover_method'", "imex"});
   expect_error(demark(dir, bad_run(dir, "integrator.handover_method=erk --set integrator.method=erk")),
                {"'integrator.handover_method'", "erk"});
-  expect_error(demark(dir, bad_run(dir, "'integrator.handover_table=\"ARK436L2SA\"'")),
+  expect_error(demark(dir, bad_run(dir, verlet_run + "'integrator.handover_table=\"ARK436L2SA\"'")),
                {"'integrator.handover_table'", "handover_method"});
-  expect_error(demark(dir, bad_run(dir, "integrator.handover_rtol=1e-6")),
+  expect_error(demark(dir, bad_run(dir, verlet_run + "integrator.handover_rtol=1e-6")),
                {"'integrator.handover_rtol'", "handover_method"});
-  expect_error(demark(dir, bad_run(dir, "integrator.handover_method=imex --set integrator.handover_rtol=-1")),
+  expect_error(demark(dir, bad_run(dir, verlet_run + "integrator.handover_method=imex --set integrator.handover_rtol=-1")),
                {"'integrator.handover_rtol'", "-1"});
-  expect_error(demark(dir, bad_run(dir, "integrator.handover_method=imex "
+  expect_error(demark(dir, bad_run(dir, verlet_run + "integrator.handover_method=imex "
                                         "--set 'integrator.handover_table=\"nonsense\"'")),
                {"'integrator.handover_table'", "nonsense"});
-  expect_error(demark(dir, bad_run(dir, "integrator.handover_method=imex --set 'integrator.table=\"nonsense\"'")),
+  expect_error(demark(dir, bad_run(dir, verlet_run + "integrator.handover_method=imex --set 'integrator.table=\"nonsense\"'")),
                {"'integrator.table'", "nonsense"});
   BOOST_TEST(!fs::exists(dir.file("never.h5")));
 }
@@ -407,6 +408,7 @@ BOOST_AUTO_TEST_CASE(rest_is_reported_once_when_the_run_goes_on) {
   const std::string out = dir.file("on.h5");
   // this 40-grain bed comes to rest at t ≈ 5.0e4 (checks every 10 time units): ~200 checks at rest before t_end
   const Result r = robust::demark("run --set bed.n_grains=40 --set bed.sites_x=10 --set run.t_end=5.2e4 "
+                                  "--set integrator.method=verlet "
                                   "--set run.stop_at_rest=false --set run.progress_interval=1e6 "
                                   "--set run.history_interval=1e9 --set run.checkpoint_interval=0 " + output_to(out));
   BOOST_REQUIRE(r.status == 0);
@@ -425,6 +427,7 @@ BOOST_AUTO_TEST_CASE(sigterm_writes_a_checkpoint_to_resume_from) {
   // 40 grains to t = 1e6 take ~20 s (not stopping at rest, which this bed reaches at t ≈ 5e4, in under 1 s on a
   // quiet machine): the signal after 1 s arrives mid-run
   const std::string long_args = "run --set bed.n_grains=40 --set bed.sites_x=10 --set run.t_end=1e6 "
+                                "--set integrator.method=verlet "
                                 "--set run.stop_at_rest=false "
                                 "--set run.checkpoint_interval=0 --set run.progress_interval=1e6 ";
   const std::string long_run = long_args + output_to(out);

@@ -12,7 +12,9 @@
 
 #include "cli_support.hpp"
 #include "config.hpp"
+#include "errors.hpp"
 #include "measures.hpp"
+#include "auto_method.hpp"
 #include "phases.hpp"
 #include "run_scene.hpp"
 #include "snapshot_file.hpp"
@@ -45,6 +47,7 @@ std::string small_chain(const std::string& dir, int dim) {
     << "[plate]\nduration = 20.0\namplitude = 0.01\n"  // a gentle, short P1: grains stay within the box height
     << "[protocol]\nrest_cap = 3000.0\nflow_duration = 100.0\nwindow = 100.0\ntheta_c = 0.5\n"
     << "[run]\ncheckpoint_interval = 0.0\nprogress_interval = 1000.0\n"
+    << "[integrator]\nmethod = \"verlet\"\n"  // (the kill-and-resume test compares bit for bit)
     << "[chain]\ndirectory = \"" << dir << "\"\n"
     << "[[chain.phase]]\nkind = \"vibrate\"\n[[chain.phase]]\nkind = \"settle\"\n"
     << "[[chain.phase]]\nkind = \"fix-base\"\n[[chain.phase]]\nkind = \"surface\"\n"
@@ -381,4 +384,52 @@ BOOST_AUTO_TEST_CASE(fgc_phase_on_frictionless_pockets) {
   BOOST_TEST(std::stod(dem::record_field(rec, "M_c_0")) == dem::protocols::mobility(theta_gc_0, 0.5));
   BOOST_TEST(std::stod(dem::record_field(rec, "ratio_max_abs")) <= 0.005);
   BOOST_TEST(std::filesystem::exists(tmp.file("fgc.mobility.csv")));
+}
+
+/// integrator.method = "auto" (auto_method.hpp): each rule on the scene it names, the keys it chooses refused
+/// beside it, and a run names the rule in its record and runs the method the rule chose.
+BOOST_AUTO_TEST_CASE(auto_method_rules) {
+  auto scene = [](const std::string& extra) {
+    return dem::parse_config("[integrator]\nmethod = \"auto\"\n" + extra, "<test>");
+  };
+  dem::SceneConfig vibrating = scene("[plate]\nvibrate = true\n");
+  BOOST_TEST(dem::protocols::resolve_auto_method(vibrating).find("verlet") != std::string::npos);
+  BOOST_TEST((vibrating.integrator.method == dem::IntegratorMethod::Verlet));
+  BOOST_TEST((vibrating.integrator.handover_method == dem::HandoverMethod::None));
+  dem::SceneConfig flowing = scene("[fluid]\nshields = 0.3\n");
+  BOOST_TEST(dem::protocols::resolve_auto_method(flowing).find("mri") != std::string::npos);
+  BOOST_TEST((flowing.integrator.method == dem::IntegratorMethod::Mri));
+  BOOST_TEST(flowing.integrator.slow_step == 20.0);
+  BOOST_TEST(flowing.integrator.rtol == 1e-3);
+  BOOST_TEST((flowing.integrator.handover_method == dem::HandoverMethod::Imex));
+  for (const std::string& rest : {std::string(), std::string("[fluid]\nviscosity = 0.0\n")}) {
+    dem::SceneConfig c = scene(rest);
+    BOOST_TEST(dem::protocols::resolve_auto_method(c).find("erk") != std::string::npos, rest);
+    BOOST_TEST((c.integrator.method == dem::IntegratorMethod::Erk));
+    BOOST_TEST(c.integrator.table == "ARKODE_BOGACKI_SHAMPINE_4_2_3");
+    BOOST_TEST(c.integrator.handover_table == "ARK548L2SAb");
+  }
+  dem::SceneConfig fixed = scene("");
+  fixed.integrator.method = dem::IntegratorMethod::Erk;
+  BOOST_TEST(dem::protocols::resolve_auto_method(fixed).empty());  // a named method is left alone
+  BOOST_TEST((dem::SceneConfig().integrator.method == dem::IntegratorMethod::Auto));  // the default
+  for (const std::string& key : {"table = \"ARKODE_HEUN_EULER_2_1_2\"", "rtol = 1e-4", "handover_method = \"imex\"",
+                                 "slow_step = 5.0", "slow_table = \"ARKODE_MIS_KW3\""}) {
+    const std::string name = "integrator." + key.substr(0, key.find(' '));
+    try {
+      scene(key + "\n");
+      BOOST_ERROR("auto with " << key << " was accepted");
+    } catch (const dem::ConfigError& e) {
+      BOOST_TEST(std::string(e.what()).find("'" + name + "'") != std::string::npos, e.what());
+    }
+  }
+  // a short run of the default scene: the record names the rule, the stats the method
+  TempDir dir;
+  const std::string out = dir.file("auto.h5");
+  const robust::Result r = demark("run --quiet --set bed.n_grains=40 --set bed.sites_x=10 --set run.t_end=50 "
+                                  "--set 'run.output=\"" + out + "\"'");
+  BOOST_REQUIRE(r.status == 0);
+  dem::StateFileMeta meta;
+  dem::read_state_file(out, &meta);
+  BOOST_TEST(meta.stats.integrator.rfind("erk:ARKODE_BOGACKI_SHAMPINE_4_2_3", 0) == 0u, meta.stats.integrator);
 }

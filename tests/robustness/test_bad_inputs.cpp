@@ -122,7 +122,8 @@ BOOST_AUTO_TEST_CASE(blow_up_saves_last_finite_state) {
   TempDir dir;
   const std::string bed = exploding_bed(dir), out = dir.file("out.h5");
   const Result r = demark("run --quiet --set run.t_end=200 --set run.check_interval=1 "
-                          "--set run.checkpoint_interval=1e-9 --set fluid.viscosity=0 --resume '" + bed + "' " + output_to(out));
+                          "--set run.checkpoint_interval=1e-9 --set fluid.viscosity=0 --set integrator.method=verlet --resume '" + bed +
+                          "' " + output_to(out));
   BOOST_TEST(r.status == 2, r.err);
   BOOST_TEST(r.err.find("non-finite") != std::string::npos, r.err);
   BOOST_TEST(!fs::exists(out));
@@ -212,7 +213,8 @@ BOOST_AUTO_TEST_CASE(runs_that_cannot_advance_refused) {
   expect_error(demark("run --quiet --set run.t_end=20000 --set contact.stiffness=1e14 " + output_to(out)), 1,
                {"'contact.stiffness'", "t_c/50"}, "derived dt");
   // (a Verlet dt above run.check_interval is allowed since checks no longer cut steps: test_check_interval)
-  expect_error(demark("run --quiet --set run.t_end=20 --set integrator.dt=1e-12 " + output_to(out)), 1,
+  expect_error(demark("run --quiet --set run.t_end=20 --set integrator.method=verlet --set integrator.dt=1e-12 " +
+                      output_to(out)), 1,
                {"'integrator.dt'", "cannot advance t"}, "dt 1e-12");
   expect_unchanged(before, dir.path(), "time scales");
 }
@@ -306,7 +308,8 @@ BOOST_AUTO_TEST_CASE(checkpoint_fallback_and_tmp_leftovers) {
   write_text(ckpt, bytes.substr(0, bytes.size() / 2));  // killed midway
   write_text(out + ".tmp", "truncated leftover");
   write_text(ckpt + ".tmp", "truncated leftover");
-  const Result r = demark("run --quiet --set run.t_end=110 --resume '" + ckpt + "' " + output_to(out));
+  const Result r = demark("run --quiet --set run.t_end=110 --set integrator.method=verlet --resume '" + ckpt + "' " +
+                          output_to(out));
   BOOST_TEST(r.status == 0, r.err);
   BOOST_TEST(r.err.find("warning") != std::string::npos, r.err);
   BOOST_TEST(r.err.find(prev) != std::string::npos, r.err);
@@ -321,6 +324,7 @@ BOOST_AUTO_TEST_CASE(checkpoint_fallback_and_tmp_leftovers) {
     fs::copy_file(exploding_bed(d2), p);
     write_text(c, bytes.substr(0, bytes.size() / 3));
     const Result f = demark("run --quiet --set run.t_end=200 --set run.check_interval=10 --set fluid.viscosity=0 "
+                            "--set integrator.method=verlet "
                             "--set run.checkpoint_interval=1e-9 --resume '" + c + "' " + output_to(o));
     BOOST_TEST(f.status == 2, f.err);
     BOOST_TEST(inspected_time(p) == 100.0);  // still the good previous one

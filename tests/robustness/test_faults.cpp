@@ -337,7 +337,7 @@ BOOST_AUTO_TEST_CASE(signal_before_the_handlers) {
     ::dup2(fd, 2);
     const std::string output = "run.output=\"" + out + "\"";
     ::execl(DEM_BINARY, DEM_BINARY, "run", "--quiet", "--set", "bed.n_grains=40", "--set", "bed.sites_x=10", "--set",
-            "run.t_end=1000", "--set", output.c_str(), static_cast<char*>(nullptr));
+            "run.t_end=1000", "--set", output.c_str(), "--set", "integrator.method=verlet", static_cast<char*>(nullptr));
     ::_exit(127);
   }
   int raw = 0;
@@ -489,7 +489,7 @@ BOOST_AUTO_TEST_CASE(keys_out_of_range_and_mistyped) {
   const std::string out = dir.file("out.h5");
   write_text(out, "pre-existing output\n");
   const Snapshot before = snapshot(dir.path());
-  const std::string run = "run --quiet --set run.t_end=20 " + output_to(out) + " ";
+  const std::string run = "run --quiet --set run.t_end=20 --set integrator.method=verlet " + output_to(out) + " ";
   expect_error(demark(run + "--set integrator.lsetup_frequency=2147483648"), 1,
                {"'integrator.lsetup_frequency' = 2147483648", "2147483647"}, "lsetup_frequency past int");
   expect_error(demark(run + "--set bed.sites_x=1000000000"), 1, {"'bed.sites_x' = 1000000000", "nearly empty"},

@@ -115,7 +115,7 @@ BOOST_AUTO_TEST_CASE(default_config_text_parses_to_the_defaults) {
   BOOST_TEST(c.bed.source == "lattice");
   BOOST_TEST(c.physics.fluid.shields == 0.0);
   BOOST_TEST(!c.physics.plate.vibrate);
-  BOOST_TEST(c.integrator.method == dem::IntegratorMethod::Verlet);
+  BOOST_TEST(c.integrator.method == dem::IntegratorMethod::Auto);
   BOOST_TEST(c.run.stop_at_rest);
 }
 
