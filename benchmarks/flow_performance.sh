@@ -2,7 +2,8 @@
 # The workflow's flow response (P7, `demark phase flow`) on control beds (P0–P4: basal layer fixed, surface found) at
 # Θ/Θ_c = RATIOS, over T_w = SPAN time units, by each method in turn: methods alternated within each round, one run
 # at a time. Appends one row per run to OUT/flow_performance.csv: bed, Θ/Θ_c, span, method, round, wall s, steps,
-# rhs evaluations (slow and fast for mri), f_p, ⟨u_g⟩ and the contacts at the end. Run it on a quiet machine.
+# rhs evaluations (slow and fast for mri), f_p, ⟨u_g⟩, the contacts at the end, the outcome (`capped`: T_w reached;
+# `rest`: S(1e-10) first) and the time units run. Run it on a quiet machine.
 #   bash benchmarks/flow_performance.sh BUILD OUT THETA_C BED.h5... 
 # Environment: RATIOS (default "0.5 0.8 1.0"), SPAN (default 1e5), METHODS (default "verlet erk mri auto"),
 # ROUNDS (default 1).
@@ -20,7 +21,8 @@ mri=(--set 'integrator.method="mri"' --set 'integrator.table="ARKODE_BOGACKI_SHA
      --set integrator.slow_step=20.0 "${none[@]}")
 auto=(--set 'integrator.method="auto"' --set 'integrator.table=""' --set integrator.rtol=1e-6 "${none[@]}")
 csv="$out/flow_performance.csv"
-[ -f "$csv" ] || echo "bed,theta_ratio,span,method,round,wall_s,steps,rhs_evals,fast_rhs_evals,f_p,u_g_mean,contacts" > "$csv"
+header="bed,theta_ratio,span,method,round,wall_s,steps,rhs_evals,fast_rhs_evals,f_p,u_g_mean,contacts,outcome,duration"
+[ -f "$csv" ] || echo "$header" > "$csv"
 record() {  # the flow record of a state file and its stored contacts
   /usr/bin/python3 - "$1" <<'PY'
 import sys, h5py
@@ -31,7 +33,8 @@ with h5py.File(sys.argv[1], "r") as f:
     contacts = f["contacts/first"].shape[0] if "contacts/first" in f else 0  # (stored ζ: the contacts)
     evals = s("rhs_evals_explicit") + s("rhs_evals_implicit") + s("rhs_evals_slow")
     print(f'{float(a["wall_s"]):.3f},{s("steps"):.0f},{evals:.0f},{s("rhs_evals_fast"):.0f},'
-          f'{float(a["f_p"]):.6g},{float(a["u_g_mean"]):.6g},{contacts}')
+          f'{float(a["f_p"]):.6g},{float(a["u_g_mean"]):.6g},{contacts},{a["outcome"]},'
+          f'{float(a["t_end"]) - float(a["t_start"]):.6g}')
 PY
 }
 for round in $(seq 1 "${ROUNDS:-1}"); do
@@ -39,7 +42,7 @@ for round in $(seq 1 "${ROUNDS:-1}"); do
     for bed in "$@"; do
       for method in ${METHODS:-verlet erk mri auto}; do
         declare -n m=$method
-        f="$out/$(basename "$bed" .h5).$ratio.$method.$round.h5"
+        f="$out/$(basename "$(dirname "$bed")").$(basename "$bed" .h5).$ratio.$method.$round.h5"
         rm -f "$f" "${f%.h5}".*
         "$demark" phase flow "$bed" "$f" --quiet "${m[@]}" --set protocol.theta_c="$theta_c" \
           --set protocol.theta_ratio="$ratio" --set protocol.window="${SPAN:-1e5}" > /dev/null

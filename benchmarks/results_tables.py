@@ -327,11 +327,62 @@ def phase_methods(d):
     rows = rows_of(os.path.join(d, "phase_methods.csv"))
     names = {"settle": "P2 settle after P1, to S(1e-10)", "theta_c_run": "P5, one Θ = 0.3 run, to S(1e-10)",
              "flow": "P7 flow response, Θ = 0.432, T_w = 1e4"}
-    methods = {"verlet": "Verlet dt = t_c/50", "erk_imex": "ERK BS3 rtol 1e-3 → IMEX ARK548L2SAb rtol 1e-5"}
+    methods = {"verlet": "Verlet dt = t_c/50", "erk_imex": "ERK BS3 rtol 1e-3 → IMEX ARK548L2SAb rtol 1e-5",
+               "auto": "auto"}
     verlet = {r["phase"]: fnum(r["wall_s"]) for r in rows if r["method"] == "verlet"}
     out = [[names[r["phase"]], methods[r["method"]], f"{fnum(r['wall_s']):.3g}", r["outcome"],
             f"{fnum(r['duration']):,.0f}", f"{verlet[r['phase']] / fnum(r['wall_s']):.3g}"] for r in rows]
     return md(["phase", "method", "wall s", "outcome", "time units", "Verlet wall / this wall"], out, "llrlrr")
+
+
+FLOW_METHODS = {"verlet": "Verlet dt = t_c/50", "erk": "ERK BS3(2) rtol 1e-3",
+                "mri": "MRI MIS_KW3, H = 20; fast BS3(2) rtol 1e-3", "auto": "auto (the MRI above; IMEX at rest)"}
+
+
+def flow_performance(d):
+    """P7 on the seed-1 control bed by each method: cost, work and the observables."""
+    rows = [r for r in rows_of(os.path.join(d, "flow_performance.csv")) if r["bed"] == "seed1"]
+    verlet = {r["theta_ratio"]: fnum(r["wall_s"]) for r in rows if r["method"] == "verlet"}
+    out = []
+    for r in rows:
+        evals = f"{int(r['rhs_evals']):,}" + (f" + {int(r['fast_rhs_evals']):,} fast" if int(r["fast_rhs_evals"]) else "")
+        if r["method"] == "verlet":
+            evals = f"{int(r['steps']):,} steps"
+        out.append([r["theta_ratio"], FLOW_METHODS[r["method"]], f"{fnum(r['wall_s']):.3g}", evals,
+                    f"{fnum(r['f_p']):.4f}", f"{fnum(r['u_g_mean']):.4g}", r["contacts"],
+                    f"**{verlet[r['theta_ratio']] / fnum(r['wall_s']):.2f}**"])
+    return md(["Θ/Θ_c", "method", "wall s", "evaluations", "f_p", "⟨u_g⟩", "contacts at the end",
+               "Verlet wall / this wall"], out, "llrrrrrr")
+
+
+def flow_seeds(d):
+    """The spread of three seeds (auto on each control bed) against the methods' differences on seed 1."""
+    rows = rows_of(os.path.join(d, "flow_performance.csv"))
+    out = []
+    for ratio in sorted({r["theta_ratio"] for r in rows}, key=float):
+        seeds = [r for r in rows if r["theta_ratio"] == ratio and r["method"] == "auto"]
+        one = {r["method"]: r for r in rows if r["theta_ratio"] == ratio and r["bed"] == "seed1"}
+        if len(seeds) < 3 or "verlet" not in one:
+            continue
+        for key, fmt in (("f_p", "{:.4f}"), ("u_g_mean", "{:.4g}"), ("contacts", "{:.0f}")):
+            v = [fnum(r[key]) for r in seeds]
+            spread = max(v) - min(v)
+            diffs = ", ".join(f"{m} {fmt.format(fnum(one[m][key]) - fnum(one['verlet'][key]))}"
+                              for m in ("erk", "mri", "auto") if m in one)
+            inside = all(abs(fnum(one[m][key]) - fnum(one["verlet"][key])) <= spread for m in ("erk", "mri", "auto")
+                         if m in one)
+            out.append([ratio, {"f_p": "f_p", "u_g_mean": "⟨u_g⟩", "contacts": "contacts"}[key],
+                        " / ".join(fmt.format(x) for x in v), fmt.format(spread), diffs, "yes" if inside else "**no**"])
+    return md(["Θ/Θ_c", "observable", "seeds 1 / 2 / 3 (auto)", "spread", "seed 1: method − Verlet",
+               "within the spread"], out, "lllrll")
+
+
+def evaluation_cost(d):
+    rows = rows_of(os.path.join(d, "evaluation_cost.csv"))
+    out = [[r["bed"], r["code"], r["pass"], r["ns"], r["instructions"], r["ratio_ns"], r["ratio_instructions"]]
+           for r in rows]
+    return md(["bed", "code", "pass", "ns per grain-evaluation (median of 5)", "instructions per grain-evaluation",
+               "rhs / Verlet (ns)", "rhs / Verlet (instructions)"], out, "lllrrrr")
 
 
 TABLES = {
@@ -341,7 +392,8 @@ TABLES = {
     "long_settle_imex_tables": imex_tables, "time_to_rest": time_to_rest,
     "implicit_scaling": implicit_scaling, "implicit_full_klu": implicit_full_klu,
     "lammps": lammps, "verlet_scaling": verlet_scaling, "flow_methods": flow_methods,
-    "phase_methods": phase_methods,
+    "phase_methods": phase_methods, "flow_performance": flow_performance, "flow_seeds": flow_seeds,
+    "evaluation_cost": evaluation_cost,
 }
 
 BLOCK = re.compile(r"(<!-- table:(\w+) -->\n)(.*?)(<!-- end -->)", re.S)

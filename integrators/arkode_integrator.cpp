@@ -16,9 +16,10 @@
 //         The slow part (default: fluid forcing and quadratic drag, the terms that need the packing fractions φ_i)
 //         is evaluated once per slow stage of a fixed slow step H = settings.slow_step with an explicit MRI
 //         coupling (settings.slow_table, default ARKODE_MIS_KW3); the fast part (contacts, gravity, linear drag,
-//         kinematics, …) is integrated inside each slow stage by an adaptive explicit ARKStep (ARKStepCreate(f_fast,
-//         NULL, …), table settings.table, default ARKODE_BOGACKI_SHAMPINE_4_2_3; the usual tolerance vector, h_init,
-//         h_max) wrapped by ARKStepCreateMRIStepInnerStepper. MRIStep in 6.4.1 has fixed slow steps only, so
+//         kinematics, …) is integrated inside each slow stage by an adaptive ERKStep (ERKStepCreate(f_fast, …),
+//         table settings.table, default ARKODE_BOGACKI_SHAMPINE_4_2_3; the usual tolerance vector, h_init, h_max)
+//         behind our own MRIStepInnerStepper (inner_evolve, inner_full_rhs, inner_reset: FSAL, see
+//         create_fast_stepper), its rhs plus MRIStep's forcing. MRIStep in 6.4.1 has fixed slow steps only, so
 //         integrator.fixed_step is refused, and so are root events (a slow step cannot be re-integrated to an
 //         event the way protocol item 2 does). MRIStep's fixed step ending past the stop time is cut there by
 //         ARKODE itself (arkEvolve's "fixedstep + tstop" patch), so stop times work as for the other methods.
@@ -73,9 +74,9 @@
 //   return −1.
 //
 // mri follows the same protocol, one slow step at a time, with these differences:
-//   - Reset: MRIStepReset, which resets the fast ARKStep to the same state (ARKStepReset); the fast stepper's first
+//   - Reset: MRIStepReset, which resets the fast ERKStep to the same state (inner_reset); the fast stepper's first
 //     step after it is its last one (ARKStepSetInitStep before the Reset).
-//   - Resize: ARKStepResize of the fast stepper, then a new MRIStep (and MRIStepInnerStepper wrapper) at the new y
+//   - Resize: ERKStepResize of the fast stepper, then a new MRIStep (and MRIStepInnerStepper wrapper) at the new y
 //     in place of MRIStepResize (workaround c below), then the fast stepper's tolerance vector. MRIStep's counters
 //     restart with it; they are banked like every counter (class Counter).
 //   - Failures: MRIStep reports a slow stage's recoverable rhs failure as ARK_UNREC_RHSFUNC_ERR, one of the fast
@@ -103,7 +104,7 @@
 //   c. MRIStepResize always fails (mri). Its last part, mriStepInnerStepper_Resize, takes the SUNTRUE that
 //      arkResizeVecArray returns on success for an error and returns ARK_MEM_FAIL ("Unable to resize vector"),
 //      whatever the sizes (upstream: llnl/sundials PR #677, "Bugfix: Resizing MRI", fixed in 7.3.0). The adapter
-//      therefore resizes the fast ARKStep (ARKStepResize works) and builds a new MRIStep and inner-stepper wrapper
+//      therefore resizes the fast ERKStep (ERKStepResize works) and builds a new MRIStep and inner-stepper wrapper
 //      around it at every rebuild (create_slow_stepper): the same restart at (t, y_new) that a Resize would make.
 // Newton (imex, dirk): kMaxNonlinIters = 5 instead of ARKODE's 3. (The maximum-order predictor,
 //   ARKStepSetPredictorMethod(1), cut Newton iterations by ~15% but raised the R1 error at rtol = 1e-9 to
@@ -307,11 +308,11 @@ void ArkodeIntegrator::create_stepper(double t0) {
   set_tolerances();
   sun::check(api_->set_max_num_steps(mem(), settings_.max_steps), call("SetMaxNumSteps").c_str());
   if (choice_.method == Method::kMri) {
-    // the step controls other than the slow step are the fast stepper's (ARKStepSetMaxNumSteps: per inner
+    // the step controls other than the slow step are the fast stepper's (ERKStepSetMaxNumSteps: per inner
     // integration, i.e. per slow stage)
-    if (settings_.h_init > 0) sun::check(ARKStepSetInitStep(fast_mem(), settings_.h_init), "ARKStepSetInitStep (fast)");
-    if (settings_.h_max > 0) sun::check(ARKStepSetMaxStep(fast_mem(), settings_.h_max), "ARKStepSetMaxStep (fast)");
-    sun::check(ARKStepSetMaxNumSteps(fast_mem(), settings_.max_steps), "ARKStepSetMaxNumSteps (fast)");
+    if (settings_.h_init > 0) sun::check(ERKStepSetInitStep(fast_mem(), settings_.h_init), "ERKStepSetInitStep (fast)");
+    if (settings_.h_max > 0) sun::check(ERKStepSetMaxStep(fast_mem(), settings_.h_max), "ERKStepSetMaxStep (fast)");
+    sun::check(ERKStepSetMaxNumSteps(fast_mem(), settings_.max_steps), "ERKStepSetMaxNumSteps (fast)");
   } else {
     if (settings_.h_init > 0) sun::check(api_->set_init_step(mem(), settings_.h_init), call("SetInitStep").c_str());
     if (settings_.h_max > 0) sun::check(api_->set_max_step(mem(), settings_.h_max), call("SetMaxStep").c_str());
@@ -345,17 +346,18 @@ void ArkodeIntegrator::create_stepper(double t0) {
         return v;
       };
     };
-    defs.push_back({"fast_steps", fast(ARKStepGetNumSteps)});
-    defs.push_back({"fast_attempted_steps", fast(ARKStepGetNumStepAttempts)});
-    defs.push_back({"error_test_failures", fast(ARKStepGetNumErrTestFails)});
+    defs.push_back({"fast_steps", fast(ERKStepGetNumSteps)});
+    defs.push_back({"fast_attempted_steps", fast(ERKStepGetNumStepAttempts)});
+    defs.push_back({"error_test_failures", fast(ERKStepGetNumErrTestFails)});
     defs.push_back({"rhs_evals_slow", [](void* m) {
                       long fse = 0, fsi = 0;
                       MRIStepGetNumRhsEvals(m, &fse, &fsi);
                       return fse;
                     }});
     defs.push_back({"rhs_evals_fast", [this](void*) {
-                      long fe = 0, fi = 0;
-                      ARKStepGetNumRhsEvals(fast_mem(), &fe, &fi);
+                      long fe = 0;
+                      ERKStepGetNumRhsEvals(fast_mem(), &fe);
+                      fe += inner_full_rhs_calls_;
                       return fe;
                     }});
   } else {
@@ -415,18 +417,21 @@ void ArkodeIntegrator::set_tolerances() {
   fill(l.w, settings_.atol_w);
   fill(l.xi, settings_.atol_xi);
   if (choice_.method == Method::kMri)  // the fast stepper's error test (MRIStep's slow steps are fixed)
-    sun::check(ARKStepSVtolerances(fast_mem(), settings_.rtol, atol.get()), "ARKStepSVtolerances (fast)");
+    sun::check(ERKStepSVtolerances(fast_mem(), settings_.rtol, atol.get()), "ERKStepSVtolerances (fast)");
   else
     sun::check(api_->sv_tolerances(mem(), settings_.rtol, atol.get()), call("SVtolerances").c_str());
 }
 
-// mri: an explicit ARKStep on the fast terms, its table loaded as for erk (workaround a), wrapped for MRIStep
+// mri: an ERKStep on the fast terms, its table loaded as for erk (workaround a), wrapped for MRIStep by our own
+// MRIStepInnerStepper (create_slow_stepper). Why not ARKStepCreateMRIStepInnerStepper: an explicit ARKStep in 6.4.1
+// evaluates every stage of every step, 4 per BS3(2) step, where ERKStep reuses the last stage (FSAL), 3 per step:
+// measured on the 2D N = 800 control bed under flow, 4.02 fast evaluations per attempted step against 3.00.
 void ArkodeIntegrator::create_fast_stepper(double t0) {
-  fast_mem_.reset(sun::check_ptr(ARKStepCreate(rhs_fast, nullptr, t0, y_nv(), ctx_.get()), "ARKStepCreate (fast)"));
-  sun::check(ARKStepSetUserData(fast_mem(), this), "ARKStepSetUserData (fast)");
-  sun::check(ARKStepSetErrHandlerFn(fast_mem(), err_fn, this), "ARKStepSetErrHandlerFn (fast)");
+  fast_mem_.reset(sun::check_ptr(ERKStepCreate(rhs_fast, t0, y_nv(), ctx_.get()), "ERKStepCreate (fast)"));
+  sun::check(ERKStepSetUserData(fast_mem(), this), "ERKStepSetUserData (fast)");
+  sun::check(ERKStepSetErrHandlerFn(fast_mem(), err_fn, this), "ERKStepSetErrHandlerFn (fast)");
   const sun::ButcherTable be = load_table(choice_.explicit_table, true);
-  sun::check(ARKStepSetTables(fast_mem(), be.get()->q, be.get()->p, nullptr, be.get()), "ARKStepSetTables (fast)");
+  sun::check(ERKStepSetTable(fast_mem(), be.get()), "ERKStepSetTable (fast)");
 }
 
 // mri: MRIStep at (t0, y0) around the fast stepper, through a new MRIStepInnerStepper wrapper (whose forcing vectors
@@ -435,8 +440,12 @@ void ArkodeIntegrator::create_fast_stepper(double t0) {
 void ArkodeIntegrator::create_slow_stepper(double t0, N_Vector y0) {
   mri_mem_.reset();  // before the wrapper it uses
   MRIStepInnerStepper inner = nullptr;
-  sun::check(ARKStepCreateMRIStepInnerStepper(fast_mem(), &inner), "ARKStepCreateMRIStepInnerStepper");
+  sun::check(MRIStepInnerStepper_Create(ctx_.get(), &inner), "MRIStepInnerStepper_Create");
   inner_stepper_.reset(inner);
+  sun::check(MRIStepInnerStepper_SetContent(inner, this), "MRIStepInnerStepper_SetContent");
+  sun::check(MRIStepInnerStepper_SetEvolveFn(inner, inner_evolve), "MRIStepInnerStepper_SetEvolveFn");
+  sun::check(MRIStepInnerStepper_SetFullRhsFn(inner, inner_full_rhs), "MRIStepInnerStepper_SetFullRhsFn");
+  sun::check(MRIStepInnerStepper_SetResetFn(inner, inner_reset), "MRIStepInnerStepper_SetResetFn");
   mri_mem_.reset(sun::check_ptr(MRIStepCreate(rhs_slow, nullptr, t0, y0, inner, ctx_.get()), "MRIStepCreate"));
   sun::check(MRIStepSetUserData(mem(), this), "MRIStepSetUserData");
   sun::check(MRIStepSetErrHandlerFn(mem(), err_fn, this), "MRIStepSetErrHandlerFn");
@@ -561,8 +570,8 @@ bool ArkodeIntegrator::retry_mri_step(int flag) {
   const double h = 0.25 * slow_h_;
   if (!(h > 8 * std::numeric_limits<double>::epsilon() * std::max(1.0, std::fabs(t_))))
     fail(call("Evolve"), flag, error_message("slow step cut to ", h, " below round-off"));
-  realtype h_fast = 0;  // the fast step ARKStep would have tried next
-  ARKStepGetCurrentStep(fast_mem(), &h_fast);
+  realtype h_fast = 0;  // the fast step ERKStep would have tried next
+  ERKStepGetCurrentStep(fast_mem(), &h_fast);
   ++consecutive_retries_;
   ++(step_failed ? failure_retries_ : rhs_retries_);
   slow_h_ = h;
@@ -575,8 +584,8 @@ void ArkodeIntegrator::restart_at(double t, double h_init) {
   bank_counters();  // Reset restarts some counters (e.g. root-function evaluations)
   copy_to_nv(y_nv());
   if (choice_.method == Method::kMri) {
-    // h_init is the fast stepper's; MRIStepReset resets it to (t, y) too (ARKStepReset)
-    sun::check(ARKStepSetInitStep(fast_mem(), h_init), "ARKStepSetInitStep (fast)");
+    // h_init is the fast stepper's; MRIStepReset resets it to (t, y) too (inner_reset)
+    sun::check(ERKStepSetInitStep(fast_mem(), h_init), "ERKStepSetInitStep (fast)");
     sun::check(MRIStepReset(mem(), t, y_nv()), "MRIStepReset");
   } else {
     sun::check(api_->set_init_step(mem(), h_init), call("SetInitStep").c_str());
@@ -599,7 +608,7 @@ bool ArkodeIntegrator::after_accepted_step(double h_restart) {
 
 double ArkodeIntegrator::restart_step() const {
   realtype h = 0;
-  if (choice_.method == Method::kMri) ARKStepGetLastStep(fast_mem(), &h);
+  if (choice_.method == Method::kMri) ERKStepGetLastStep(fast_mem(), &h);
   else api_->get_last_step(mem(), &h);
   return h;
 }
@@ -625,7 +634,7 @@ void ArkodeIntegrator::reinitialize_after_rebuild() {
   // NULL resize function: ARKODE re-clones its internal vectors from y_new and restarts at (t_, y_new); mri: the
   // fast stepper, and a new MRIStep around it (workaround c: MRIStepResize always fails in 6.4.1)
   if (choice_.method == Method::kMri) {
-    sun::check(ARKStepResize(fast_mem(), y_new.get(), 1.0, t_, nullptr, nullptr), "ARKStepResize (fast)");
+    sun::check(ERKStepResize(fast_mem(), y_new.get(), 1.0, t_, nullptr, nullptr), "ERKStepResize (fast)");
     create_slow_stepper(t_, y_new.get());
   } else {
     sun::check(api_->resize(mem(), y_new.get(), 1.0, t_, nullptr, nullptr), call("Resize").c_str());
@@ -641,7 +650,7 @@ void ArkodeIntegrator::reinitialize_after_rebuild() {
 
 ResumeState ArkodeIntegrator::resume_state() const {
   realtype h_next = 0;
-  if (choice_.method == Method::kMri) ARKStepGetCurrentStep(fast_mem(), &h_next);  // (the slow step is fixed)
+  if (choice_.method == Method::kMri) ERKStepGetCurrentStep(fast_mem(), &h_next);  // (the slow step is fixed)
   else api_->get_current_step(mem(), &h_next);
   return ResumeState{{{"arkode.h_next", h_next}}, {}};
 }
@@ -654,9 +663,9 @@ void ArkodeIntegrator::fail(const std::string& call_name, int flag, const std::s
   if (choice_.method == Method::kMri) {
     realtype h_fast_last = 0, h_fast_try = 0, t_fast = t_;
     int inner_flag = 0;
-    ARKStepGetLastStep(fast_mem(), &h_fast_last);
-    ARKStepGetCurrentStep(fast_mem(), &h_fast_try);
-    ARKStepGetCurrentTime(fast_mem(), &t_fast);
+    ERKStepGetLastStep(fast_mem(), &h_fast_last);
+    ERKStepGetCurrentStep(fast_mem(), &h_fast_try);
+    ERKStepGetCurrentTime(fast_mem(), &t_fast);
     MRIStepGetLastInnerStepFlag(mem(), &inner_flag);
     msg = error_message(call_name, " failed with ", sun::ark_flag_name(flag), " (flag ", flag, ") at t = ", t_,
                         " (last accepted; MRIStep at t = ", t_ark, "), slow step H = ", slow_h_,
@@ -708,8 +717,53 @@ int ArkodeIntegrator::rhs_slow(realtype t, N_Vector y, N_Vector ydot, void* data
 int ArkodeIntegrator::rhs_fast(realtype t, N_Vector y, N_Vector ydot, void* data) {
   return guarded(data, "rhs_terms (fast part)", [&](ArkodeIntegrator& self) {
     self.last_rhs_status_ = kRhsFatal;  // (if it throws)
-    return self.last_rhs_status_ =
-               self.system_.rhs_terms(t, N_VGetArrayPointer(y), N_VGetArrayPointer(ydot), self.fast_mask_);
+    self.last_rhs_status_ =
+        self.system_.rhs_terms(t, N_VGetArrayPointer(y), N_VGetArrayPointer(ydot), self.fast_mask_);
+    // inside an inner integration: plus the slow part's polynomial forcing (MRIStep's coupling)
+    if (self.last_rhs_status_ == kRhsOk && self.inner_forcing_)
+      sun::check(MRIStepInnerStepper_AddForcing(self.inner_stepper_.get(), t, ydot), "MRIStepInnerStepper_AddForcing");
+    return self.last_rhs_status_;
+  });
+}
+
+// The inner stepper's integration of one fast stage from t0 to tout, y in: the stage's start, out: its end. The
+// ERKStep restarts at (t0, y) with the step it would have tried next, so that its first stage is evaluated with
+// this stage's forcing (its FSAL value carries the previous stage's); then it runs to the stop time tout.
+int ArkodeIntegrator::inner_evolve(MRIStepInnerStepper stepper, realtype t0, realtype tout, N_Vector y) {
+  void* content = nullptr;
+  if (MRIStepInnerStepper_GetContent(stepper, &content) != ARK_SUCCESS) return -1;
+  return guarded(content, "the fast stepper's integration", [&](ArkodeIntegrator& self) {
+    realtype h = 0;
+    ERKStepGetCurrentStep(self.fast_mem(), &h);
+    if (h > 0) sun::check(ERKStepSetInitStep(self.fast_mem(), h), "ERKStepSetInitStep (fast)");
+    sun::check(ERKStepReset(self.fast_mem(), t0, y), "ERKStepReset (fast)");
+    sun::check(ERKStepSetStopTime(self.fast_mem(), tout), "ERKStepSetStopTime (fast)");
+    self.inner_forcing_ = true;
+    realtype t_reached = t0;
+    const int flag = ERKStepEvolve(self.fast_mem(), tout, y, &t_reached, ARK_NORMAL);
+    self.inner_forcing_ = false;
+    return flag < 0 ? flag : 0;
+  });
+}
+
+// f = the fast part at (t, y), without forcing (MRIStep's full rhs at the end of a step)
+int ArkodeIntegrator::inner_full_rhs(MRIStepInnerStepper stepper, realtype t, N_Vector y, N_Vector f, int /*mode*/) {
+  void* content = nullptr;
+  if (MRIStepInnerStepper_GetContent(stepper, &content) != ARK_SUCCESS) return -1;
+  return guarded(content, "rhs_terms (fast part)", [&](ArkodeIntegrator& self) {
+    self.inner_forcing_ = false;
+    ++self.inner_full_rhs_calls_;
+    self.last_rhs_status_ = kRhsFatal;  // (if it throws)
+    self.last_rhs_status_ = self.system_.rhs_terms(t, N_VGetArrayPointer(y), N_VGetArrayPointer(f), self.fast_mask_);
+    return self.last_rhs_status_ == kRhsOk ? 0 : -1;
+  });
+}
+
+int ArkodeIntegrator::inner_reset(MRIStepInnerStepper stepper, realtype t, N_Vector y) {
+  void* content = nullptr;
+  if (MRIStepInnerStepper_GetContent(stepper, &content) != ARK_SUCCESS) return -1;
+  return guarded(content, "ERKStepReset (fast)", [&](ArkodeIntegrator& self) {
+    return ERKStepReset(self.fast_mem(), t, y);
   });
 }
 

@@ -140,7 +140,7 @@ class ArkodeIntegrator final : public Integrator {
   void lazy_resets_done();
 
   void* mem() const { return erk_mem_ ? erk_mem_.get() : mri_mem_ ? mri_mem_.get() : ark_mem_.get(); }
-  void* fast_mem() const { return fast_mem_.get(); }  ///< mri: the inner ARKStep (else null)
+  void* fast_mem() const { return fast_mem_.get(); }  ///< mri: the inner ERKStep (else null)
   bool implicit() const { return choice_.method == Method::kImex || choice_.method == Method::kDirk; }
   std::string call(const char* name) const { return api_->prefix + name; }
   N_Vector y_nv() const { return yout_.get(); }
@@ -154,6 +154,10 @@ class ArkodeIntegrator final : public Integrator {
   static int rhs_implicit(realtype t, N_Vector y, N_Vector ydot, void* data);
   static int rhs_slow(realtype t, N_Vector y, N_Vector ydot, void* data);
   static int rhs_fast(realtype t, N_Vector y, N_Vector ydot, void* data);
+  // mri: the MRIStepInnerStepper over the ERKStep (create_slow_stepper)
+  static int inner_evolve(MRIStepInnerStepper stepper, realtype t0, realtype tout, N_Vector y);
+  static int inner_full_rhs(MRIStepInnerStepper stepper, realtype t, N_Vector y, N_Vector f, int mode);
+  static int inner_reset(MRIStepInnerStepper stepper, realtype t, N_Vector y);
   static int jac_fn(realtype t, N_Vector y, N_Vector fy, SUNMatrix J, void* data, N_Vector, N_Vector, N_Vector);
   static int jtimes_fn(N_Vector v, N_Vector Jv, realtype t, N_Vector y, N_Vector fy, void* data, N_Vector);
   static int psetup_fn(realtype t, N_Vector y, N_Vector fy, booleantype jok, booleantype* jcur, realtype gamma,
@@ -186,7 +190,7 @@ class ArkodeIntegrator final : public Integrator {
   sun::ErkStepMem erk_mem_;
   sun::ArkStepMem ark_mem_;
   // mri: the fast ARKStep, its MRIStepInnerStepper wrapper and MRIStep, freed in this reverse order
-  sun::ArkStepMem fast_mem_;
+  sun::ErkStepMem fast_mem_;
   sun::MriInnerStepper inner_stepper_;
   sun::MriStepMem mri_mem_;
 
@@ -207,6 +211,8 @@ class ArkodeIntegrator final : public Integrator {
   int consecutive_retries_ = 0;
   double slow_h_ = 0.0;       ///< mri: the fixed slow step set now (settings.slow_step, or a cut one while retrying)
   int last_rhs_status_ = 0;   ///< mri: what the last slow or fast rhs call returned
+  bool inner_forcing_ = false;  ///< mri: inside an inner integration, whose rhs carries MRIStep's forcing
+  long inner_full_rhs_calls_ = 0;  ///< mri: fast-part evaluations for MRIStep's full rhs (not the ERKStep's own)
 
   // statistics
   std::vector<Counter> counters_;
