@@ -349,10 +349,11 @@ def flow_performance(d):
         if r["method"] == "verlet":
             evals = f"{int(r['steps']):,} steps"
         out.append([r["theta_ratio"], FLOW_METHODS[r["method"]], f"{fnum(r['wall_s']):.3g}", evals,
-                    f"{fnum(r['f_p']):.4f}", f"{fnum(r['u_g_mean']):.4g}", r["contacts"],
+                    f"{r['outcome']} after {fnum(r['duration']):,.0f}", f"{fnum(r['f_p']):.4f}",
+                    f"{fnum(r['u_g_mean']):.6g}", r["contacts"],
                     f"**{verlet[r['theta_ratio']] / fnum(r['wall_s']):.2f}**"])
-    return md(["Θ/Θ_c", "method", "wall s", "evaluations", "f_p", "⟨u_g⟩", "contacts at the end",
-               "Verlet wall / this wall"], out, "llrrrrrr")
+    return md(["Θ/Θ_c", "method", "wall s", "evaluations", "outcome after time units", "f_p", "⟨u_g⟩",
+               "contacts at the end", "Verlet wall / this wall"], out, "llrrlrrrr")
 
 
 def flow_seeds(d):
@@ -368,12 +369,13 @@ def flow_seeds(d):
             v = [fnum(r[key]) for r in seeds]
             spread = max(v) - min(v)
             diffs = ", ".join(f"{m} {fmt.format(fnum(one[m][key]) - fnum(one['verlet'][key]))}"
+                              if fnum(one[m][key]) != fnum(one["verlet"][key]) else f"{m} equal"
                               for m in ("erk", "mri", "auto") if m in one)
             inside = all(abs(fnum(one[m][key]) - fnum(one["verlet"][key])) <= spread for m in ("erk", "mri", "auto")
                          if m in one)
             out.append([ratio, {"f_p": "f_p", "u_g_mean": "⟨u_g⟩", "contacts": "contacts"}[key],
                         " / ".join(fmt.format(x) for x in v), fmt.format(spread), diffs, "yes" if inside else "**no**"])
-    return md(["Θ/Θ_c", "observable", "seeds 1 / 2 / 3 (auto)", "spread", "seed 1: method − Verlet",
+    return md(["Θ/Θ_c", "observable", "seeds 1 / 2 / 3 (auto)", "spread", "seed 1: method − Verlet (6 digits)",
                "within the spread"], out, "lllrll")
 
 
