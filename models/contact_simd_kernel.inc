@@ -3,8 +3,9 @@
 // with S defined there:
 //   W lanes; V (W doubles, GCC vector operators + − * / and unary −), M (mask), I (W int32);
 //   set1, load, gather(base, I), loadi, seti, iota (0, 1, …), gatheri(base, I), addi, storei, sqrt, le/ge/gt
-//   (ordered: false on NaN), mor, mand, high32 (the low 32 bits of each lane cleared), sel(m, a, b) = m ? a : b, bits(M) (lane l → bit l), store, scatter(base, I, V)
-//   (base[idx_l] = lane l; equal indices only with equal values), compress(dst, I, bits)
+//   (ordered: false on NaN), mor, mand, high32 (the low 32 bits of each lane cleared), sel(m, a, b) = m ? a : b,
+//   bits(M) (lane l → bit l), store, scatter(base, I, V) (base[idx_l] = lane l; equal indices only with equal
+//   values), compress(dst, I, bits)
 //   (stores the lanes whose bit is set, in order, to dst, which has room for W; returns their number),
 //   store_lanes<R>(rows, out) (R = 2, 3 rows of W lanes → out[l][0..R) = lane l of each row: a transpose);
 //   gather_rows<R>(base, I, out) (out[c] lane l = base[idx_l + c], c < R: the R components of each lane's grain

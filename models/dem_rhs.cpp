@@ -71,8 +71,9 @@ int DemSystem<D>::contact_pass(double t, const double* y, double* ydot, TermMask
     const bool lanes = ctx.spring && ctx.dashpot && ctx.sweep && ctx.weighted && !ctx.lammps &&
                        ctx.tangential == friction_ && simd_width() > 0;
     if (lanes) {
-      const int status = ctx.tangential ? contact_loop<false, 0, true, true>(ctx, y, ydot, 0.0, false, nullptr, check_overlap)
-                                        : contact_loop<false, 0, false, true>(ctx, y, ydot, 0.0, false, nullptr, check_overlap);
+      const int status =
+          ctx.tangential ? contact_loop<false, 0, true, true>(ctx, y, ydot, 0.0, false, nullptr, check_overlap)
+                         : contact_loop<false, 0, false, true>(ctx, y, ydot, 0.0, false, nullptr, check_overlap);
       if (status != kRhsOk) return status;
       models::simd::PairArgs<D> a;
       a.table = &pair_table_;

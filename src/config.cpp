@@ -316,9 +316,10 @@ SceneConfig parse_config(const std::string& text, const std::string& origin) {
   if (it.handover_method != HandoverMethod::None && !is_verlet(it.method) && it.method != IntegratorMethod::Auto &&
       !(from_erk && it.handover_method != HandoverMethod::Erk))
     r.fail_key("integrator.handover_method", r.shown("integrator.handover_method", ""),
-               from_erk ? std::string("an ERK or MRI run hands over only to an implicit method, \"imex\" or \"dirk\"")
-                        : error_message("hands a Verlet run over to ARKODE, or an ERK or MRI run to \"imex\" or \"dirk\": "
-                                        "not integrator.method = \"", method_name(it.method), "\""));
+               from_erk ? std::string("an ERK or MRI run hands over only to an implicit method, \"imex\" or "
+                                      "\"dirk\"")
+                        : error_message("hands a Verlet run over to ARKODE, or an ERK or MRI run to \"imex\" or "
+                                        "\"dirk\": not integrator.method = \"", method_name(it.method), "\""));
   if (it.method == IntegratorMethod::Auto) {  // (auto_method.hpp: these are its choice; a value set here would be lost)
     const IntegratorSettings d;
     const std::string why = "integrator.method = \"auto\" chooses it (docs/integrators.md); name a method to set it";
