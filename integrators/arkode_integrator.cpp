@@ -751,7 +751,6 @@ int ArkodeIntegrator::inner_full_rhs(MRIStepInnerStepper stepper, realtype t, N_
   void* content = nullptr;
   if (MRIStepInnerStepper_GetContent(stepper, &content) != ARK_SUCCESS) return -1;
   return guarded(content, "rhs_terms (fast part)", [&](ArkodeIntegrator& self) {
-    self.inner_forcing_ = false;
     ++self.inner_full_rhs_calls_;
     self.last_rhs_status_ = kRhsFatal;  // (if it throws)
     self.last_rhs_status_ = self.system_.rhs_terms(t, N_VGetArrayPointer(y), N_VGetArrayPointer(f), self.fast_mask_);

@@ -51,15 +51,8 @@ int DemSystem<D>::contact_pass(double t, const double* y, double* ydot, TermMask
     if (usual && simd_width() > 0) {
       if (ctx.lammps) contact_loop<true, 1, true, true>(ctx, y, ydot, dt, discrete, xi_out, false);
       else contact_loop<true, 0, true, true>(ctx, y, ydot, dt, discrete, xi_out, false);
-      models::simd::PairArgs<D> a;
-      a.table = &pair_table_;
-      a.x = y + layout_.x.offset, a.v = y + layout_.v.offset, a.w = y + layout_.w.offset, a.zeta = xi_out;
-      a.f = ydot + layout_.v.offset, a.t = ydot + layout_.w.offset;
-      a.k_n = ctx.k_n, a.dt = dt;
-      a.k_t = grain_law_.k_t, a.mu = grain_law_.mu, a.cap_slope = grain_law_.cap_slope();
-      a.scratch = pair_scratch_.data();
-      a.touching = &touching_pairs_;
-      a.others = other_results_.data(), a.n_others = other_results_.size();
+      models::simd::PairArgs<D> a = pair_args(ctx, y, ydot);
+      a.zeta = xi_out, a.dt = dt;
       if (ctx.lammps) models::simd::verlet_pairs<D, 1>(a);
       else models::simd::verlet_pairs<D, 0>(a);
       return kRhsOk;  // (the Verlet pass does not check overlaps)
@@ -75,19 +68,11 @@ int DemSystem<D>::contact_pass(double t, const double* y, double* ydot, TermMask
           ctx.tangential ? contact_loop<false, 0, true, true>(ctx, y, ydot, 0.0, false, nullptr, check_overlap)
                          : contact_loop<false, 0, false, true>(ctx, y, ydot, 0.0, false, nullptr, check_overlap);
       if (status != kRhsOk) return status;
-      models::simd::PairArgs<D> a;
-      a.table = &pair_table_;
-      a.x = y + layout_.x.offset, a.v = y + layout_.v.offset, a.w = y + layout_.w.offset;
+      models::simd::PairArgs<D> a = pair_args(ctx, y, ydot);
       a.zeta_in = y + layout_.xi.offset, a.zeta_rate = ydot + layout_.xi.offset;
-      a.f = ydot + layout_.v.offset, a.t = ydot + layout_.w.offset;
-      a.k_n = ctx.k_n;
-      a.k_t = grain_law_.k_t, a.mu = grain_law_.mu, a.cap_slope = grain_law_.cap_slope();
       a.mu_kn = grain_law_.mu * grain_law_.k_n;
       a.overlap_limit = check_overlap ? options_.overlap_limit : std::numeric_limits<double>::infinity();
       a.spins = friction_;
-      a.scratch = pair_scratch_.data();
-      a.touching = &touching_pairs_;
-      a.others = other_results_.data(), a.n_others = other_results_.size();
       return models::simd::rate_pairs<D>(a) ? kRhsOk : kRhsRecoverable;
     }
   }
@@ -96,6 +81,23 @@ int DemSystem<D>::contact_pass(double t, const double* y, double* ydot, TermMask
                  : contact_loop<kVerlet, 1, false>(ctx, y, ydot, dt, discrete, xi_out, check_overlap);
   return usual ? contact_loop<kVerlet, 0, true>(ctx, y, ydot, dt, discrete, xi_out, check_overlap)
                : contact_loop<kVerlet, 0, false>(ctx, y, ydot, dt, discrete, xi_out, check_overlap);
+}
+
+// what both vector kernels read: the pair table, the state and ydot blocks, the grain law, their scratch, and the
+// other slots' results (after contact_loop<…, kOthers> has filled them)
+template <int D>
+models::simd::PairArgs<D> DemSystem<D>::pair_args(const models::ContactContext<D>& ctx, const double* y,
+                                                 double* ydot) {
+  models::simd::PairArgs<D> a;
+  a.table = &pair_table_;
+  a.x = y + layout_.x.offset, a.v = y + layout_.v.offset, a.w = y + layout_.w.offset;
+  a.f = ydot + layout_.v.offset, a.t = ydot + layout_.w.offset;
+  a.k_n = ctx.k_n;
+  a.k_t = grain_law_.k_t, a.mu = grain_law_.mu, a.cap_slope = grain_law_.cap_slope();
+  a.scratch = pair_scratch_.data();
+  a.touching = &touching_pairs_;
+  a.others = other_results_.data(), a.n_others = other_results_.size();
+  return a;
 }
 
 template <int D>

@@ -142,6 +142,7 @@ class DemSystem final : public DemModel, public SecondOrderSystem {
   template <bool kVerlet, int kConvention, bool kUsual, bool kOthers = false>
   int contact_loop(const models::ContactContext<D>& ctx, const double* y, double* ydot, double dt, bool discrete,
                    double* xi, bool check_overlap);
+  models::simd::PairArgs<D> pair_args(const models::ContactContext<D>& ctx, const double* y, double* ydot);
   void motion_extremes(double t, const double* y, BedDiagnostics& d);
   void body_forces(double t, const double* y, double* ydot, TermMask mask);
   void compute_packing_fractions(const double* y);

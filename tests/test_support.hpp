@@ -1,7 +1,9 @@
 // test_support.hpp — small beds and runners shared by the tests.
 #pragma once
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
 #include <memory>
 #include <random>
 #include <vector>
@@ -12,6 +14,15 @@
 #include "params.hpp"
 
 namespace dem::test {
+
+/// max_i |a_i − b_i| of two state vectors; +∞ if their sizes differ (so that any "< tolerance" check fails).
+/// (No Boost here: the benchmarks include this header too.)
+inline double max_abs_diff(const std::vector<double>& a, const std::vector<double>& b) {
+  if (a.size() != b.size()) return std::numeric_limits<double>::infinity();
+  double e = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) e = std::max(e, std::fabs(a[i] - b[i]));
+  return e;
+}
 
 /// Physics with no gravity, no fluid, frictionless, large periodic box (isolated few-grain problems).
 inline PhysicsParams isolated_physics(int dim) {

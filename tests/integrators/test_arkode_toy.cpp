@@ -30,18 +30,13 @@
 #include "errors.hpp"
 #include "integrator.hpp"
 #include "ode_system.hpp"
+#include "test_support.hpp"
 
 namespace tt = boost::test_tools;
 using namespace dem;
+using dem::test::max_abs_diff;
 
 namespace {
-
-double max_abs_diff(const std::vector<double>& a, const std::vector<double>& b) {
-  BOOST_REQUIRE_EQUAL(a.size(), b.size());
-  double e = 0;
-  for (std::size_t i = 0; i < a.size(); ++i) e = std::max(e, std::fabs(a[i] - b[i]));
-  return e;
-}
 
 IntegratorSettings settings_for(const std::string& method, double rtol, const std::string& linear_solver = "klu") {
   IntegratorSettings s;

@@ -39,13 +39,6 @@ using namespace dem::test;
 
 namespace {
 
-double max_abs_diff(const std::vector<double>& a, const std::vector<double>& b) {
-  BOOST_REQUIRE_EQUAL(a.size(), b.size());
-  double e = 0;
-  for (std::size_t i = 0; i < a.size(); ++i) e = std::max(e, std::fabs(a[i] - b[i]));
-  return e;
-}
-
 // ---------------------------------------------------------------------------------------------------------
 // TwoScaleToy: y = (a, b, v_a, v_b) in the x | v blocks of one 2D grain.
 //   fast: kinematics a' = v_a, b' = v_b; normal_spring v_b' −= ω² b; normal_dashpot v_b' −= c v_b
