@@ -56,6 +56,9 @@ TITLE = {"r1": "R1 head-on s–s collision (2D, e = 0.05)", "walton": "R4 Walton
          "flow3d": "3D settled N = 800 bed under flow, Θ = 0.5, t ≤ 20 t_c"}
 
 
+kMaxLabelledSeries = 6  # above this many series the first panel labels only each series' ends
+
+
 def fnum(s):
     try:
         return float(s)
@@ -130,8 +133,10 @@ def wp_chart(path):
                          marker=TABLE_MARKER.get(t, "o"), ms=6, lw=lw, mfc="none" if ls_style == "--" else None,
                          zorder=5 if m == "verlet" else 3)
             handles[series_label(k)] = h
-            if ax is axes[0]:  # each point's step (dt as a fraction of t_c) or tolerance (rtol), in the first panel
-                for g in good:
+            if ax is axes[0]:  # each point's step (dt as a fraction of t_c) or tolerance (rtol), in the first panel;
+                # with many series only each one's two ends, so that the labels stay legible
+                ends_only = len(groups) > kMaxLabelledSeries
+                for g in (good if not ends_only or len(good) <= 2 else [good[0], good[-1]]):
                     ax.annotate(g[3], (g[1], g[2]), textcoords="offset points", xytext=(4, 3), fontsize=6,
                                 color=FAMILY_COLOUR.get(m, "red"))
         ax.set_xscale("log")
@@ -152,8 +157,10 @@ def wp_chart(path):
     hidden = (f"{dropped} run{'s' if dropped > 1 else ''} more accurate than 100× the reference's own error not shown"
               if dropped
               else "every run shown")
+    labelled = ("labels: each series' coarsest and finest dt or rtol" if len({series_key(r) for r in rows}) >
+                kMaxLabelledSeries else "labels: fixed step dt or rtol")
     fig.suptitle(f"{TITLE.get(scene, scene)}: error against cost for each integrator\n"
-                 f"{len(rows)} runs, lower left is better; {failed}; {hidden}; labels: fixed step dt or rtol",
+                 f"{len(rows)} runs, lower left is better; {failed}; {hidden}; {labelled}",
                  fontsize=11)
     labels = sorted(handles, key=lambda s: (not s.startswith("Verlet"), s))
     fails = Line2D([], [], marker="x", ls="none", color="k", mew=2, label="failed (see CSV)")
