@@ -21,6 +21,8 @@ std::unique_ptr<Integrator> make_integrator(OdeSystem& system, const IntegratorS
                                             const NeighborSettings& neighbor, double t0, std::vector<double> y0,
                                             const ResumeState* resume) {
   refuse_auto(settings);
+  // freezing is the ARKODE first part's (a hand-over or Verlet gets every grain back)
+  if (system.set_freeze_speed(is_verlet(settings.method) ? 0.0 : settings.freeze_speed)) system.rebuild(t0, y0, true);
   if (is_verlet(settings.method))
     return make_verlet_integrator(system, settings, neighbor, t0, std::move(y0), resume);
   // ARKODE goes on with the step size it would have tried next (not its own estimate of a first step); its

@@ -11,6 +11,10 @@ namespace dem {
 
 template <int D>
 BedDiagnostics DemSystem<D>::diagnostics(double t, const double* y, double rest_tolerance) {
+  if (n_frozen_ > 0) {  // of the whole bed, every grain in the state
+    const auto whole = thawed(t, y);
+    return whole->diagnostics(t, whole->initial_state().data(), rest_tolerance);
+  }
   BedDiagnostics d;
   d.n_grains = bed_.n_grains();
   d.n_mobile = layout_.n_mobile;

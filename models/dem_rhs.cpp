@@ -318,7 +318,7 @@ void DemSystem<D>::body_forces(double t, const double* y, double* ydot, TermMask
 template <int D>
 int DemSystem<D>::rhs_terms(double t, const double* y, double* ydot, TermMask mask) {
   std::fill(ydot, ydot + layout_.size(), 0.0);
-  if (stage_status(y) != kRhsOk) return kRhsRecoverable;
+  if (stage_status(y) != kRhsOk || t > flight_refuse_after_) return kRhsRecoverable;
   const int status = contact_pass<false>(t, y, ydot, mask, 0.0, false, nullptr, true);
   if (status != kRhsOk) return status;
   body_forces(t, y, ydot, mask);
@@ -326,7 +326,8 @@ int DemSystem<D>::rhs_terms(double t, const double* y, double* ydot, TermMask ma
   return finite_entries(ydot + v0, layout_.xi.end() - v0) ? kRhsOk : kRhsFatal;
 }
 
-// a stage state that moved beyond skin/2 could miss pairs: ask the integrator for a shorter step
+// a stage state that moved beyond skin/2 could miss pairs: ask the integrator for a shorter step (so could a
+// stage at which a flying grain is beyond skin/2: rhs_terms() refuses t > flight_refuse_after_)
 template <int D>
 int DemSystem<D>::stage_status(const double* y) const {
   const double half_skin2 = 0.25 * options_.skin * options_.skin;
@@ -356,6 +357,7 @@ int DemSystem<D>::advance_history_and_forces(double t, double dt, double* y, dou
 
 template <int D>
 bool DemSystem<D>::at_rest(double t, const double* y, double tol) {
+  if (n_frozen_ > 0) return false;  // frozen or flying grains are not tested: such a bed is not judged (MODEL.md §11)
   BedDiagnostics d;
   motion_extremes(t, y, d);
   return d.max_force < tol && d.max_torque < tol && d.max_speed < tol && d.max_spin < tol;
@@ -383,6 +385,10 @@ void DemSystem<D>::motion_extremes(double t, const double* y, BedDiagnostics& d)
 
 template <int D>
 Eigen::Index DemSystem<D>::active_contacts(double t, const double* y) const {
+  if (n_frozen_ > 0) {
+    const auto whole = thawed(t, y);
+    return whole->active_contacts(t, whole->initial_state().data());
+  }
   Eigen::Index n = 0;
   for (Eigen::Index s = 0; s < layout_.n_slots; ++s) n += slot_overlap(s, t, y) > 0.0 ? 1 : 0;
   return n;

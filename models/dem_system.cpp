@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <sstream>
 
 #include "body_simd.hpp"
@@ -23,13 +24,9 @@ DemSystem<D>::DemSystem(const PhysicsParams& physics, const Bed& bed, const Mode
     throw ConfigError(error_message("key 'scene.box_length' = ", physics.box_length, ": must be > 0"));
   const Eigen::Index n = bed.n_grains();
   fixed_x_ = bed.x;
-  state_index_.assign(static_cast<std::size_t>(n), -1);
-  for (Eigen::Index g = 0; g < n; ++g)
-    if (!bed.fixed[g]) {
-      state_index_[g] = static_cast<std::int32_t>(mobile_grain_.size());
-      mobile_grain_.push_back(static_cast<std::int32_t>(g));
-    }
-  const Eigen::Index nm = static_cast<Eigen::Index>(mobile_grain_.size());
+  held_.assign(bed.fixed.begin(), bed.fixed.end());
+  frozen_.assign(static_cast<std::size_t>(n), 0);
+  flying_.assign(static_cast<std::size_t>(n), 0);
   const ContactParams& c = physics.contact;
   friction_ = c.friction > 0 || c.mu_wall() > 0;
   drag_ = physics.fluid.viscosity > 0;
@@ -43,51 +40,30 @@ DemSystem<D>::DemSystem(const PhysicsParams& physics, const Bed& bed, const Mode
   a_large_ = 0.5 * physics.grains.ratio(D);
   grain_law_ = {c.tangential_stiffness, c.stiffness, c.friction};
   plate_law_ = {c.tangential_stiffness, c.stiffness, c.mu_wall()};
+  double lightest = std::numeric_limits<double>::infinity();
+  for (Eigen::Index g = 0; g < n; ++g) lightest = std::min(lightest, bed.mass[g]);
+  collision_time_ = M_PI * std::sqrt(0.5 * lightest / c.stiffness);  // t_c,ij = π√(m_ij/K) (E10), m_ij = m/2
 
   if (physics.external_force.active()) {  // P8 (E5): one mobile grain, named by its global id
     const ExternalForce& e = physics.external_force;
     for (Eigen::Index g = 0; g < n; ++g)
-      if (bed.grain_id[g] == e.grain_id) external_index_ = state_index_[g];
-    if (external_index_ < 0)
+      if (bed.grain_id[g] == e.grain_id && !bed.fixed[g]) external_grain_ = static_cast<std::int32_t>(g);
+    if (external_grain_ < 0)
       throw ConfigError(error_message("external force on grain id ", e.grain_id, ": no mobile grain has that id"));
     for (int a = 0; a < D; ++a) external_force_[a] = e.magnitude * e.direction[a];
   }
-
-  mass_.resize(nm), inv_mass_.resize(nm), inv_inertia_.resize(nm), drag_b1_.resize(nm), drag_b2_.resize(nm);
-  drag_b3_.resize(nm);
-  test_radius_.resize(nm);
-  for (Eigen::Index k = 0; k < nm; ++k) {
-    const Eigen::Index g = mobile_grain_[k];
-    mass_[k] = bed.mass[g];
-    inv_mass_[k] = 1.0 / bed.mass[g];
-    inv_inertia_[k] = 1.0 / bed.inertia[g];
-    drag_b1_[k] = physics.drag_linear(2.0 * bed.radius[g]);
-    drag_b2_[k] = physics.drag_quadratic(2.0 * bed.radius[g]);
-    drag_b3_[k] = physics.drag_rotational(2.0 * bed.radius[g]);
-    test_radius_[k] = bed.radius[g] + a_large_;  // R_i = (σ_i + σ_l)/2 (E22)
-  }
-  phi_.assign(static_cast<std::size_t>(nm), 0.0);
-  phi_self_.resize(static_cast<std::size_t>(nm));
-  for (Eigen::Index k = 0; k < nm; ++k)
-    phi_self_[k] = models::test_region_overlap(D, test_radius_[k], bed.radius[mobile_grain_[k]], 0.0);
   flow_profile_ = models::FlowProfile(D, physics.fluid);
-  if (flow_) {  // the φ pairs' positions (phi_simd.hpp): rows 0..n_mobile−1 the mobile grains, then the fixed ones
-    phi_row_.assign(state_index_.begin(), state_index_.end());
-    phi_x_.assign(static_cast<std::size_t>(D * n), 0.0);
-    Eigen::Index n_fixed = 0;
-    for (Eigen::Index g = 0; g < n; ++g)
-      if (phi_row_[g] < 0) {
-        phi_row_[g] = static_cast<std::int32_t>(nm + n_fixed);
-        for (int c = 0; c < D; ++c) phi_x_[D * (nm + n_fixed) + c] = fixed_x_(c, g);
-        ++n_fixed;
-      }
-  }
+  index_mobile_grains();
 
   build_slots(bed.x);
-  const Eigen::MatrixXd xi = remap_history(bed.contacts, slot_keys_, D);
-  initial_state_.assign(static_cast<std::size_t>(layout_.size()), 0.0);
-  double* y = initial_state_.data();
-  for (Eigen::Index k = 0; k < nm; ++k) {
+  initial_state_ = state_of(bed, bed.contacts);
+}
+
+template <int D>
+std::vector<double> DemSystem<D>::state_of(const Bed& bed, const ContactHistory& history) const {
+  std::vector<double> state(static_cast<std::size_t>(layout_.size()), 0.0);
+  double* y = state.data();
+  for (Eigen::Index k = 0; k < layout_.n_mobile; ++k) {
     const Eigen::Index g = mobile_grain_[k];
     for (int a = 0; a < D; ++a) {
       y[layout_.x.offset + D * k + a] = bed.x(a, g);
@@ -96,9 +72,54 @@ DemSystem<D>::DemSystem(const PhysicsParams& physics, const Bed& bed, const Mode
     if (friction_)
       for (int a = 0; a < kS; ++a) y[layout_.w.offset + kS * k + a] = bed.w.rows() == kS ? bed.w(a, g) : 0.0;
   }
-  if (friction_)
+  if (friction_) {
+    const Eigen::MatrixXd xi = remap_history(history, slot_keys_, D);
     for (Eigen::Index s = 0; s < layout_.n_slots; ++s)
       for (int a = 0; a < D; ++a) y[layout_.xi.offset + D * s + a] = xi(a, s);
+  }
+  return state;
+}
+
+template <int D>
+void DemSystem<D>::index_mobile_grains() {
+  const Eigen::Index n = bed_.n_grains();
+  state_index_.assign(static_cast<std::size_t>(n), -1);
+  mobile_grain_.clear();
+  for (Eigen::Index g = 0; g < n; ++g)
+    if (!held_[g]) {
+      state_index_[g] = static_cast<std::int32_t>(mobile_grain_.size());
+      mobile_grain_.push_back(static_cast<std::int32_t>(g));
+    }
+  const Eigen::Index nm = static_cast<Eigen::Index>(mobile_grain_.size());
+  external_index_ = external_grain_ >= 0 ? state_index_[external_grain_] : -1;
+  mass_.resize(nm), inv_mass_.resize(nm), inv_inertia_.resize(nm), drag_b1_.resize(nm), drag_b2_.resize(nm);
+  drag_b3_.resize(nm);
+  test_radius_.resize(nm);
+  for (Eigen::Index k = 0; k < nm; ++k) {
+    const Eigen::Index g = mobile_grain_[k];
+    mass_[k] = bed_.mass[g];
+    inv_mass_[k] = 1.0 / bed_.mass[g];
+    inv_inertia_[k] = 1.0 / bed_.inertia[g];
+    drag_b1_[k] = physics_.drag_linear(2.0 * bed_.radius[g]);
+    drag_b2_[k] = physics_.drag_quadratic(2.0 * bed_.radius[g]);
+    drag_b3_[k] = physics_.drag_rotational(2.0 * bed_.radius[g]);
+    test_radius_[k] = bed_.radius[g] + a_large_;  // R_i = (σ_i + σ_l)/2 (E22)
+  }
+  phi_.assign(static_cast<std::size_t>(nm), 0.0);
+  phi_self_.resize(static_cast<std::size_t>(nm));
+  for (Eigen::Index k = 0; k < nm; ++k)
+    phi_self_[k] = models::test_region_overlap(D, test_radius_[k], bed_.radius[mobile_grain_[k]], 0.0);
+  if (flow_) {  // the φ pairs' positions (phi_simd.hpp): rows 0..n_mobile−1 the mobile grains, then the held ones
+    phi_row_.assign(state_index_.begin(), state_index_.end());
+    phi_x_.assign(static_cast<std::size_t>(D * n), 0.0);
+    Eigen::Index n_held = 0;
+    for (Eigen::Index g = 0; g < n; ++g)
+      if (phi_row_[g] < 0) {
+        phi_row_[g] = static_cast<std::int32_t>(nm + n_held);
+        for (int c = 0; c < D; ++c) phi_x_[D * (nm + n_held) + c] = fixed_x_(c, g);
+        ++n_held;
+      }
+  }
 }
 
 template <int D>
@@ -110,14 +131,14 @@ Eigen::MatrixXd DemSystem<D>::all_positions(const double* y) const {
 }
 
 template <int D>
-void DemSystem<D>::build_slots(const Eigen::MatrixXd& x_all) {
-  const ContactParams& c = physics_.contact;
+std::vector<NeighborPair> DemSystem<D>::neighbor_pairs(const Eigen::MatrixXd& x_all,
+                                                       const std::vector<std::uint8_t>& held) const {
   NeighborQuery q;
   q.dim = D;
   q.box_length = physics_.box_length;
   q.skin = options_.skin;
   q.extra = flow_ ? a_large_ : 0.0;  // the φ test region reaches a_i + a_l + a_j (E22)
-  std::vector<NeighborPair> pairs = find_neighbor_pairs(q, x_all, bed_.radius, bed_.fixed);
+  std::vector<NeighborPair> pairs = find_neighbor_pairs(q, x_all, bed_.radius, held);
   // E22 sums each grain's φ terms in table order: in the cell list's order, a grain's neighbours come by cell,
   // which depends on where the cells were when the list was built, so φ — and the fluid forcing of a flow run —
   // would depend on the rebuild times by roundoff (seen: 1e-19 in v after 4000 time units, and a resumed run, which
@@ -125,7 +146,17 @@ void DemSystem<D>::build_slots(const Eigen::MatrixXd& x_all) {
   std::sort(pairs.begin(), pairs.end(), [](const NeighborPair& a, const NeighborPair& b) {
     return std::minmax(a.i, a.j) < std::minmax(b.i, b.j);
   });
+  return pairs;
+}
 
+template <int D>
+void DemSystem<D>::build_slots(const Eigen::MatrixXd& x_all) {
+  build_slots(x_all, neighbor_pairs(x_all, held_));
+}
+
+template <int D>
+void DemSystem<D>::build_slots(const Eigen::MatrixXd& x_all, const std::vector<NeighborPair>& pairs) {
+  const ContactParams& c = physics_.contact;
   auto reduced_mass = [&](Eigen::Index gi, Eigen::Index gj) {
     if (bed_.fixed[gi] && !c.fixed_real_mass) return bed_.mass[gj];
     if (bed_.fixed[gj] && !c.fixed_real_mass) return bed_.mass[gi];
@@ -135,6 +166,7 @@ void DemSystem<D>::build_slots(const Eigen::MatrixXd& x_all) {
   phi_table_.clear();
   for (const NeighborPair& p : pairs) {
     Eigen::Index gi = p.i, gj = p.j;
+    if (held_[gi] && held_[gj]) continue;  // (pairs found for a smaller held set: rebuild())
     Vec shift = p.shift.template head<D>();
     if (flow_) {  // every pair within a_i + a_j + a_l + skin is a φ pair (E22); R = a + a_l
       const double ai = bed_.radius[gi], aj = bed_.radius[gj];
@@ -207,6 +239,49 @@ void DemSystem<D>::build_slots(const Eigen::MatrixXd& x_all) {
   ++topology_version_;
 }
 
+namespace {
+/// The union of two contact histories with disjoint keys, each sorted by key: a merge.
+ContactHistory merged(const ContactHistory& a, const ContactHistory& b, int dim) {
+  if (b.size() == 0) return a;
+  if (a.size() == 0) return b;
+  ContactHistory m;
+  m.keys.reserve(static_cast<std::size_t>(a.size() + b.size()));
+  m.xi.resize(dim, a.size() + b.size());
+  Eigen::Index i = 0, j = 0;
+  while (i < a.size() || j < b.size()) {
+    const bool from_a = j >= b.size() || (i < a.size() && a.keys[i] < b.keys[j]);
+    const ContactHistory& h = from_a ? a : b;
+    Eigen::Index& k = from_a ? i : j;
+    m.xi.col(m.size()) = h.xi.col(k);
+    m.keys.push_back(h.keys[k++]);
+  }
+  return m;
+}
+}  // namespace
+
+// Freezing (integrator.freeze_speed = v_q > 0; MODEL.md §11), at rebuilds only, so y is fixed between them:
+//  - classification, at the first rebuild after set_freeze_speed() and then every kClassifyEvery collision times
+//    t_c: with every grain back in the state, a grain is quiet if |v|, |F|/m·t_c, a|ω| and a|T|/I·t_c are all
+//    ≤ v_q (it cannot reach v_q within a collision time); quiet grains with no grain that is not quiet within
+//    kBufferLayers neighbour layers (neighbours: within the skin) are frozen: held at their positions with v = ω = 0, like basal grains (with their true masses in E10);
+//    the ζ of two frozen (or frozen and basal, or frozen and plate) grains in contact is kept aside (parked_);
+//  - thawing, at every rebuild: a frozen grain within the skin of a grain faster than v_q (|v| or a|ω|) goes back
+//    into the state; and a rebuild is due after any accepted step at which a grain next to a frozen one is
+//    faster than v_q (boundary_woke()), so a disturbance reaches the frozen grains one step late at most;
+//  - with v_q = 0 (the hand-over, or a checkpoint's bed) every grain is thawed at the next rebuild.
+// What it costs: a frozen grain's own residual motion (≤ v_q) and the forces that change on it while its
+// neighbours move slower than v_q; as v_q → 0 nothing is frozen. It is the integrator's error, charted against
+// v_q in benchmarks/RESULTS.md ("Freezing quiet grains").
+// Free flight (with freezing, where the drag is linear and the fluid at rest: 2D): a grain with no slot at all (no
+// grain within a_i + a_j + skin, beyond the plate's reach) leaves the state too and moves by the exact solution
+// (flight_state()); it comes back at the first rebuild that finds a neighbour. Rebuilds are due once a flying
+// grain may have moved 0.4·skin, and stages beyond skin/2 are refused, as for the grains in the state. This is
+// no approximation: only rounding differs.
+constexpr double kClassifyEvery = 20.0;  // [t_c]
+// Grains within this many neighbour layers of a grain that is not quiet stay in the state: with one layer the settle
+// after P1 woke frozen grains ~4e4 times (a rebuild each); two cost 52 s against 62 s, three and four the same.
+constexpr int kBufferLayers = 2;
+
 template <int D>
 RebuildResult DemSystem<D>::rebuild(double t, std::vector<double>& y, bool force) {
   RebuildResult result;
@@ -220,7 +295,12 @@ RebuildResult DemSystem<D>::rebuild(double t, std::vector<double>& y, bool force
     for (Eigen::Index k = 0; k < layout_.n_mobile; ++k)
       max_d2 = std::max(max_d2, (Eigen::Map<const Vec>(yx + D * k) - x_at_build_.col(k)).squaredNorm());
   const double trigger = kRebuildFraction * options_.skin;  // < skin/2, the stage limit (ode_system.hpp)
-  if (!force && max_d2 <= trigger * trigger) return result;
+  const bool freezing = freeze_speed_ > 0 && !physics_.plate.active(t);
+  const bool classify = freezing && (force || t >= next_classification_);
+  const bool thaw_all = !freezing && n_frozen_ > 0;
+  if (!force && max_d2 <= trigger * trigger && !classify && !thaw_all && t < flight_rebuild_at_ &&
+      !(n_frozen_ > 0 && boundary_woke(y.data())))
+    return result;
 
   // keep ζ of the pairs in contact; separated pairs restart from 0 (E14)
   ContactHistory old;
@@ -235,16 +315,188 @@ RebuildResult DemSystem<D>::rebuild(double t, std::vector<double>& y, bool force
     }
     old.xi.conservativeResize(D, m);
   }
-  build_slots(all_positions(y.data()));
-  y.resize(static_cast<std::size_t>(layout_.size()));  // x, v, w blocks keep their place
-  if (friction_) {
-    const Eigen::MatrixXd xi = remap_history(old, slot_keys_, D);
-    for (Eigen::Index s = 0; s < layout_.n_slots; ++s)
-      for (int a = 0; a < D; ++a) y[layout_.xi.offset + D * s + a] = xi(a, s);
+  if (!freezing && n_frozen_ == 0) {  // the mobile grains stay: x, v, w blocks keep their place
+    build_slots(all_positions(y.data()));
+    y.resize(static_cast<std::size_t>(layout_.size()));
+    if (friction_) {
+      const Eigen::MatrixXd xi = remap_history(old, slot_keys_, D);
+      for (Eigen::Index s = 0; s < layout_.n_slots; ++s)
+        for (int a = 0; a < D; ++a) y[layout_.xi.offset + D * s + a] = xi(a, s);
+    }
+    result.rebuilt = true;
+    result.new_size = layout_.size();
+    return result;
   }
+
+  // freezing: the mobile set may change, so y is made afresh from the whole bed (flying grains at t)
+  Bed now = bed_at(t, y.data());
+  flight_rebuild_at_ = flight_refuse_after_ = std::numeric_limits<double>::infinity();
+  now.contacts = merged(old, parked_, D);
+  fixed_x_ = now.x;
+  const Eigen::Index n = bed_.n_grains();
+  std::vector<std::uint8_t> frozen(static_cast<std::size_t>(n), 0);
+  // one neighbour search: the pairs of every grain but the basal ones; each build below takes its subset
+  const std::vector<NeighborPair> pairs = neighbor_pairs(now.x, bed_.fixed);
+  if (classify) {
+    frozen = quiet_grains(t, now, now.contacts, pairs);
+    // back off while classifications change little (≤ 1% of the grains), from every kClassifyEvery t_c up to 32×
+    Eigen::Index changed = 0;
+    for (Eigen::Index g = 0; g < n; ++g) changed += frozen[g] != frozen_[g] ? 1 : 0;
+    classify_every_ = 100 * changed <= n ? std::min(2.0 * classify_every_, 32.0 * kClassifyEvery) : kClassifyEvery;
+    next_classification_ = t + classify_every_ * collision_time_;
+  } else if (freezing) {
+    frozen = frozen_;
+  }
+  auto moving = [&](Eigen::Index g) {
+    return now.v.col(g).norm() > freeze_speed_ ||
+           (friction_ && bed_.radius[g] * now.w.col(g).norm() > freeze_speed_);
+  };
+  for (;;) {  // build; thaw the frozen grains within the skin of a moving grain; again until none
+    for (Eigen::Index g = 0; g < n; ++g) held_[g] = bed_.fixed[g] || frozen[g];
+    index_mobile_grains();
+    build_slots(now.x, pairs);
+    bool thawed = false;
+    for (const Slot& sl : slots_) {
+      if (sl.plate) continue;
+      if (frozen[sl.gi] && sl.j >= 0 && moving(sl.gj)) frozen[sl.gi] = 0, thawed = true;
+      if (frozen[sl.gj] && sl.i >= 0 && moving(sl.gi)) frozen[sl.gj] = 0, thawed = true;
+    }
+    if (!thawed) break;
+  }
+  frozen_ = frozen;
+  // free flight: the mobile grains without a slot (at least one grain stays in the state)
+  flying_.assign(static_cast<std::size_t>(n), 0);
+  if (free_flight_ && freezing) {
+    std::vector<std::uint8_t> has_slot(static_cast<std::size_t>(n), 0);
+    for (const Slot& sl : slots_) has_slot[sl.gi] = 1, has_slot[sl.plate ? sl.gi : sl.gj] = 1;
+    Eigen::Index n_flying = 0;
+    for (const std::int32_t g : mobile_grain_)
+      if (!has_slot[g] && g != external_grain_) flying_[g] = 1, ++n_flying;
+    if (n_flying == layout_.n_mobile && n_flying > 0) flying_[mobile_grain_[0]] = 0, --n_flying;
+    if (n_flying > 0) {
+      for (Eigen::Index g = 0; g < n; ++g) held_[g] = held_[g] || flying_[g];
+      index_mobile_grains();
+      build_slots(now.x, pairs);
+      flight_x0_ = now.x, flight_v0_ = now.v, flight_w0_ = now.w;
+      flight_t0_ = t;
+      // |x(s) − x0| ≤ (|v_T| + |v0 − v_T|)·s (flight_state()): the first time a flying grain may be 0.4·skin away
+      double fastest = 0.0;
+      for (Eigen::Index g = 0; g < n; ++g)
+        if (flying_[g]) {
+          const double v_t = physics_.grains.gravity * bed_.mass[g] / physics_.drag_linear(2.0 * bed_.radius[g]);
+          Vec v_terminal = Vec::Zero();
+          v_terminal[kUp] = -v_t;
+          fastest = std::max(fastest, v_t + (flight_v0_.col(g) - v_terminal).norm());
+        }
+      if (fastest > 0) {
+        flight_rebuild_at_ = t + trigger / fastest;
+        flight_refuse_after_ = t + 0.5 * options_.skin / fastest;
+      }
+    }
+  }
+  n_frozen_ = 0;
+  for (Eigen::Index g = 0; g < n; ++g) n_frozen_ += (frozen_[g] || flying_[g]) ? 1 : 0;
+  y = state_of(now, now.contacts);
+  // what no slot holds: the touching pairs of two held grains
+  parked_ = ContactHistory();
+  parked_.xi.resize(D, now.contacts.size());
+  for (Eigen::Index k = 0, s = 0; k < now.contacts.size(); ++k) {
+    while (s < layout_.n_slots && slot_keys_[s] < now.contacts.keys[k]) ++s;
+    if (s < layout_.n_slots && slot_keys_[s] == now.contacts.keys[k]) continue;
+    parked_.xi.col(parked_.size()) = now.contacts.xi.col(k);
+    parked_.keys.push_back(now.contacts.keys[k]);
+  }
+  parked_.xi.conservativeResize(D, parked_.size());
+  boundary_.clear();
+  for (const Slot& sl : slots_)
+    if (!sl.plate && (sl.i < 0) != (sl.j < 0) && frozen_[sl.i < 0 ? sl.gi : sl.gj])
+      boundary_.push_back(sl.i < 0 ? sl.j : sl.i);
+  std::sort(boundary_.begin(), boundary_.end());
+  boundary_.erase(std::unique(boundary_.begin(), boundary_.end()), boundary_.end());
   result.rebuilt = true;
   result.new_size = layout_.size();
   return result;
+}
+
+template <int D>
+void DemSystem<D>::flight_state(Eigen::Index g, double t, Vec& x, Vec& v, Spin& w) const {
+  // m dv/dt = −B1 v − m g' ẑ: v = v_T + (v0 − v_T) e^{−s/τ}, x = x0 + v_T s + (v0 − v_T) τ (1 − e^{−s/τ}), τ = m/B1;
+  // I dω/dt = −B3 ω (E20b, when on): ω = ω0 e^{−s/τ_r}, τ_r = I/B3
+  const double s = t - flight_t0_, m = bed_.mass[g];
+  const double tau = m / physics_.drag_linear(2.0 * bed_.radius[g]);
+  Vec v_terminal = Vec::Zero();
+  v_terminal[kUp] = -physics_.grains.gravity * tau;
+  const Vec dv = flight_v0_.col(g) - v_terminal;
+  v = v_terminal + dv * std::exp(-s / tau);
+  x = flight_x0_.col(g) + v_terminal * s - dv * (tau * std::expm1(-s / tau));
+  w = flight_w0_.col(g);
+  if (drag_rotational_) w *= std::exp(-s * physics_.drag_rotational(2.0 * bed_.radius[g]) / bed_.inertia[g]);
+}
+
+template <int D>
+std::vector<std::uint8_t> DemSystem<D>::quiet_grains(double t, const Bed& now, const ContactHistory& history,
+                                                     const std::vector<NeighborPair>& pairs) {
+  const Eigen::Index n = bed_.n_grains();
+  std::vector<std::uint8_t> frozen(static_cast<std::size_t>(n), 0);
+  held_.assign(bed_.fixed.begin(), bed_.fixed.end());  // every grain but the basal ones in the state
+  index_mobile_grains();
+  build_slots(now.x, pairs);
+  const std::vector<double> y = state_of(now, history);
+  std::vector<double> ydot(y.size(), 0.0);
+  if (rhs_terms(t, y.data(), ydot.data(), kTermAll) != kRhsOk) return frozen;
+  const double vq = freeze_speed_, aq = freeze_speed_ / collision_time_;
+  std::vector<std::uint8_t> near_motion(static_cast<std::size_t>(n), 0);
+  for (Eigen::Index k = 0; k < layout_.n_mobile; ++k) {
+    const Eigen::Index g = mobile_grain_[k];
+    bool quiet = Eigen::Map<const Vec>(y.data() + layout_.v.offset + D * k).norm() <= vq &&
+                 Eigen::Map<const Vec>(ydot.data() + layout_.v.offset + D * k).norm() <= aq;
+    if (friction_)
+      quiet = quiet && bed_.radius[g] * Eigen::Map<const Spin>(y.data() + layout_.w.offset + kS * k).norm() <= vq &&
+              bed_.radius[g] * Eigen::Map<const Spin>(ydot.data() + layout_.w.offset + kS * k).norm() <= aq;
+    if (!quiet) near_motion[g] = 1;
+  }
+  for (int layer = 0; layer < kBufferLayers; ++layer) {  // not frozen: the neighbours of moving grains, and theirs
+    const std::vector<std::uint8_t> moving = near_motion;
+    for (const Slot& sl : slots_)
+      if (!sl.plate && sl.j >= 0) {
+        if (moving[sl.gi]) near_motion[sl.gj] = 1;
+        if (moving[sl.gj]) near_motion[sl.gi] = 1;
+      }
+  }
+  Eigen::Index n_frozen = 0;
+  for (Eigen::Index k = 0; k < layout_.n_mobile; ++k) {
+    const Eigen::Index g = mobile_grain_[k];
+    frozen[g] = !near_motion[g] && g != external_grain_;
+    n_frozen += frozen[g];
+  }
+  if (n_frozen == layout_.n_mobile && n_frozen > 0) frozen[mobile_grain_[0]] = 0;  // y is never empty
+  return frozen;
+}
+
+template <int D>
+bool DemSystem<D>::boundary_woke(const double* y) const {
+  for (const std::int32_t k : boundary_) {
+    if (Eigen::Map<const Vec>(y + layout_.v.offset + D * k).norm() > freeze_speed_) return true;
+    if (friction_ &&
+        bed_.radius[mobile_grain_[k]] * Eigen::Map<const Spin>(y + layout_.w.offset + kS * k).norm() > freeze_speed_)
+      return true;
+  }
+  return false;
+}
+
+template <int D>
+bool DemSystem<D>::set_freeze_speed(double speed) {
+  if (!(speed >= 0)) throw ConfigError(error_message("key 'integrator.freeze_speed' = ", speed, ": must be >= 0"));
+  const bool changed = speed != freeze_speed_;
+  freeze_speed_ = speed;
+  free_flight_ = speed > 0 && drag_ && !flow_ && D == 2;  // (3D has the quadratic drag: no closed form)
+  next_classification_ = -std::numeric_limits<double>::infinity();
+  return (speed > 0 && changed) || (speed == 0 && n_frozen_ > 0);
+}
+
+template <int D>
+std::unique_ptr<DemSystem<D>> DemSystem<D>::thawed(double t, const double* y) const {
+  return std::make_unique<DemSystem<D>>(physics_, bed_at(t, y), options_);
 }
 
 template <int D>
@@ -299,6 +551,15 @@ Bed DemSystem<D>::bed_at(double t, const double* y) const {
     if (friction_)
       for (int a = 0; a < kS; ++a) bed.w(a, g) = y[layout_.w.offset + kS * k + a];
   }
+  if (n_frozen_ > 0)
+    for (Eigen::Index g = 0; g < bed_.n_grains(); ++g)
+      if (flying_[g]) {
+        Vec x, v;
+        Spin w;
+        flight_state(g, t, x, v, w);
+        bed.x.col(g) = x, bed.v.col(g) = v;
+        if (friction_) bed.w.col(g) = w;
+      }
   // every slot with a nonzero ζ, so that a model rebuilt from this bed reproduces y exactly
   bed.contacts.keys.clear();
   bed.contacts.xi.resize(D, layout_.n_slots);
@@ -310,6 +571,7 @@ Bed DemSystem<D>::bed_at(double t, const double* y) const {
     bed.contacts.xi.col(m++) = z;
   }
   bed.contacts.xi.conservativeResize(D, m);
+  if (parked_.size() > 0) bed.contacts = merged(bed.contacts, parked_, D);
   return bed;
 }
 

@@ -15,6 +15,10 @@
 //  - φ_i (E22) is evaluated in every rhs call, only when the fluid moves (v_f0 ≠ 0); at rest f(φ) is unused.
 //  - an overlap above overlap_limit or a stage displacement above skin/2 returns "recoverable" (+1).
 //
+//  - freezing (integrator.freeze_speed > 0, an integrator's approximation, not a model change; MODEL.md §11):
+//    grains that are quiet and whose neighbours within the skin are quiet are held where they are, out of y,
+//    like basal grains but with their true masses in E10; frozen–frozen pairs keep their ζ aside (parked_). See
+//    rebuild() in dem_system.cpp for the rules.
 //  - the rotational drag T_f = −B3 ω (E20b) acts only when the state has spins and ν > 0 (term
 //    kTermDragRotational, implicit by default with the linear drag).
 //
@@ -28,6 +32,7 @@
 #pragma once
 
 #include <cmath>
+#include <limits>
 #include <memory>
 #include <vector>
 
@@ -36,6 +41,7 @@
 #include "dem_model.hpp"
 #include "dim.hpp"
 #include "fluid_drag.hpp"
+#include "neighbor_list.hpp"
 #include "phi_simd.hpp"
 
 namespace dem {
@@ -67,6 +73,8 @@ class DemSystem final : public DemModel, public SecondOrderSystem {
   std::uint64_t topology_version() const override { return topology_version_; }
   int rhs_terms(double t, const double* y, double* ydot, TermMask mask) override;
   RebuildResult rebuild(double t, std::vector<double>& y, bool force) override;
+  bool set_freeze_speed(double speed) override;
+  Eigen::Index n_frozen() const override { return n_frozen_; }
   bool delete_separated_history(double t, double* y) override;
   static constexpr double kRebuildFraction = 0.4;  ///< rebuild above 0.4·skin (rhs refuses stages above skin/2)
   std::string describe_component(Eigen::Index k) const override;
@@ -95,6 +103,8 @@ class DemSystem final : public DemModel, public SecondOrderSystem {
   /// Overlap δ of slot k at (t, y) (> 0 in contact). Used by tests and root finding.
   double slot_overlap(Eigen::Index k, double t, const double* y) const;
   const std::vector<PairKey>& slot_keys() const { return slot_keys_; }
+  /// Mobile index → grain (array index of the bed), for tests.
+  const std::vector<std::int32_t>& mobile_grains() const { return mobile_grain_; }
   /// Branch of slot k at (t, y) for tests: −1 not in contact, else bit 0 = E11 slip branch, bit 1 = E13b sweep
   /// active (tangential term on).
   int slot_branch(Eigen::Index k, double t, const double* y) const;
@@ -148,6 +158,22 @@ class DemSystem final : public DemModel, public SecondOrderSystem {
   void compute_packing_fractions(const double* y);
   void packing_fraction_terms(const double* y);
   void build_slots(const Eigen::MatrixXd& x_all);
+  /// The slots from the neighbour pairs of a held set that is this one's or smaller (pairs of two held grains are
+  /// skipped).
+  void build_slots(const Eigen::MatrixXd& x_all, const std::vector<NeighborPair>& pairs);
+  /// The neighbour pairs (cut-off + skin, and + a_l for φ under flow) but those of two held grains, in grain order.
+  std::vector<NeighborPair> neighbor_pairs(const Eigen::MatrixXd& x_all, const std::vector<std::uint8_t>& held) const;
+  void index_mobile_grains();
+  /// y for the current mobile grains and slots from a bed's x, v, ω and a contact history (0 for other slots).
+  std::vector<double> state_of(const Bed& bed, const ContactHistory& history) const;  ///< state_index_, mobile_grain_ and the per-mobile arrays from held_
+  /// The grains to freeze at (t, y) (rebuild(), "Freezing"): the whole bed's rhs, with every grain in the state.
+  std::vector<std::uint8_t> quiet_grains(double t, const Bed& now, const ContactHistory& history,
+                                         const std::vector<NeighborPair>& pairs);
+  bool boundary_woke(const double* y) const;
+  /// Grain g in free flight at t: the exact solution of E4, E20 (linear), gravity and E20b without contacts.
+  void flight_state(Eigen::Index g, double t, Vec& x, Vec& v, Spin& w) const;  ///< a grain next to a frozen one moves faster than freeze_speed_
+  /// The same bed with every frozen grain back in the state (diagnostics of a bed with frozen grains).
+  std::unique_ptr<DemSystem<D>> thawed(double t, const double* y) const;
   Eigen::MatrixXd all_positions(const double* y) const;
   Vec position(std::int32_t state_index, std::int32_t grain, const double* y) const {
     return state_index >= 0 ? Vec(Eigen::Map<const Vec>(y + layout_.x.offset + D * state_index)) : fixed_x_.col(grain);
@@ -157,8 +183,9 @@ class DemSystem final : public DemModel, public SecondOrderSystem {
   PhysicsParams physics_;
   ModelOptions options_;
   Bed bed_;                                   ///< static grain data (ids, radii, masses, fixed flags) and fixed x
-  Eigen::Matrix<double, D, Eigen::Dynamic> fixed_x_;   ///< positions of all grains at construction (fixed ones used)
-  std::vector<std::int32_t> state_index_;     ///< grain → mobile index, −1 if fixed (n_grains)
+  Eigen::Matrix<double, D, Eigen::Dynamic> fixed_x_;   ///< positions of the held grains (basal or frozen)
+  std::vector<std::uint8_t> held_;            ///< grain not in the state: basal (bed_.fixed) or frozen (n_grains)
+  std::vector<std::int32_t> state_index_;     ///< grain → mobile index, −1 if held (n_grains)
   std::vector<std::int32_t> mobile_grain_;    ///< mobile index → grain (n_mobile)
   Eigen::VectorXd mass_, inv_mass_, inv_inertia_, drag_b1_, drag_b2_, drag_b3_, test_radius_;  ///< per mobile grain
   std::vector<double> phi_self_;              ///< E22's self term of each mobile grain (d = 0), constant
@@ -170,7 +197,8 @@ class DemSystem final : public DemModel, public SecondOrderSystem {
   Vec flow_dir_ = Vec::Zero();                ///< r̂_f (E21)
   models::FlowProfile flow_profile_;          ///< f(φ) (E25, E26)
   double a_large_ = 0.0;
-  std::int32_t external_index_ = -1;          ///< mobile index of P8's pushed grain (E5), −1 if none
+  std::int32_t external_grain_ = -1;          ///< P8's pushed grain (E5), −1 if none; never frozen
+  std::int32_t external_index_ = -1;          ///< its mobile index
   Vec external_force_ = Vec::Zero();          ///< its F·ê (times the ramp at t)
   models::TangentialCundallStrack<D> grain_law_, plate_law_;
 
@@ -186,6 +214,24 @@ class DemSystem final : public DemModel, public SecondOrderSystem {
   models::simd::PairTable<D> pair_table_;      ///< the slots of two mobile grains for the vector kernel
   Eigen::Matrix<double, D, Eigen::Dynamic> x_at_build_;  ///< mobile positions at the last build (skin test)
   std::vector<double> initial_state_;
+
+  // freezing (integrator.freeze_speed; rebuild())
+  double freeze_speed_ = 0.0;                 ///< v_q; 0 = off
+  double collision_time_ = 0.0;               ///< t_c of the lightest pair, the time scale of the force test
+  double next_classification_ = 0.0;          ///< time of the next full classification
+  double classify_every_ = 20.0;              ///< [t_c] its interval (rebuild(): kClassifyEvery, backed off)
+  Eigen::Index n_frozen_ = 0;                 ///< grains out of the state other than basal ones: frozen or flying
+  std::vector<std::uint8_t> frozen_;          ///< per grain: frozen (held at rest)
+  // free flight (rebuild(), "Free flight"): grains without any slot, advanced in closed form from (t0, x0, v0, ω0)
+  bool free_flight_ = false;                  ///< allowed: freezing on, linear drag only (2D), fluid at rest
+  std::vector<std::uint8_t> flying_;          ///< per grain
+  Eigen::Matrix<double, D, Eigen::Dynamic> flight_x0_, flight_v0_;
+  Eigen::Matrix<double, kS, Eigen::Dynamic> flight_w0_;
+  double flight_t0_ = 0.0;                    ///< the time of the last rebuild, from which every flight is written
+  double flight_rebuild_at_ = std::numeric_limits<double>::infinity();    ///< a flying grain may be 0.4·skin away
+  double flight_refuse_after_ = std::numeric_limits<double>::infinity();  ///< … skin/2: stages later are refused
+  ContactHistory parked_;                     ///< ζ of the touching pairs of two held grains (one frozen)
+  std::vector<std::int32_t> boundary_;        ///< mobile indices with a slot to a frozen grain
 
   // per rhs scratch
   std::vector<double> phi_;                   ///< φ_i per mobile grain

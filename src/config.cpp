@@ -329,6 +329,17 @@ SceneConfig parse_config(const std::string& text, const std::string& origin) {
       r.fail_key("integrator.handover_method", r.shown("integrator.handover_method", ""), why);
     if (it.slow_step != d.slow_step) r.fail_key("integrator.slow_step", r.shown("integrator.slow_step", ""), why);
     if (!it.slow_table.empty()) r.fail_key("integrator.slow_table", r.shown("integrator.slow_table", ""), why);
+    if (it.freeze_speed != 0.0)
+      r.fail_key("integrator.freeze_speed", r.shown("integrator.freeze_speed", ""), why);
+  }
+  if (it.freeze_speed > 0 && it.method != IntegratorMethod::Auto) {
+    if (is_verlet(it.method))
+      r.fail_key("integrator.freeze_speed", r.shown("integrator.freeze_speed", ""),
+                 "freezing is for the ARKODE methods; Verlet integrates every grain");
+    else if (it.handover_method == HandoverMethod::None)
+      r.fail_key("integrator.freeze_speed", r.shown("integrator.freeze_speed", ""),
+                 "needs integrator.handover_method: a bed with frozen grains is not judged at rest, and the "
+                 "hand-over gives every grain back to the state");
   }
   if (it.handover_method == HandoverMethod::None) {  // (the hand-over's own settings mean nothing without it)
     if (!it.handover_table.empty())
@@ -539,6 +550,7 @@ IntegratorSettings handover_settings(const IntegratorSettings& s) {
   if (s.handover_rtol > 0.0) h.rtol = s.handover_rtol;
   h.handover_method = HandoverMethod::None;
   h.handover_table.clear(), h.handover_rtol = 0.0;
+  h.freeze_speed = 0.0;  // the handed-over method integrates every grain
   return h;
 }
 

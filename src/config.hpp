@@ -76,6 +76,9 @@ struct IntegratorSettings {
   double slow_step = 2.0;          ///< [time] the fixed slow step H (mri)
   std::string slow_table;          ///< MRI coupling name (mri); empty = ARKODE_MIS_KW3
   bool post_step_truncation = false;  ///< ARKODE: apply E13a in the post-step hook (voids error control)
+  /// [velocity] ARKODE, until the hand-over: hold grains that are quiet at this speed, and whose neighbours are,
+  /// out of the state (ode_system.hpp set_freeze_speed, MODEL.md §11); 0 = off
+  double freeze_speed = 0.0;
   /// Verlet → ARKODE or ERK → IMEX/DIRK hand-over: at the first check with |v|max < handover_speed (plate at
   /// rest), the run goes on with handover_method and the ARKODE settings above (None: the method to the end),
   /// with handover_table and handover_rtol in place of table and rtol where they are set

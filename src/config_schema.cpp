@@ -254,6 +254,11 @@ std::vector<ConfigKey> make_schema() {
       key("integrator.post_step_truncation", "–", kAny, "",
           "ARKODE: apply E13a after each step (voids error control; the default is E13b)",
           DEM_FIELD(integrator.post_step_truncation)),
+      key("integrator.freeze_speed", "velocity", kNonNegative, "",
+          "ARKODE methods, until the hand-over (which thaws every grain): grains with |v|, |F|/m·t_c, a|ω| and "
+          "a|T|/I·t_c all below this speed, and whose neighbours within the skin are too, are held in place out of "
+          "the state until a grain near them moves faster (an integrator's approximation, MODEL.md §11); 0 = off",
+          DEM_FIELD(integrator.freeze_speed)),
       choice("integrator.handover_method",
              "hand a Verlet run over to this ARKODE method, or an ERK run to `imex` or `dirk` (with the "
              "integrator.* settings above, `handover_table` and `handover_rtol` where set) at the first check with "

@@ -110,6 +110,18 @@ class OdeSystem {
   /// (ARKStepReset/ERKStepReset). This makes the trajectory independent of when rebuilds happen.
   virtual bool delete_separated_history(double /*t*/, double* /*y*/) { return false; }
 
+  /// integrator.freeze_speed: an integrator's approximation that the integrator switches on or off (0) before its
+  /// first step. From the next rebuild on, parts of the system that are quiet at this speed are held constant
+  /// out of y (DEM: quiet grains with quiet neighbours) and given back when something near them moves.
+  /// Returns true if the change needs rebuild(t, y, true) before the next step. Default: not supported (a
+  /// nonzero speed is refused).
+  virtual bool set_freeze_speed(double speed) {
+    if (speed > 0) throw std::logic_error("this OdeSystem cannot freeze parts of its state");
+    return false;
+  }
+  /// How many parts (grains) are frozen now.
+  virtual Eigen::Index n_frozen() const { return 0; }
+
   /// Names of the blocks for diagnostics, e.g. "grain 17 (id 203) x".
   virtual std::string describe_component(Eigen::Index k) const = 0;
 };

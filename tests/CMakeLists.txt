@@ -6,7 +6,7 @@ find_package(Boost 1.74 REQUIRED COMPONENTS unit_test_framework)
 
 set(DEM_PROPERTY_TESTS test_binary_collision test_plate_and_column test_rolling_and_drag test_packing_fraction
     test_periodic_boundary test_invariance test_jacobian test_rest test_verlet_order test_arkode_closed_forms
-    test_arkode_dem test_check_interval test_mristep)
+    test_arkode_dem test_check_interval test_mristep test_freezing)
 
 # Executables split into several ctest entries by Boost.Test case-name patterns: test_reduced_klu takes ~24 s in
 # Release and ~6 min under the sanitizers in one process.

@@ -5,8 +5,10 @@ namespace dem::protocols {
 
 namespace {
 
-// the hand-over of rules 2 and 3: IMEX for the quiet end of a run (benchmarks/RESULTS.md "Workflow phases")
+// the hand-over of rules 2 and 3: IMEX for the quiet end of a run (benchmarks/RESULTS.md "Workflow phases"); until
+// then grains quiet at 1e-6 are frozen (benchmarks/RESULTS.md "Freezing quiet grains")
 void hand_over_to_imex(IntegratorSettings& s) {
+  s.freeze_speed = 1e-6;
   s.handover_method = HandoverMethod::Imex;
   s.handover_table = "ARK548L2SAb";
   s.handover_rtol = 1e-5;
@@ -24,6 +26,7 @@ std::string resolve_auto_method(SceneConfig& config) {
   s.table_key = "integrator.method";  // (a table error names the key that chose it)
   s.handover_method = HandoverMethod::None;
   s.handover_table.clear(), s.handover_rtol = 0.0;
+  s.freeze_speed = 0.0;
   if (p.plate.vibrate) {
     s.method = IntegratorMethod::Verlet;
     s.table.clear();
@@ -36,10 +39,11 @@ std::string resolve_auto_method(SceneConfig& config) {
     s.method = IntegratorMethod::Mri;
     s.slow_step = 20.0;
     s.slow_table.clear();
-    return "the fluid flows: mri (fast ERK BS3 rtol 1e-3; slow step 20) then imex at |v|max < 1e-5";
+    return "the fluid flows: mri (fast ERK BS3 rtol 1e-3; slow step 20; grains quiet at 1e-6 frozen) then imex at "
+           "|v|max < 1e-5";
   }
   s.method = IntegratorMethod::Erk;
-  return "the fluid is at rest: erk BS3 rtol 1e-3 then imex at |v|max < 1e-5";
+  return "the fluid is at rest: erk BS3 rtol 1e-3 (grains quiet at 1e-6 frozen) then imex at |v|max < 1e-5";
 }
 
 }  // namespace dem::protocols

@@ -396,25 +396,30 @@ BOOST_AUTO_TEST_CASE(auto_method_rules) {
   BOOST_TEST(dem::protocols::resolve_auto_method(vibrating).find("verlet") != std::string::npos);
   BOOST_TEST((vibrating.integrator.method == dem::IntegratorMethod::Verlet));
   BOOST_TEST((vibrating.integrator.handover_method == dem::HandoverMethod::None));
+  BOOST_TEST(vibrating.integrator.freeze_speed == 0.0);
   dem::SceneConfig flowing = scene("[fluid]\nshields = 0.3\n");
   BOOST_TEST(dem::protocols::resolve_auto_method(flowing).find("mri") != std::string::npos);
   BOOST_TEST((flowing.integrator.method == dem::IntegratorMethod::Mri));
   BOOST_TEST(flowing.integrator.slow_step == 20.0);
   BOOST_TEST(flowing.integrator.rtol == 1e-3);
   BOOST_TEST((flowing.integrator.handover_method == dem::HandoverMethod::Imex));
+  BOOST_TEST(flowing.integrator.freeze_speed == 1e-6);
+  BOOST_TEST(dem::handover_settings(flowing.integrator).freeze_speed == 0.0);  // the hand-over thaws
   for (const std::string& rest : {std::string(), std::string("[fluid]\nviscosity = 0.0\n")}) {
     dem::SceneConfig c = scene(rest);
     BOOST_TEST(dem::protocols::resolve_auto_method(c).find("erk") != std::string::npos, rest);
     BOOST_TEST((c.integrator.method == dem::IntegratorMethod::Erk));
     BOOST_TEST(c.integrator.table == "ARKODE_BOGACKI_SHAMPINE_4_2_3");
     BOOST_TEST(c.integrator.handover_table == "ARK548L2SAb");
+    BOOST_TEST(c.integrator.freeze_speed == 1e-6);
   }
   dem::SceneConfig fixed = scene("");
   fixed.integrator.method = dem::IntegratorMethod::Erk;
   BOOST_TEST(dem::protocols::resolve_auto_method(fixed).empty());  // a named method is left alone
   BOOST_TEST((dem::SceneConfig().integrator.method == dem::IntegratorMethod::Auto));  // the default
-  for (const std::string& key : {"table = \"ARKODE_HEUN_EULER_2_1_2\"", "rtol = 1e-4", "handover_method = \"imex\"",
-                                 "slow_step = 5.0", "slow_table = \"ARKODE_MIS_KW3\""}) {
+  for (const char* key_text : {"table = \"ARKODE_HEUN_EULER_2_1_2\"", "rtol = 1e-4", "handover_method = \"imex\"",
+                                 "slow_step = 5.0", "slow_table = \"ARKODE_MIS_KW3\"", "freeze_speed = 1e-7"}) {
+    const std::string key = key_text;
     const std::string name = "integrator." + key.substr(0, key.find(' '));
     try {
       scene(key + "\n");

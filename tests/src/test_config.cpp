@@ -196,6 +196,12 @@ BOOST_AUTO_TEST_CASE(range_rules_name_key_and_value) {
   check_rejects("[fluid]\nflow_angle_deg = 90", "fluid.flow_angle_deg", "90", "0 or 180");
   check_rejects("[scene]\ndim = 3\n[fluid]\nflow_angle_deg = -inf", "fluid.flow_angle_deg", "-inf");
   check_rejects("[fluid]\nb = 0", "fluid.b", "0");
+  // freezing: ARKODE only, and a hand-over thaws the bed before it is judged at rest
+  check_rejects("[integrator]\nmethod = \"verlet\"\nfreeze_speed = 1e-6", "integrator.freeze_speed", "1e-6",
+                "Verlet integrates every grain");
+  check_rejects("[integrator]\nmethod = \"erk\"\nfreeze_speed = 1e-6", "integrator.freeze_speed", "1e-6",
+                "needs integrator.handover_method");
+  check_rejects("[integrator]\nfreeze_speed = -1e-6", "integrator.freeze_speed", "-1e-6");
   check_rejects("[fluid]\nphi_m_2d = 1.0", "fluid.phi_m_2d", "1.0", "(0, 1)");
   check_rejects("[fluid]\nphi_t_3d = 0.0", "fluid.phi_t_3d", "0.0");
   check_rejects("[fluid]\nphi_m_3d = 1.2", "fluid.phi_m_3d", "1.2");
