@@ -3,10 +3,11 @@
 # handing over to IMEX ARK548L2SAb (rtol 1e-5, klu_reduced, lsetup_frequency 20) once |v|max < 1e-5, the methods
 # alternated in each repeat, one run at a time. Run it on a quiet machine.
 #   bash benchmarks/phase_methods.sh BUILD_DIR OUT_DIR VIBRATED.h5 CONTROL.h5 [REPEATS]
-# PHASES (default "settle theta flow") and METHODS (default "verlet erk_imex"; also "auto") choose a part; rows are appended
-# to an existing CSV.
+# PHASES (default "settle theta flow") and METHODS (default "verlet erk_imex"; also "auto") choose a part; REST_CAP
+# (default 1e7) caps the settle; rows are appended to an existing CSV.
 # VIBRATED.h5: a bed after P1 (the settle starts from it); CONTROL.h5: a control bed with its surface (P3, P4).
-# Writes OUT_DIR/phase_methods.csv: phase, method, repeat, wall_s (the phase's own), outcome, duration reached.
+# Writes OUT_DIR/phase_methods.csv: phase, method, repeat, wall_s (the phase's own), outcome, duration reached, and
+# the end state: bed height (E32), packing fraction and grain-grain contacts (`demark inspect`).
 set -euo pipefail
 build=$1 out=$2 vibrated=$3 control=$4 repeats=${5:-1}
 demark="$build/src/app/demark"
@@ -25,15 +26,17 @@ theta=(--set protocol.theta_min=0.3 --set protocol.theta_max=0.3 --set protocol.
        --set protocol.flow_duration=2e5)
 flow=(--set protocol.theta_c=0.54 --set protocol.window=1e4)
 csv="$out/phase_methods.csv"
-[ -f "$csv" ] || echo "phase,method,repeat,wall_s,outcome,duration" > "$csv"
+[ -f "$csv" ] || echo "phase,method,repeat,wall_s,outcome,duration,bed_height,packing,contacts" > "$csv"
 phases=${PHASES:-settle theta flow}
-record() {  # the last /protocol record of a state file: wall_s, outcome, t_end - t_start
-  /usr/bin/python3 - "$1" <<'PY'
-import sys, h5py
+record() {  # the last /protocol record of a state file: wall_s, outcome, t_end - t_start; its end state
+  /usr/bin/python3 - "$1" "$("$demark" inspect "$1")" <<'PY'
+import re, sys, h5py
 with h5py.File(sys.argv[1], "r") as f:
     g = f["protocol"]
     last = g[sorted(g.keys())[-1]].attrs
-    print(f'{float(last["wall_s"]):.3f},{last["outcome"]},{float(last["t_end"]) - float(last["t_start"]):.9g}')
+    state = [re.search(k + r" +([0-9.]+)", sys.argv[2]).group(1) for k in ("bed height", "packing fraction", "contacts")]
+    print(f'{float(last["wall_s"]):.3f},{last["outcome"]},{float(last["t_end"]) - float(last["t_start"]):.9g},'
+          f'{state[0]},{state[1]},{state[2]}')
 PY
 }
 for rep in $(seq 1 "$repeats"); do
@@ -42,7 +45,7 @@ for rep in $(seq 1 "$repeats"); do
     d="$out/$method.$rep.${phases// /_}"
     rm -rf "$d" && mkdir -p "$d"
     if [[ " $phases " == *" settle "* ]]; then
-      "$demark" phase settle "$vibrated" "$d/settle.h5" --quiet "${m[@]}" --set protocol.rest_cap=1e7 > /dev/null
+      "$demark" phase settle "$vibrated" "$d/settle.h5" --quiet "${m[@]}" --set protocol.rest_cap="${REST_CAP:-1e7}" > /dev/null
       echo "settle,$method,$rep,$(record "$d/settle.h5")" >> "$csv"
     fi
     if [[ " $phases " == *" theta "* ]]; then

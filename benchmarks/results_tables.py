@@ -323,42 +323,93 @@ def flow_methods(d):
     return md(["bed, span", "method", "wall s", "work", "Verlet wall / this wall"], out, "llrlr")
 
 
+def median(xs):
+    xs = sorted(xs)
+    n = len(xs)
+    return xs[n // 2] if n % 2 else 0.5 * (xs[n // 2 - 1] + xs[n // 2])
+
+
+PHASE_METHODS = {"verlet": "Verlet dt = t_c/50", "erk_imex": "ERK BS3 rtol 1e-3 → IMEX ARK548L2SAb rtol 1e-5",
+                 "auto": "auto"}
+
+
 def phase_methods(d):
-    rows = rows_of(os.path.join(d, "phase_methods.csv"))
+    """Single phases by method, 2D (phase_methods.csv) and 3D (phase_methods_3d.csv), with the end state."""
     names = {"settle": "P2 settle after P1, to S(1e-10)", "theta_c_run": "P5, one Θ = 0.3 run, to S(1e-10)",
              "flow": "P7 flow response, Θ = 0.432, T_w = 1e4"}
-    methods = {"verlet": "Verlet dt = t_c/50", "erk_imex": "ERK BS3 rtol 1e-3 → IMEX ARK548L2SAb rtol 1e-5",
-               "auto": "auto"}
-    verlet = {r["phase"]: fnum(r["wall_s"]) for r in rows if r["method"] == "verlet"}
-    out = [[names[r["phase"]], methods[r["method"]], f"{fnum(r['wall_s']):.3g}", r["outcome"],
-            f"{fnum(r['duration']):,.0f}", f"{verlet[r['phase']] / fnum(r['wall_s']):.3g}"] for r in rows]
-    return md(["phase", "method", "wall s", "outcome", "time units", "Verlet wall / this wall"], out, "llrlrr")
+    out = []
+    for dim, name in (("2D", "phase_methods.csv"), ("3D", "phase_methods_3d.csv")):
+        if not os.path.exists(os.path.join(d, name)):
+            continue
+        rows = rows_of(os.path.join(d, name))
+        verlet = {r["phase"]: fnum(r["wall_s"]) for r in rows if r["method"] == "verlet"}
+        for r in rows:
+            out.append([f"{dim} {names[r['phase']]}", PHASE_METHODS[r["method"]], f"{fnum(r['wall_s']):.3g}",
+                        r["outcome"], f"{fnum(r['duration']):,.0f}", f"{fnum(r['bed_height']):.4f}",
+                        f"{fnum(r['packing']):.4f}", r["contacts"],
+                        f"**{verlet[r['phase']] / fnum(r['wall_s']):.3g}**"])
+    return md(["phase", "method", "wall s", "outcome", "time units", "bed height", "packing fraction",
+               "contacts at the end", "Verlet wall / this wall"], out, "llrlrrrrr")
+
+
+def settle_seeds(d):
+    """The settle's end state on three seeds against the methods' on seed 1."""
+    seeds = rows_of(os.path.join(d, "settle_seeds.csv"))
+    rows = [r for r in rows_of(os.path.join(d, "phase_methods.csv")) if r["phase"] == "settle"]
+    out = []
+    for key, label, fmt in (("bed_height", "bed height", "{:.4f}"), ("packing", "packing fraction", "{:.4f}"),
+                            ("contacts", "contacts", "{:.0f}")):
+        v = [fnum(r[key]) for r in seeds]
+        spread = max(v) - min(v)
+        base = next(fnum(r[key]) for r in rows if r["method"] == "verlet")
+        diffs = [fnum(r[key]) - base for r in rows if r["method"] != "verlet"]
+        out.append([label, " / ".join(fmt.format(x) for x in v), fmt.format(spread),
+                    ", ".join(f"{r['method']} {fmt.format(fnum(r[key]) - base)}" for r in rows if r["method"] != "verlet"),
+                    "yes" if all(abs(x) <= spread for x in diffs) else "**no**"])
+    return md(["observable", "seeds 1 / 2 / 3", "spread", "seed 1: method − Verlet", "within the spread"], out,
+              "llrll")
 
 
 FLOW_METHODS = {"verlet": "Verlet dt = t_c/50", "erk": "ERK BS3(2) rtol 1e-3",
-                "mri": "MRI MIS_KW3, H = 20; fast BS3(2) rtol 1e-3", "auto": "auto (the MRI above; IMEX at rest)"}
+                "mri": "MRI MIS_KW3, H = 20; fast BS3(2) rtol 1e-3",
+                "auto": "auto (the MRI above, freezing at 1e-6; IMEX at rest)"}
 
 
-def flow_performance(d):
-    """P7 on the seed-1 control bed by each method: cost, work and the observables."""
-    rows = [r for r in rows_of(os.path.join(d, "flow_performance.csv")) if r["bed"] == "seed1"]
-    verlet = {r["theta_ratio"]: fnum(r["wall_s"]) for r in rows if r["method"] == "verlet"}
-    out = []
+def flow_table(d, name, bed):
+    """P7 on one control bed by each method: median wall time over the rounds, work and the observables (round 1)."""
+    rows = [r for r in rows_of(os.path.join(d, name)) if r["bed"] == bed]
+    walls = {}
     for r in rows:
+        walls.setdefault((r["theta_ratio"], r["method"]), []).append(fnum(r["wall_s"]))
+    out = []
+    order = list(FLOW_METHODS)
+    for r in sorted(rows, key=lambda r: (fnum(r["theta_ratio"]), order.index(r["method"]))):
+        if r["round"] != "1":
+            continue
+        w = walls[(r["theta_ratio"], r["method"])]
         evals = f"{int(r['rhs_evals']):,}" + (f" + {int(r['fast_rhs_evals']):,} fast" if int(r["fast_rhs_evals"]) else "")
         if r["method"] == "verlet":
             evals = f"{int(r['steps']):,} steps"
-        out.append([r["theta_ratio"], FLOW_METHODS[r["method"]], f"{fnum(r['wall_s']):.3g}", evals,
+        out.append([r["theta_ratio"], FLOW_METHODS[r["method"]], f"{median(w):.3g}",
+                    " / ".join(f"{x:.3g}" for x in w), evals,
                     f"{r['outcome']} after {fnum(r['duration']):,.0f}", f"{fnum(r['f_p']):.4f}",
                     f"{fnum(r['u_g_mean']):.6g}", r["contacts"],
-                    f"**{verlet[r['theta_ratio']] / fnum(r['wall_s']):.2f}**"])
-    return md(["Θ/Θ_c", "method", "wall s", "evaluations", "outcome after time units", "f_p", "⟨u_g⟩",
-               "contacts at the end", "Verlet wall / this wall"], out, "llrrlrrrr")
+                    f"**{median(walls[(r['theta_ratio'], 'verlet')]) / median(w):.2f}**"])
+    return md(["Θ/Θ_c", "method", "wall s (median)", "rounds", "evaluations", "outcome after time units", "f_p",
+               "⟨u_g⟩", "contacts at the end", "Verlet wall / this wall"], out, "llrrrlrrrr")
+
+
+def flow_performance(d):
+    return flow_table(d, "flow_performance.csv", "seed1")
+
+
+def flow_performance_3d(d):
+    return flow_table(d, "flow_performance_3d.csv", "3d")
 
 
 def flow_seeds(d):
     """The spread of three seeds (auto on each control bed) against the methods' differences on seed 1."""
-    rows = rows_of(os.path.join(d, "flow_performance.csv"))
+    rows = [r for r in rows_of(os.path.join(d, "flow_performance.csv")) if r["round"] == "1"]
     out = []
     for ratio in sorted({r["theta_ratio"] for r in rows}, key=float):
         seeds = [r for r in rows if r["theta_ratio"] == ratio and r["method"] == "auto"]
@@ -379,6 +430,24 @@ def flow_seeds(d):
                "within the spread"], out, "lllrll")
 
 
+def freeze_sweep(d):
+    """Freezing against v_q: cost and the change of the observables from v_q = 0 (the same method without it)."""
+    rows = rows_of(os.path.join(d, "freeze_sweep.csv"))
+    names = {"flow": "P7, Θ/Θ_c = 0.8: MRI → IMEX", "settle": "P2 settle after P1: ERK → IMEX"}
+    out = []
+    for r in rows:
+        base = next(b for b in rows if b["scene"] == r["scene"] and fnum(b["freeze_speed"]) == 0)
+        def diff(key, fmt):
+            x, y = fnum(r[key]), fnum(base[key])
+            return "" if math.isnan(x) else ("equal" if x == y else fmt.format(x - y))
+        out.append([names[r["scene"]], r["freeze_speed"], f"{fnum(r['wall_s']):.3g}",
+                    f"{fnum(base['wall_s']) / fnum(r['wall_s']):.2f}", f"{r['outcome']} after {fnum(r['duration']):,.0f}",
+                    diff("f_p", "{:+.4f}"), diff("u_g_mean", "{:+.3g}"), diff("bed_height", "{:+.2g}"),
+                    diff("packing", "{:+.2g}"), diff("contacts", "{:+.0f}")])
+    return md(["run", "v_q", "wall s", "wall at v_q = 0 / this", "outcome after time units", "Δf_p", "Δ⟨u_g⟩",
+               "Δ bed height", "Δ packing fraction", "Δ contacts"], out, "llrrlrrrrr")
+
+
 def evaluation_cost(d):
     rows = rows_of(os.path.join(d, "evaluation_cost.csv"))
     out = [[r["bed"], r["code"], r["pass"], r["ns"], r["instructions"], r["ratio_ns"], r["ratio_instructions"]]
@@ -394,7 +463,8 @@ TABLES = {
     "long_settle_imex_tables": imex_tables, "time_to_rest": time_to_rest,
     "implicit_scaling": implicit_scaling, "implicit_full_klu": implicit_full_klu,
     "lammps": lammps, "verlet_scaling": verlet_scaling, "flow_methods": flow_methods,
-    "phase_methods": phase_methods, "flow_performance": flow_performance, "flow_seeds": flow_seeds,
+    "phase_methods": phase_methods, "settle_seeds": settle_seeds, "flow_performance": flow_performance,
+    "flow_performance_3d": flow_performance_3d, "flow_seeds": flow_seeds, "freeze_sweep": freeze_sweep,
     "evaluation_cost": evaluation_cost,
 }
 

@@ -261,7 +261,7 @@ ContactHistory merged(const ContactHistory& a, const ContactHistory& b, int dim)
 
 // Freezing (integrator.freeze_speed = v_q > 0; MODEL.md §11), at rebuilds only, so y is fixed between them:
 //  - classification, at the first rebuild after set_freeze_speed() and then every kClassifyEvery collision times
-//    t_c: with every grain back in the state, a grain is quiet if |v|, |F|/m·t_c, a|ω| and a|T|/I·t_c are all
+//    t_c (doubling up to 32× while a classification changes ≤ 1% of the grains): with every grain back in the state, a grain is quiet if |v|, |F|/m·t_c, a|ω| and a|T|/I·t_c are all
 //    ≤ v_q (it cannot reach v_q within a collision time); quiet grains with no grain that is not quiet within
 //    kBufferLayers neighbour layers (neighbours: within the skin) are frozen: held at their positions with v = ω = 0, like basal grains (with their true masses in E10);
 //    the ζ of two frozen (or frozen and basal, or frozen and plate) grains in contact is kept aside (parked_);
@@ -491,6 +491,7 @@ bool DemSystem<D>::set_freeze_speed(double speed) {
   freeze_speed_ = speed;
   free_flight_ = speed > 0 && drag_ && !flow_ && D == 2;  // (3D has the quadratic drag: no closed form)
   next_classification_ = -std::numeric_limits<double>::infinity();
+  classify_every_ = kClassifyEvery;
   return (speed > 0 && changed) || (speed == 0 && n_frozen_ > 0);
 }
 
