@@ -3,7 +3,7 @@
 # handing over to IMEX ARK548L2SAb (rtol 1e-5, klu_reduced, lsetup_frequency 20) once |v|max < 1e-5, the methods
 # alternated in each repeat, one run at a time. Run it on a quiet machine.
 #   bash benchmarks/phase_methods.sh BUILD_DIR OUT_DIR VIBRATED.h5 CONTROL.h5 [REPEATS]
-# PHASES (default "settle theta flow") and METHODS (default "verlet erk_imex"; also "auto") choose a part; REST_CAP
+# PHASES (default "settle theta flow") and METHODS (default "verlet erk_imex"; also "erk_imex_freeze", "auto") choose a part; REST_CAP
 # (default 1e7) caps the settle; rows are appended to an existing CSV.
 # VIBRATED.h5: a bed after P1 (the settle starts from it); CONTROL.h5: a control bed with its surface (P3, P4).
 # Writes OUT_DIR/phase_methods.csv: phase, method, repeat, wall_s (the phase's own), outcome, duration reached, and
@@ -18,6 +18,8 @@ erk_imex=(--set 'integrator.method="erk"' --set 'integrator.table="ARKODE_BOGACK
           --set integrator.rtol=1e-3 --set 'integrator.handover_method="imex"' --set integrator.handover_speed=1e-5
           --set 'integrator.handover_table="ARK548L2SAb"' --set integrator.handover_rtol=1e-5
           --set 'integrator.linear_solver="klu_reduced"' --set integrator.lsetup_frequency=20)
+# the same, freezing quiet grains at 1e-6 (as auto's rule 3 in 2D)
+erk_imex_freeze=("${erk_imex[@]}" --set integrator.freeze_speed=1e-6)
 # integrator.method = "auto" (the keys it chooses reset to their defaults: a bed's /config may carry a method's)
 auto=(--set 'integrator.method="auto"' --set 'integrator.table=""' --set integrator.rtol=1e-6
       --set 'integrator.handover_method="none"' --set 'integrator.handover_table=""' --set integrator.handover_rtol=0.0)

@@ -330,13 +330,13 @@ def median(xs):
 
 
 PHASE_METHODS = {"verlet": "Verlet dt = t_c/50", "erk_imex": "ERK BS3 rtol 1e-3 → IMEX ARK548L2SAb rtol 1e-5",
-                 "auto": "auto"}
+                 "erk_imex_freeze": "the same ERK → IMEX, freezing at 1e-6", "auto": "auto"}
 
 
 def phase_methods(d):
     """Single phases by method, 2D (phase_methods.csv) and 3D (phase_methods_3d.csv), with the end state."""
     names = {"settle": "P2 settle after P1, to S(1e-10)", "theta_c_run": "P5, one Θ = 0.3 run, to S(1e-10)",
-             "flow": "P7 flow response, Θ = 0.432, T_w = 1e4"}
+             "flow": "P7 flow response, Θ = 0.432, T_w = 1e4", "settle_2e5": "P2 settle after P1, to t = 2e5"}
     out = []
     for dim, name in (("2D", "phase_methods.csv"), ("3D", "phase_methods_3d.csv")):
         if not os.path.exists(os.path.join(d, name)):
@@ -372,7 +372,7 @@ def settle_seeds(d):
 
 FLOW_METHODS = {"verlet": "Verlet dt = t_c/50", "erk": "ERK BS3(2) rtol 1e-3",
                 "mri": "MRI MIS_KW3, H = 20; fast BS3(2) rtol 1e-3",
-                "auto": "auto (the MRI above, freezing at 1e-6; IMEX at rest)"}
+                "auto": "auto (the MRI above, freezing at 1e-7; IMEX at rest)"}
 
 
 def flow_table(d, name, bed):
@@ -433,7 +433,8 @@ def flow_seeds(d):
 def freeze_sweep(d):
     """Freezing against v_q: cost and the change of the observables from v_q = 0 (the same method without it)."""
     rows = rows_of(os.path.join(d, "freeze_sweep.csv"))
-    names = {"flow": "P7, Θ/Θ_c = 0.8: MRI → IMEX", "settle": "P2 settle after P1: ERK → IMEX"}
+    names = {"flow": "P7, Θ/Θ_c = 0.8: MRI → IMEX", "theta": "P5, one Θ = 0.3 run: MRI → IMEX",
+             "settle": "P2 settle after P1: ERK → IMEX"}
     out = []
     for r in rows:
         base = next(b for b in rows if b["scene"] == r["scene"] and fnum(b["freeze_speed"]) == 0)
@@ -442,10 +443,11 @@ def freeze_sweep(d):
             return "" if math.isnan(x) else ("equal" if x == y else fmt.format(x - y))
         out.append([names[r["scene"]], r["freeze_speed"], f"{fnum(r['wall_s']):.3g}",
                     f"{fnum(base['wall_s']) / fnum(r['wall_s']):.2f}", f"{r['outcome']} after {fnum(r['duration']):,.0f}",
+                    f"{fnum(r['handover_after']):,.0f}",
                     diff("f_p", "{:+.4f}"), diff("u_g_mean", "{:+.3g}"), diff("bed_height", "{:+.2g}"),
                     diff("packing", "{:+.2g}"), diff("contacts", "{:+.0f}")])
-    return md(["run", "v_q", "wall s", "wall at v_q = 0 / this", "outcome after time units", "Δf_p", "Δ⟨u_g⟩",
-               "Δ bed height", "Δ packing fraction", "Δ contacts"], out, "llrrlrrrrr")
+    return md(["run", "v_q", "wall s", "wall at v_q = 0 / this", "outcome after time units", "hand-over after",
+               "Δf_p", "Δ⟨u_g⟩", "Δ bed height", "Δ packing fraction", "Δ contacts"], out, "llrrlrrrrrr")
 
 
 def evaluation_cost(d):

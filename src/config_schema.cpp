@@ -256,8 +256,10 @@ std::vector<ConfigKey> make_schema() {
           DEM_FIELD(integrator.post_step_truncation)),
       key("integrator.freeze_speed", "velocity", kNonNegative, "",
           "ARKODE methods, until the hand-over (which thaws every grain): grains with |v|, |F|/m·t_c, a|ω| and "
-          "a|T|/I·t_c all below this speed, and whose neighbours within the skin are too, are held in place out of "
-          "the state until a grain near them moves faster (an integrator's approximation, MODEL.md §11); 0 = off",
+          "a|T|/I·t_c all below this speed, with two neighbour layers of such grains around them, are held in place "
+          "out of the state until a grain near them moves faster, and in 2D grains without a neighbour fly in "
+          "closed form (an integrator's approximation, MODEL.md §11); 0 = off; `auto` sets 1e-7 under flow, 1e-6 "
+          "otherwise",
           DEM_FIELD(integrator.freeze_speed)),
       choice("integrator.handover_method",
              "hand a Verlet run over to this ARKODE method, or an ERK run to `imex` or `dirk` (with the "

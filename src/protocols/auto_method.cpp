@@ -45,6 +45,11 @@ std::string resolve_auto_method(SceneConfig& config) {
     return "the fluid flows: mri (fast ERK BS3 rtol 1e-3; slow step 20; grains quiet at 1e-7 frozen) then imex at "
            "|v|max < 1e-5";
   }
+  if (p.dim == 3) {  // a 3D landing: ERK is slower than Verlet, freezing or not (benchmarks/RESULTS.md "Workflow phases")
+    s.method = IntegratorMethod::Verlet;
+    s.freeze_speed = 0.0;
+    return "the fluid is at rest, 3D: verlet then imex at |v|max < 1e-5";
+  }
   s.method = IntegratorMethod::Erk;
   return "the fluid is at rest: erk BS3 rtol 1e-3 (grains quiet at 1e-6 frozen) then imex at |v|max < 1e-5";
 }
