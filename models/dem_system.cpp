@@ -261,10 +261,12 @@ ContactHistory merged(const ContactHistory& a, const ContactHistory& b, int dim)
 
 // Freezing (integrator.freeze_speed = v_q > 0; MODEL.md §11), at rebuilds only, so y is fixed between them:
 //  - classification, at the first rebuild after set_freeze_speed() and then every kClassifyEvery collision times
-//    t_c (doubling up to 32× while a classification changes ≤ 1% of the grains): with every grain back in the state, a grain is quiet if |v|, |F|/m·t_c, a|ω| and a|T|/I·t_c are all
-//    ≤ v_q (it cannot reach v_q within a collision time); quiet grains with no grain that is not quiet within
-//    kBufferLayers neighbour layers (neighbours: within the skin) are frozen: held at their positions with v = ω = 0, like basal grains (with their true masses in E10);
-//    the ζ of two frozen (or frozen and basal, or frozen and plate) grains in contact is kept aside (parked_);
+//    t_c (doubling up to 32× while a classification changes ≤ 1% of the grains): with every grain back in the
+//    state, a grain is quiet if |v|, |F|/m·t_c, a|ω| and a|T|/I·t_c are all ≤ v_q (it cannot reach v_q within a
+//    collision time); quiet grains with no grain that is not quiet within kBufferLayers neighbour layers
+//    (neighbours: within the skin) are frozen: held at their positions with v = ω = 0, like basal grains (with
+//    their true masses in E10); the ζ of two frozen (or frozen and basal, or frozen and plate) grains in contact
+//    is kept aside (parked_);
 //  - thawing, at every rebuild: a frozen grain within the skin of a grain faster than v_q (|v| or a|ω|) goes back
 //    into the state; and a rebuild is due after any accepted step at which a grain next to a frozen one is
 //    faster than v_q (boundary_woke()), so a disturbance reaches the frozen grains one step late at most;

@@ -163,15 +163,17 @@ class DemSystem final : public DemModel, public SecondOrderSystem {
   void build_slots(const Eigen::MatrixXd& x_all, const std::vector<NeighborPair>& pairs);
   /// The neighbour pairs (cut-off + skin, and + a_l for φ under flow) but those of two held grains, in grain order.
   std::vector<NeighborPair> neighbor_pairs(const Eigen::MatrixXd& x_all, const std::vector<std::uint8_t>& held) const;
+  /// state_index_, mobile_grain_ and the per-mobile arrays from held_
   void index_mobile_grains();
   /// y for the current mobile grains and slots from a bed's x, v, ω and a contact history (0 for other slots).
-  std::vector<double> state_of(const Bed& bed, const ContactHistory& history) const;  ///< state_index_, mobile_grain_ and the per-mobile arrays from held_
+  std::vector<double> state_of(const Bed& bed, const ContactHistory& history) const;
   /// The grains to freeze at (t, y) (rebuild(), "Freezing"): the whole bed's rhs, with every grain in the state.
   std::vector<std::uint8_t> quiet_grains(double t, const Bed& now, const ContactHistory& history,
                                          const std::vector<NeighborPair>& pairs);
+  /// A grain next to a frozen one moves faster than freeze_speed_.
   bool boundary_woke(const double* y) const;
   /// Grain g in free flight at t: the exact solution of E4, E20 (linear), gravity and E20b without contacts.
-  void flight_state(Eigen::Index g, double t, Vec& x, Vec& v, Spin& w) const;  ///< a grain next to a frozen one moves faster than freeze_speed_
+  void flight_state(Eigen::Index g, double t, Vec& x, Vec& v, Spin& w) const;
   /// The same bed with every frozen grain back in the state (diagnostics of a bed with frozen grains).
   std::unique_ptr<DemSystem<D>> thawed(double t, const double* y) const;
   Eigen::MatrixXd all_positions(const double* y) const;

@@ -110,14 +110,16 @@ void check_rhs_with_frozen_grains(bool flow) {
       worst = std::max(worst, std::abs(f[a.w.offset + a.spin_dim * k + c] - f_whole[b.w.offset + b.spin_dim * g + c]));
   }
   std::map<PairKey, Eigen::Index> slot_of;
-  for (std::size_t s = 0; s < whole.slot_keys().size(); ++s) slot_of[whole.slot_keys()[s]] = static_cast<Eigen::Index>(s);
+  for (std::size_t s = 0; s < whole.slot_keys().size(); ++s)
+    slot_of[whole.slot_keys()[s]] = static_cast<Eigen::Index>(s);
   for (std::size_t s = 0; s < frozen.slot_keys().size(); ++s) {
     const auto it = slot_of.find(frozen.slot_keys()[s]);
     BOOST_TEST_REQUIRE((it != slot_of.end()));
     for (int c = 0; c < D; ++c)
       worst = std::max(worst, std::abs(f[a.xi.offset + D * s + c] - f_whole[b.xi.offset + D * it->second + c]));
   }
-  BOOST_TEST(worst <= tol, D << "D" << (flow ? " flow" : "") << ": largest difference " << worst << ", scale " << scale);
+  BOOST_TEST(worst <= tol,
+             D << "D" << (flow ? " flow" : "") << ": largest difference " << worst << ", scale " << scale);
 }
 
 }  // namespace
@@ -172,7 +174,8 @@ BOOST_AUTO_TEST_CASE(a_landing_grain_thaws_what_it_reaches) {
   BOOST_TEST(b.x(1, bed.n_grains() - 1) < top + 0.5);  // it landed (its centre is below the top + its radius)
 
   // a hand-over to a method without freezing (here Verlet) gives every grain back
-  auto verlet_run = make_integrator(*frozen.model, verlet(0.04), {}, frozen.integrator->time(), frozen.integrator->state());
+  auto verlet_run =
+      make_integrator(*frozen.model, verlet(0.04), {}, frozen.integrator->time(), frozen.integrator->state());
   BOOST_TEST(frozen.model->n_frozen() == 0);
   BOOST_TEST(static_cast<Eigen::Index>(verlet_run->state().size()) == frozen.model->size());
 }
@@ -198,7 +201,8 @@ BOOST_AUTO_TEST_CASE(free_flight_is_the_closed_form) {
   const double m = bed.mass[g], b1 = p.drag_linear(1.4), tau = m / b1, v_t = -p.grains.gravity * tau;
   const double e = std::exp(-span / tau);
   const double x = 25.0 + 0.03 * tau * (1 - e), z = 300.0 + v_t * span + (0.02 - v_t) * tau * (1 - e);
-  const double w = p.fluid.rotational_drag_on(2) ? 0.2 * std::exp(-span * p.drag_rotational(1.4) / bed.inertia[g]) : 0.2;
+  const double w =
+      p.fluid.rotational_drag_on(2) ? 0.2 * std::exp(-span * p.drag_rotational(1.4) / bed.inertia[g]) : 0.2;
   BOOST_TEST_MESSAGE("flight: z = " << b.x(1, g) << ", closed form " << z << ", ERK (no flight) " << a.x(1, g));
   BOOST_TEST(std::abs(b.x(0, g) - x) < 1e-12 * 25.0);
   BOOST_TEST(std::abs(b.x(1, g) - z) < 1e-12 * 300.0);
