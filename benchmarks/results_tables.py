@@ -342,20 +342,25 @@ def phase_methods(d):
         if not os.path.exists(os.path.join(d, name)):
             continue
         rows = rows_of(os.path.join(d, name))
-        verlet = {r["phase"]: fnum(r["wall_s"]) for r in rows if r["method"] == "verlet"}
+        walls = {}
         for r in rows:
-            out.append([f"{dim} {names[r['phase']]}", PHASE_METHODS[r["method"]], f"{fnum(r['wall_s']):.3g}",
-                        r["outcome"], f"{fnum(r['duration']):,.0f}", f"{fnum(r['bed_height']):.4f}",
-                        f"{fnum(r['packing']):.4f}", r["contacts"],
-                        f"**{verlet[r['phase']] / fnum(r['wall_s']):.3g}**"])
-    return md(["phase", "method", "wall s", "outcome", "time units", "bed height", "packing fraction",
-               "contacts at the end", "Verlet wall / this wall"], out, "llrlrrrrr")
+            walls.setdefault((r["phase"], r["method"]), []).append(fnum(r["wall_s"]))
+        for r in rows:
+            if r["repeat"] != "1":
+                continue
+            w = walls[(r["phase"], r["method"])]
+            out.append([f"{dim} {names[r['phase']]}", PHASE_METHODS[r["method"]], f"{median(w):.3g}",
+                        " / ".join(f"{x:.3g}" for x in w), r["outcome"], f"{fnum(r['duration']):,.0f}",
+                        f"{fnum(r['bed_height']):.4f}", f"{fnum(r['packing']):.4f}", r["contacts"],
+                        f"**{median(walls[(r['phase'], 'verlet')]) / median(w):.3g}**"])
+    return md(["phase", "method", "wall s (median)", "repeats", "outcome", "time units", "bed height",
+               "packing fraction", "contacts at the end", "Verlet wall / this wall"], out, "llrrlrrrrr")
 
 
 def settle_seeds(d):
     """The settle's end state on three seeds against the methods' on seed 1."""
     seeds = rows_of(os.path.join(d, "settle_seeds.csv"))
-    rows = [r for r in rows_of(os.path.join(d, "phase_methods.csv")) if r["phase"] == "settle"]
+    rows = [r for r in rows_of(os.path.join(d, "phase_methods.csv")) if r["phase"] == "settle" and r["repeat"] == "1"]
     out = []
     for key, label, fmt in (("bed_height", "bed height", "{:.4f}"), ("packing", "packing fraction", "{:.4f}"),
                             ("contacts", "contacts", "{:.0f}")):
