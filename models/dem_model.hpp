@@ -58,6 +58,9 @@ class DemModel : public OdeSystem {
   virtual BedDiagnostics diagnostics(double t, const double* y, double rest_tolerance) = 0;
   /// Number of contacts (grain–grain and plate) with δ > 0.
   virtual Eigen::Index active_contacts(double t, const double* y) const = 0;
+  /// The largest |v| of the non-basal grains at (t, y): those in y and those in free flight out of it (frozen
+  /// grains have v = 0; integrator.freeze_speed). No rhs evaluation.
+  virtual double max_grain_speed(double t, const double* y) const = 0;
   virtual const PhysicsParams& physics() const = 0;
 
   static std::unique_ptr<DemModel> create(const PhysicsParams& physics, const Bed& bed, const ModelOptions& options);

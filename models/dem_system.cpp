@@ -349,10 +349,7 @@ RebuildResult DemSystem<D>::rebuild(double t, std::vector<double>& y, bool force
   } else if (freezing) {
     frozen = frozen_;
   }
-  auto moving = [&](Eigen::Index g) {
-    return now.v.col(g).norm() > freeze_speed_ ||
-           (friction_ && bed_.radius[g] * now.w.col(g).norm() > freeze_speed_);
-  };
+  auto moving = [&](Eigen::Index g) { return faster_than_freeze(g, now.v.col(g), now.w.col(g)); };
   for (;;) {  // build; thaw the frozen grains within the skin of a moving grain; again until none
     for (Eigen::Index g = 0; g < n; ++g) held_[g] = bed_.fixed[g] || frozen[g];
     index_mobile_grains();
@@ -385,10 +382,8 @@ RebuildResult DemSystem<D>::rebuild(double t, std::vector<double>& y, bool force
       double fastest = 0.0;
       for (Eigen::Index g = 0; g < n; ++g)
         if (flying_[g]) {
-          const double v_t = physics_.grains.gravity * bed_.mass[g] / physics_.drag_linear(2.0 * bed_.radius[g]);
-          Vec v_terminal = Vec::Zero();
-          v_terminal[kUp] = -v_t;
-          fastest = std::max(fastest, v_t + (flight_v0_.col(g) - v_terminal).norm());
+          const Vec v_terminal = terminal_velocity(g);
+          fastest = std::max(fastest, std::abs(v_terminal[kUp]) + (flight_v0_.col(g) - v_terminal).norm());
         }
       if (fastest > 0) {
         flight_rebuild_at_ = t + trigger / fastest;
@@ -421,13 +416,39 @@ RebuildResult DemSystem<D>::rebuild(double t, std::vector<double>& y, bool force
 }
 
 template <int D>
+double DemSystem<D>::drag_time(Eigen::Index g) const {
+  return bed_.mass[g] / physics_.drag_linear(2.0 * bed_.radius[g]);  // τ = m/B1 (E3, E20)
+}
+
+template <int D>
+typename DemSystem<D>::Vec DemSystem<D>::terminal_velocity(Eigen::Index g) const {
+  Vec v = Vec::Zero();
+  v[kUp] = -physics_.grains.gravity * drag_time(g);  // v_T = −g′τ ẑ: gravity balanced by the linear drag
+  return v;
+}
+
+template <int D>
+double DemSystem<D>::max_grain_speed(double t, const double* y) const {
+  double max2 = 0.0;
+  for (Eigen::Index k = 0; k < layout_.n_mobile; ++k)
+    max2 = std::max(max2, Eigen::Map<const Vec>(y + layout_.v.offset + D * k).squaredNorm());
+  if (n_frozen_ > 0)
+    for (Eigen::Index g = 0; g < bed_.n_grains(); ++g)
+      if (flying_[g]) {
+        Vec x, v;
+        Spin w;
+        flight_state(g, t, x, v, w);
+        max2 = std::max(max2, v.squaredNorm());
+      }
+  return std::sqrt(max2);
+}
+
+template <int D>
 void DemSystem<D>::flight_state(Eigen::Index g, double t, Vec& x, Vec& v, Spin& w) const {
   // m dv/dt = −B1 v − m g' ẑ: v = v_T + (v0 − v_T) e^{−s/τ}, x = x0 + v_T s + (v0 − v_T) τ (1 − e^{−s/τ}), τ = m/B1;
   // I dω/dt = −B3 ω (E20b, when on): ω = ω0 e^{−s/τ_r}, τ_r = I/B3
-  const double s = t - flight_t0_, m = bed_.mass[g];
-  const double tau = m / physics_.drag_linear(2.0 * bed_.radius[g]);
-  Vec v_terminal = Vec::Zero();
-  v_terminal[kUp] = -physics_.grains.gravity * tau;
+  const double s = t - flight_t0_, tau = drag_time(g);
+  const Vec v_terminal = terminal_velocity(g);
   const Vec dv = flight_v0_.col(g) - v_terminal;
   v = v_terminal + dv * std::exp(-s / tau);
   x = flight_x0_.col(g) + v_terminal * s - dv * (tau * std::expm1(-s / tau));
@@ -478,12 +499,15 @@ std::vector<std::uint8_t> DemSystem<D>::quiet_grains(double t, const Bed& now, c
 template <int D>
 bool DemSystem<D>::boundary_woke(const double* y) const {
   for (const std::int32_t k : boundary_) {
-    if (Eigen::Map<const Vec>(y + layout_.v.offset + D * k).norm() > freeze_speed_) return true;
-    if (friction_ &&
-        bed_.radius[mobile_grain_[k]] * Eigen::Map<const Spin>(y + layout_.w.offset + kS * k).norm() > freeze_speed_)
-      return true;
+    const Spin w = friction_ ? Spin(Eigen::Map<const Spin>(y + layout_.w.offset + kS * k)) : Spin::Zero();
+    if (faster_than_freeze(mobile_grain_[k], Eigen::Map<const Vec>(y + layout_.v.offset + D * k), w)) return true;
   }
   return false;
+}
+
+template <int D>
+bool DemSystem<D>::faster_than_freeze(Eigen::Index g, const Vec& v, const Spin& w) const {
+  return v.norm() > freeze_speed_ || (friction_ && bed_.radius[g] * w.norm() > freeze_speed_);
 }
 
 template <int D>

@@ -98,6 +98,7 @@ class DemSystem final : public DemModel, public SecondOrderSystem {
   bool at_rest(double t, const double* y, double tol) override;
   BedDiagnostics diagnostics(double t, const double* y, double rest_tolerance) override;
   Eigen::Index active_contacts(double t, const double* y) const override;
+  double max_grain_speed(double t, const double* y) const override;
   const PhysicsParams& physics() const override { return physics_; }
 
   /// Overlap δ of slot k at (t, y) (> 0 in contact). Used by tests and root finding.
@@ -172,6 +173,11 @@ class DemSystem final : public DemModel, public SecondOrderSystem {
                                          const std::vector<NeighborPair>& pairs);
   /// A grain next to a frozen one moves faster than freeze_speed_.
   bool boundary_woke(const double* y) const;
+  /// |v| > freeze_speed_ or a|ω| > freeze_speed_: what thaws a frozen neighbour (rebuild(), "Freezing").
+  bool faster_than_freeze(Eigen::Index g, const Vec& v, const Spin& w) const;
+  /// τ = m/B1 of grain g and its terminal velocity v_T = −g′τ ẑ in fluid at rest (free flight).
+  double drag_time(Eigen::Index g) const;
+  Vec terminal_velocity(Eigen::Index g) const;
   /// Grain g in free flight at t: the exact solution of E4, E20 (linear), gravity and E20b without contacts.
   void flight_state(Eigen::Index g, double t, Vec& x, Vec& v, Spin& w) const;
   /// The same bed with every frozen grain back in the state (diagnostics of a bed with frozen grains).

@@ -140,23 +140,6 @@ void check_resumed_physics(const SceneConfig& config, const StateFileMeta& file,
       if (k == key && physics(key) && text != recorded) refuse(key, text, recorded);
 }
 
-/// the largest |v| of the mobile grains (the v block of y), and of the grains in free flight out of y
-/// (integrator.freeze_speed: frozen grains have v = 0)
-double max_grain_speed(const DemModel& system, double t, const double* y) {
-  if (system.n_frozen() > 0) {
-    const Bed bed = system.bed_at(t, y);
-    return bed.v.colwise().norm().maxCoeff();
-  }
-  const StateLayout& l = system.layout();
-  double max2 = 0.0;
-  for (Eigen::Index k = 0; k < l.v.size; k += l.dim) {
-    double v2 = 0.0;
-    for (int c = 0; c < l.dim; ++c) v2 += y[l.v.offset + k + c] * y[l.v.offset + k + c];
-    max2 = std::max(max2, v2);
-  }
-  return std::sqrt(max2);
-}
-
 /// §8.0: how a run that reached its end without S(tol) ended — `creep` if every mobile grain has |F|, |T| < tol
 /// and |v|, |ω| < creep_speed, else `capped`
 std::string capped_outcome(const BedDiagnostics& d, double tol, double creep_speed) {
@@ -525,7 +508,7 @@ int run_scene(SceneConfig config, const RunOptions& options) {
       // before any checkpoint of this check: a run resumed from it must find the hand-over state of this check
       const bool continues = hook_outcome.empty() && !(at_rest && config.run.stop_at_rest);
       // hand over once |v|max < handover_speed (plate at rest) has held at every check for handover_hold
-      const double speed = handover_pending && !plate.active(t) ? max_grain_speed(*model, t, y)
+      const double speed = handover_pending && !plate.active(t) ? model->max_grain_speed(t, y)
                                                                   : std::numeric_limits<double>::infinity();
       const bool slow = speed < config.integrator.handover_speed;
       if (!slow) slow_since = std::numeric_limits<double>::quiet_NaN();
