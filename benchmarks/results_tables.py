@@ -329,6 +329,14 @@ def median(xs):
     return xs[n // 2] if n % 2 else 0.5 * (xs[n // 2 - 1] + xs[n // 2])
 
 
+def walls_by(rows, keys):
+    """The wall_s of the rows grouped by their values of `keys` (the repeats or rounds of one run)."""
+    walls = {}
+    for r in rows:
+        walls.setdefault(tuple(r[k] for k in keys), []).append(fnum(r["wall_s"]))
+    return walls
+
+
 PHASE_METHODS = {"verlet": "Verlet dt = t_c/50", "erk_imex": "ERK BS3 rtol 1e-3 → IMEX ARK548L2SAb rtol 1e-5",
                  "erk_imex_freeze": "the same ERK → IMEX, freezing at 1e-6", "auto": "auto"}
 
@@ -342,9 +350,7 @@ def phase_methods(d):
         if not os.path.exists(os.path.join(d, name)):
             continue
         rows = rows_of(os.path.join(d, name))
-        walls = {}
-        for r in rows:
-            walls.setdefault((r["phase"], r["method"]), []).append(fnum(r["wall_s"]))
+        walls = walls_by(rows, ("phase", "method"))
         for r in rows:
             if r["repeat"] != "1":
                 continue
@@ -383,9 +389,7 @@ FLOW_METHODS = {"verlet": "Verlet dt = t_c/50", "erk": "ERK BS3(2) rtol 1e-3",
 def flow_table(d, name, bed):
     """P7 on one control bed by each method: median wall time over the rounds, work and the observables (round 1)."""
     rows = [r for r in rows_of(os.path.join(d, name)) if r["bed"] == bed]
-    walls = {}
-    for r in rows:
-        walls.setdefault((r["theta_ratio"], r["method"]), []).append(fnum(r["wall_s"]))
+    walls = walls_by(rows, ("theta_ratio", "method"))
     out = []
     order = list(FLOW_METHODS)
     for r in sorted(rows, key=lambda r: (fnum(r["theta_ratio"]), order.index(r["method"]))):

@@ -107,12 +107,13 @@ inline PhysicsParams pile_physics(int dim) {
 
 /// n_grains (default 50) on a square lattice of spacing 1.3 from the plate up (large–large neighbours overlap by 0.1,
 /// large grains in the bottom row touch the plate by 0.05), random species, random velocities of size ~0.05
-/// biased downwards, random spins. Ids are 1000 + 7k so that they differ from the array indices.
-inline Bed pile(int dim, unsigned seed, int n_grains = 50) {
+/// biased downwards, random spins. Ids are 1000 + 7k so that they differ from the array indices. per_row sites
+/// per row (0: 10 in 2D, 5 in 3D, pile_physics()'s box; else the box is 1.3·per_row).
+inline Bed pile(int dim, unsigned seed, int n_grains = 50, int per_row = 0) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   const double spacing = 1.3;
-  const int per_row = dim == 2 ? 10 : 5;
+  if (per_row == 0) per_row = dim == 2 ? 10 : 5;
   Bed b = empty_bed(dim);
   for (int k = 0; k < n_grains; ++k) {
     const double sigma = (rng() % 2) ? 1.4 : 1.0;

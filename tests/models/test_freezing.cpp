@@ -34,33 +34,16 @@ double max_speed(const Bed& b) {
   return v;
 }
 
-/// pile(), but 10 sites per row in both directions (3D: 200 grains in two layers), so that grains two neighbour
-/// layers away from a moving column exist
-Bed wide_pile(int dim, PhysicsParams& p) {
-  p.box_length = 13.0;
-  std::mt19937 rng(3);
-  std::uniform_real_distribution<double> u(-1.0, 1.0);
-  const int n = dim == 2 ? 50 : 200;
-  Bed b = empty_bed(dim);
-  for (int k = 0; k < n; ++k) {
-    const double sigma = (rng() % 2) ? 1.4 : 1.0;
-    Eigen::VectorXd x(dim), v(dim);
-    if (dim == 2) x << (k % 10 + 0.5) * 1.3, 0.65 + (k / 10) * 1.3;
-    else x << (k % 10 + 0.5) * 1.3, (k / 10 % 10 + 0.5) * 1.3, 0.65 + (k / 100) * 1.3;
-    for (int a = 0; a < dim; ++a) v[a] = 0.05 * u(rng);
-    v[dim - 1] -= 0.03;
-    add_grain(b, sigma, x, v, false, 1000 + 7 * k);
-  }
-  return b;
-}
-
 template <int D>
 void check_rhs_with_frozen_grains(bool flow) {
   PhysicsParams p = pile_physics(D);
   if (flow) p.fluid.shields = 0.2;
   Bed bed;
+  // 10 sites per row in both directions (3D: 200 grains in two layers), so that grains two neighbour layers away
+  // from a moving column exist
+  p.box_length = 13.0;
   {  // contacts with history: 20 time units of the falling pile
-    Run r = make_run(p, wide_pile(D, p), erk(0.0));
+    Run r = make_run(p, pile(D, 3, D == 2 ? 50 : 200, 10), erk(0.0));
     r.integrator->advance_to(20.0);
     bed = r.bed();
   }
