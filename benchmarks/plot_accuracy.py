@@ -153,7 +153,7 @@ def wp_chart(path):
             for x, c in fails_x:
                 ax.plot([x], [y_top], "x", color=c, ms=8, mew=2, clip_on=False)
     nfail = sum(1 for r in rows if r["status"] != "ok")
-    failed = (f"{nfail} failed runs marked x on the top edge" if nfail else "no run failed")
+    failed = (f"{nfail} failed run{'s' if nfail > 1 else ''} marked x on the top edge" if nfail else "no run failed")
     hidden = (f"{dropped} run{'s' if dropped > 1 else ''} more accurate than 100× the reference's own error not shown"
               if dropped
               else "every run shown")
