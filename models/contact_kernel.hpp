@@ -13,7 +13,7 @@
 //
 // Symbols as in contact_laws.hpp; r = x_i − x_j + shift, δ = σ − |r|, n = r/|r| (ẑ for the plate).
 //
-// A second copy: the usual Verlet pass runs the pairs of mobile grains through contact_simd_kernel.inc, which
+// A second copy: the usual passes run the grain–grain slots through contact_simd_kernel.inc, which
 // performs these operations (slot_geometry, slot_forces with kVerlet and kUsual; the laws' truncate, force,
 // force_bounded) lane by lane in the same order. A change here must be made there too: test_invariance's
 // vector_kernel_2d/3d compare the two bit for bit and fail otherwise.

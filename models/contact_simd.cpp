@@ -7,7 +7,7 @@ namespace dem::models::simd {
 
 template <int D>
 void PairTable<D>::clear() {
-  n = 0;
+  n = 0, n_mobile = 0, held = false;
   for (auto* a : {&slot, &i, &j, &others}) a->clear();
   for (auto* a : {&sigma2, &sigma, &a_i, &a_j, &arm_i, &arm_j, &dashpot}) a->clear();
   for (auto& a : shift) a.clear();

@@ -1,15 +1,17 @@
-// contact_simd.hpp — the Verlet contact pass of the usual model (dem_rhs.cpp, kVerlet and kUsual) for the slots
-// of two mobile grains, several slots at a time in SIMD lanes (AVX2: 4, AVX-512: 8), chosen at run time by what
-// the CPU supports (contact_simd_avx2.cpp, contact_simd_avx512.cpp); without AVX2 dem_rhs.cpp's scalar loop runs.
+// contact_simd.hpp — the contact pass of the usual model (dem_rhs.cpp: the Verlet update, kVerlet and kUsual, and
+// the continuous rhs) for the grain–grain slots (two mobile grains, or a mobile and a held one), several slots at
+// a time in SIMD lanes (AVX2: 4, AVX-512: 8), chosen at run time by what the CPU supports (contact_simd_avx2.cpp,
+// contact_simd_avx512.cpp); without AVX2 dem_rhs.cpp's scalar loop runs.
 //
 // Same numbers as the scalar loop, bit for bit: every lane performs the scalar kernel's floating-point operations
 // (contact_kernel.hpp, contact_laws.hpp, the usual model in the Verlet update, SPEC or LAMMPS forms) in the same
 // order, with every branch (contact, E13a clip, stick or slip) a per-lane select; and the forces and torques are
-// added into the grains in slot order, the other slots' (plate, fixed grain: computed by the scalar code first,
-// OtherSlotResult) merged in at their place. So the result does not depend on the SIMD width or the CPU
+// added into the grains in slot order, the plate's (computed by the scalar code first, OtherSlotResult) merged
+// in at their place. So the result does not depend on the SIMD width or the CPU
 // (tests/models/test_invariance.cpp compares the paths bitwise).
 //
-// Three passes over the pair table (the pair slots in slot order, structure of arrays, built at every rebuild):
+// Three passes over the pair table (the grain–grain slots in slot order, structure of arrays, built at every
+// rebuild):
 //   A. the contact test on |r|² and δ for every pair (the squared distance and the data it reads contiguous);
 //      ζ of the separated pairs is zeroed (E14), the in-contact ones listed;
 //   B. the kernel for the listed pairs, W at a time (their table data from TouchingPairs, the grains' by
@@ -23,17 +25,21 @@
 
 namespace dem::models::simd {
 
-/// The slots of two mobile grains, in slot order, with what the kernel reads (structure of arrays). Every array
-/// has kPad entries beyond size() (harmless values: grain 0, σ² = 0) so that a last partial group of lanes reads
-/// in bounds.
+/// The grain–grain slots, in slot order, with what the kernel reads (structure of arrays). A grain is named by
+/// its row: a mobile grain's is its state index; a held grain's (basal or frozen) is ≥ n_mobile, in copies of the
+/// state blocks that hold its fixed x and v = ω = 0 (PairArgs), and nothing is added to it, as in the scalar loop.
+/// Every array has kPad entries beyond size() (harmless values: grain 0, σ² = 0) so that a last partial group of
+/// lanes reads in bounds.
 template <int D>
 struct PairTable {
   static constexpr std::size_t kPad = 8;
-  std::vector<std::int32_t> slot, i, j;  ///< slot index (ζ), state indices of the two grains
+  std::vector<std::int32_t> slot, i, j;  ///< slot index (ζ), rows of the two grains
   std::vector<double> shift[D];          ///< periodic image shift, per component
   std::vector<double> sigma2, sigma, a_i, a_j, arm_i, arm_j, dashpot;
-  std::vector<std::int32_t> others;      ///< every other slot (plate, fixed grain), in slot order
+  std::vector<std::int32_t> others;      ///< every other slot (the plate's), in slot order
   std::size_t n = 0;                     ///< number of pairs
+  std::int32_t n_mobile = 0;             ///< rows ≥ n_mobile are held grains
+  bool held = false;                     ///< some pair has a held grain (the kernel then reads the copies)
   std::size_t size() const { return n; }
   void clear();
   /// append a pair (slot order)
@@ -56,7 +62,7 @@ struct TouchingPairs {
   void reset(std::size_t capacity);
 };
 
-/// The scalar code's result for a slot that is not a pair of mobile grains, in contact: added into the grains
+/// The scalar code's result for a slot that is not in the table (the plate's), in contact: added into the grains
 /// at its place in slot order.
 template <int D>
 struct OtherSlotResult {
@@ -70,7 +76,7 @@ struct OtherSlotResult {
 template <int D>
 struct PairArgs {
   const PairTable<D>* table = nullptr;
-  const double *x = nullptr, *v = nullptr, *w = nullptr;  ///< state blocks of y
+  const double *x = nullptr, *v = nullptr, *w = nullptr;  ///< state blocks of y, or by row with the held grains'
   double* zeta = nullptr;                                  ///< Verlet: ζ block of y, updated in place
   const double* zeta_in = nullptr;                         ///< rate_pairs: ζ block of y (read only)
   double* zeta_rate = nullptr;                             ///< rate_pairs: ζ block of ydot (u written, E12/E13b)
@@ -91,7 +97,7 @@ struct PairArgs {
 template <int D, int kConvention>
 void verlet_pairs(const PairArgs<D>& args);
 
-/// The continuous rhs's pairs of mobile grains (the usual model in rhs_terms: every contact term on, E13b, W
+/// The continuous rhs's grain–grain slots (the usual model in rhs_terms: every contact term on, E13b, W
 /// weighted, SPEC forms; with friction or with no spins at all): forces and torques added into ydot as the scalar
 /// loop adds them, u written to zeta_rate for the pairs in contact (ydot passed zeroed). The same numbers as
 /// the scalar loop, bit for bit. Returns false as soon as an in-contact pair's overlap is above overlap_limit

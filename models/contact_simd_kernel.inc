@@ -132,6 +132,7 @@ DEM_SIMD_INLINE bool run(const PairArgs<D>& a) {
   constexpr bool lammps = kConvention == 1;
   const PairTable<D>& tb = *a.table;
   const std::size_t n = tb.n;
+  const std::ptrdiff_t n_mobile = tb.n_mobile;
   const V zero = S::set1(0.0);
 
   // A. contact test: the in-contact pairs listed, ζ of the separated ones zeroed (E14)
@@ -341,13 +342,19 @@ DEM_SIMD_INLINE bool run(const PairArgs<D>& a) {
         end_run();
         while (other != others_end && other->slot < k) add_other<D, kSpins>(*other++, f, t);
       }
-      const std::ptrdiff_t i = ib[l], j = jb[l];  // (j ≠ i: the run's grain is never touched through j)
-      if (i != run_grain) end_run(), run_i.load(f + D * i, t + kS * i), run_grain = i;
-      if constexpr (kS == 3) run_i.add(fb[l], cib[l], lb[l]);
-      else run_i.add(fb[l], cib[l], lb1 + l);
-      sub_from<D>(f + D * j, fb[l]);
-      if constexpr (kS == 3 && kSpins) add_scaled3(t + 3 * j, cjb[l], lb[l]);
-      else if constexpr (kSpins) t[j] += cjb[l] * lb1[l];
+      // rows ≥ n_mobile are held grains: nothing added to them (the scalar loop's fixed-grain slot). The run's
+      // grain is never touched through j: the slots are in key order, so j's id is above every i's so far
+      const std::ptrdiff_t i = ib[l], j = jb[l];
+      if (i < n_mobile) {
+        if (i != run_grain) end_run(), run_i.load(f + D * i, t + kS * i), run_grain = i;
+        if constexpr (kS == 3) run_i.add(fb[l], cib[l], lb[l]);
+        else run_i.add(fb[l], cib[l], lb1 + l);
+      }
+      if (j < n_mobile) {
+        sub_from<D>(f + D * j, fb[l]);
+        if constexpr (kS == 3 && kSpins) add_scaled3(t + 3 * j, cjb[l], lb[l]);
+        else if constexpr (kSpins) t[j] += cjb[l] * lb1[l];
+      }
       if constexpr (kContinuous && tangential)
         for (int c = 0; c < D; ++c) a.zeta_rate[D * k + c] = ub[l][c];
     }

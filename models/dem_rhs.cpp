@@ -46,8 +46,8 @@ int DemSystem<D>::contact_pass(double t, const double* y, double* ydot, TermMask
   // constants of the loop, so that no variant pays for another's branches
   const bool usual = ctx.spring && ctx.dashpot && ctx.tangential && ctx.sweep && ctx.weighted && (!kVerlet || discrete);
   if constexpr (kVerlet) {
-    // the usual Verlet pass: the pairs of mobile grains in SIMD lanes (contact_simd.hpp: the same numbers), after
-    // the other slots in the scalar code; the scalar loop below if the CPU has no AVX2
+    // the usual Verlet pass: the grain–grain slots in SIMD lanes (contact_simd.hpp: the same numbers), after the
+    // plate's in the scalar code; the scalar loop below if the CPU has no AVX2
     if (usual && simd_width() > 0) {
       if (ctx.lammps) contact_loop<true, 1, true, true>(ctx, y, ydot, dt, discrete, xi_out, false);
       else contact_loop<true, 0, true, true>(ctx, y, ydot, dt, discrete, xi_out, false);
@@ -59,8 +59,8 @@ int DemSystem<D>::contact_pass(double t, const double* y, double* ydot, TermMask
     }
   } else {
     // the continuous rhs with every contact term, E13b and W weighted, SPEC forms, and the tangential term on
-    // exactly when the state has spins (ERK, and the implicit part of the default IMEX split): the pairs of
-    // mobile grains in SIMD lanes as well (contact_simd.hpp: the same numbers), after the other slots
+    // exactly when the state has spins (ERK, and the implicit part of the default IMEX split): the grain–grain
+    // slots in SIMD lanes as well (contact_simd.hpp: the same numbers), after the plate's
     const bool lanes = ctx.spring && ctx.dashpot && ctx.sweep && ctx.weighted && !ctx.lammps &&
                        ctx.tangential == friction_ && simd_width() > 0;
     if (lanes) {
@@ -83,14 +83,20 @@ int DemSystem<D>::contact_pass(double t, const double* y, double* ydot, TermMask
                : contact_loop<kVerlet, 0, false>(ctx, y, ydot, dt, discrete, xi_out, check_overlap);
 }
 
-// what both vector kernels read: the pair table, the state and ydot blocks, the grain law, their scratch, and the
-// other slots' results (after contact_loop<…, kOthers> has filled them)
+// what both vector kernels read: the pair table, the state blocks (by row, with the held grains', if a pair has
+// one), the ydot blocks, the grain law, their scratch, and the other slots' results (after contact_loop<…,
+// kOthers> has filled them)
 template <int D>
 models::simd::PairArgs<D> DemSystem<D>::pair_args(const models::ContactContext<D>& ctx, const double* y,
                                                  double* ydot) {
   models::simd::PairArgs<D> a;
   a.table = &pair_table_;
   a.x = y + layout_.x.offset, a.v = y + layout_.v.offset, a.w = y + layout_.w.offset;
+  if (pair_table_.held) {  // the held grains' rows follow the mobile ones (row_x_, …): the mobile rows copied
+    std::copy(a.x, a.x + layout_.x.size, row_x_.begin()), a.x = row_x_.data();
+    std::copy(a.v, a.v + layout_.v.size, row_v_.begin()), a.v = row_v_.data();
+    if (friction_) std::copy(a.w, a.w + layout_.w.size, row_w_.begin()), a.w = row_w_.data();
+  }
   a.f = ydot + layout_.v.offset, a.t = ydot + layout_.w.offset;
   a.k_n = ctx.k_n;
   a.k_t = grain_law_.k_t, a.mu = grain_law_.mu, a.cap_slope = grain_law_.cap_slope();
@@ -181,7 +187,7 @@ DEM_FLATTEN int DemSystem<D>::contact_loop(const models::ContactContext<D>& cont
     return true;
   };
   if constexpr (kOthers) {
-    // the vector kernel's other slots (plate, fixed grain), their results kept for it (contact_simd.hpp)
+    // the vector kernel's other slots (the plate's), their results kept for it (contact_simd.hpp)
     other_results_.clear();
     for (const std::int32_t k : pair_table_.others) {
       const Slot& s = slots[k];
@@ -222,19 +228,19 @@ void DemSystem<D>::compute_packing_fractions(const double* y) {
 // each φ pair's two terms, E23/E24: in SIMD lanes (phi_simd.hpp: the same numbers), or here
 template <int D>
 void DemSystem<D>::packing_fraction_terms(const double* y) {
-  std::copy(y + layout_.x.offset, y + layout_.x.end(), phi_x_.begin());  // the mobile rows; the fixed ones stay
+  std::copy(y + layout_.x.offset, y + layout_.x.end(), row_x_.begin());  // the mobile rows; the held ones stay
   const models::simd::PhiTable<D>& tb = phi_table_;
   if (simd_width() > 0 && tb.size() > 0) {
     models::simd::PhiArgs<D> a;
-    a.table = &tb, a.x = phi_x_.data(), a.term[0] = phi_term_[0].data(), a.term[1] = phi_term_[1].data();
+    a.table = &tb, a.x = row_x_.data(), a.term[0] = phi_term_[0].data(), a.term[1] = phi_term_[1].data();
     models::simd::phi_terms(a);
     return;
   }
   for (std::size_t k = 0; k < tb.size(); ++k) {
     Vec shift;
     for (int c = 0; c < D; ++c) shift[c] = tb.shift[c][k];
-    const double d = (Eigen::Map<const Vec>(phi_x_.data() + D * tb.i[k]) -
-                      Eigen::Map<const Vec>(phi_x_.data() + D * tb.j[k]) + shift).norm();
+    const double d = (Eigen::Map<const Vec>(row_x_.data() + D * tb.i[k]) -
+                      Eigen::Map<const Vec>(row_x_.data() + D * tb.j[k]) + shift).norm();
     phi_term_[0][k] = models::test_region_overlap(D, tb.big[0][k], tb.small[0][k], d);
     // a mirror pair (equal radii, so equal R) has the same number on both sides: one evaluation
     phi_term_[1][k] = tb.mirror[k] ? phi_term_[0][k] : models::test_region_overlap(D, tb.big[1][k], tb.small[1][k], d);

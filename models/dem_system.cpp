@@ -109,17 +109,19 @@ void DemSystem<D>::index_mobile_grains() {
   phi_self_.resize(static_cast<std::size_t>(nm));
   for (Eigen::Index k = 0; k < nm; ++k)
     phi_self_[k] = models::test_region_overlap(D, test_radius_[k], bed_.radius[mobile_grain_[k]], 0.0);
-  if (flow_) {  // the φ pairs' positions (phi_simd.hpp): rows 0..n_mobile−1 the mobile grains, then the held ones
-    phi_row_.assign(state_index_.begin(), state_index_.end());
-    phi_x_.assign(static_cast<std::size_t>(D * n), 0.0);
-    Eigen::Index n_held = 0;
-    for (Eigen::Index g = 0; g < n; ++g)
-      if (phi_row_[g] < 0) {
-        phi_row_[g] = static_cast<std::int32_t>(nm + n_held);
-        for (int c = 0; c < D; ++c) phi_x_[D * (nm + n_held) + c] = fixed_x_(c, g);
-        ++n_held;
-      }
-  }
+  // the rows of the lane kernels (phi_simd.hpp, contact_simd.hpp): 0..n_mobile−1 the mobile grains, then the
+  // held ones at their fixed x with v = ω = 0
+  row_.assign(state_index_.begin(), state_index_.end());
+  row_x_.assign(static_cast<std::size_t>(D * n), 0.0);
+  row_v_.assign(static_cast<std::size_t>(D * n), 0.0);
+  row_w_.assign(friction_ ? static_cast<std::size_t>(kS * n) : 0, 0.0);
+  Eigen::Index n_held = 0;
+  for (Eigen::Index g = 0; g < n; ++g)
+    if (row_[g] < 0) {
+      row_[g] = static_cast<std::int32_t>(nm + n_held);
+      for (int c = 0; c < D; ++c) row_x_[D * (nm + n_held) + c] = fixed_x_(c, g);
+      ++n_held;
+    }
 }
 
 template <int D>
@@ -170,7 +172,7 @@ void DemSystem<D>::build_slots(const Eigen::MatrixXd& x_all, const std::vector<N
     Vec shift = p.shift.template head<D>();
     if (flow_) {  // every pair within a_i + a_j + a_l + skin is a φ pair (E22); R = a + a_l
       const double ai = bed_.radius[gi], aj = bed_.radius[gj];
-      phi_table_.add(phi_row_[gi], phi_row_[gj], shift.data(), ai + a_large_, aj, aj + a_large_, ai);
+      phi_table_.add(row_[gi], row_[gj], shift.data(), ai + a_large_, aj, aj + a_large_, ai);
     }
     const double sigma = bed_.radius[gi] + bed_.radius[gj];
     if ((x_all.col(gi) - x_all.col(gj) + shift).norm() >= sigma + options_.skin) continue;
@@ -216,12 +218,17 @@ void DemSystem<D>::build_slots(const Eigen::MatrixXd& x_all, const std::vector<N
   for (std::size_t k = 0; k < slots_.size(); ++k) sorted[k] = slots_[by_key[k].second], slot_keys_[k] = by_key[k].first;
   slots_.swap(sorted);
   pair_table_.clear();
+  pair_table_.n_mobile = static_cast<std::int32_t>(mobile_grain_.size());
   for (std::size_t k = 0; k < slots_.size(); ++k) {
     const Slot& s = slots_[k];
     const auto index = static_cast<std::int32_t>(k);
-    if (!s.plate && s.i >= 0 && s.j >= 0)
-      pair_table_.add(index, s.i, s.j, s.shift.data(), s.sigma2, s.sigma, s.a_i, s.a_j, s.arm_i, s.arm_j, s.dashpot);
-    else pair_table_.others.push_back(index);
+    if (s.plate) {
+      pair_table_.others.push_back(index);
+      continue;
+    }
+    pair_table_.add(index, row_[s.gi], row_[s.gj], s.shift.data(), s.sigma2, s.sigma, s.a_i, s.a_j, s.arm_i,
+                    s.arm_j, s.dashpot);
+    pair_table_.held = pair_table_.held || s.i < 0 || s.j < 0;
   }
   pair_table_.pad();
   if (flow_) {

@@ -149,7 +149,7 @@ class DemSystem final : public DemModel, public SecondOrderSystem {
   int contact_pass(double t, const double* y, double* ydot, TermMask mask, double dt, bool discrete, double* xi,
                    bool check_overlap);
   /// contact_pass() with contact.convention fixed (0 spec, 1 lammps) and, if kUsual, the usual model (dem_rhs.cpp);
-  /// kOthers: only the slots that are not pairs of mobile grains, into other_results_ (for the vector kernel)
+  /// kOthers: only the slots that are not in the vector kernel's table (the plate's), into other_results_
   template <bool kVerlet, int kConvention, bool kUsual, bool kOthers = false>
   int contact_loop(const models::ContactContext<D>& ctx, const double* y, double* ydot, double dt, bool discrete,
                    double* xi, bool check_overlap);
@@ -216,10 +216,13 @@ class DemSystem final : public DemModel, public SecondOrderSystem {
   std::vector<Slot> slots_;
   std::vector<PairKey> slot_keys_;
   models::simd::PhiTable<D> phi_table_;       ///< the φ pairs (E22; phi_simd.hpp), rebuilt with the slots
-  std::vector<std::int32_t> phi_row_;         ///< grain → its row of phi_x_ (mobile: the state index)
-  std::vector<double> phi_x_;                 ///< the pairs' positions: mobile grains' (from y), then fixed ones'
+  /// grain → its row in the lane kernels' copies of the state (phi_simd.hpp, contact_simd.hpp): a mobile grain's
+  /// is its state index, the held grains' rows follow
+  std::vector<std::int32_t> row_;
+  std::vector<double> row_x_, row_v_, row_w_;  ///< x, v and ω by row: the mobile rows copied from y by a pass,
+                                               ///< the held ones' fixed x and v = ω = 0 (index_mobile_grains())
   std::vector<double> phi_term_[2];           ///< each φ pair's two terms
-  models::simd::PairTable<D> pair_table_;      ///< the slots of two mobile grains for the vector kernel
+  models::simd::PairTable<D> pair_table_;      ///< the grain–grain slots for the vector kernel (rows of row_)
   Eigen::Matrix<double, D, Eigen::Dynamic> x_at_build_;  ///< mobile positions at the last build (skin test)
   std::vector<double> initial_state_;
 

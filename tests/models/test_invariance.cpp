@@ -8,8 +8,9 @@
 //  (b) shuffling the bed arrays (each grain keeping its global id) gives the same trajectory per grain id;
 //  (c) both again with verlet_continuous (E13b).
 // (e) the Verlet contact pass in SIMD lanes (models/contact_simd.hpp, AVX2 or AVX-512 when the CPU has them) gives
-//     the scalar loop's state bit for bit after 400 steps: SPEC and LAMMPS forms, a fixed grain, and μ = 0
-//     between grains with μ_wall > 0 (the pairs without tangential term); so results do not depend on the CPU.
+//     the scalar loop's state bit for bit after 400 steps: SPEC and LAMMPS forms, a fixed grain, every third grain
+//     fixed, and μ = 0 between grains with μ_wall > 0 (the pairs without tangential term); so results do not
+//     depend on the CPU.
 // (f) the continuous rhs's pairs in lanes (rate_pairs): ydot bit for bit at Verlet states, with ζ pushed beyond the
 //     cap (the E13b sweep and E11's slip branch), an ERK run's final state, and the overlap limit.
 //     The rebuild test's largest displacement in lanes equals the scalar one (a wrong one would only show as
@@ -198,6 +199,16 @@ void check_history_matters(const std::string& method) {
   BOOST_TEST(d_lost > 100.0 * std::max(d_kept, kTolerance));
 }
 
+/// The bed with grains first, first + every, … fixed at rest (every third: slots with a held first grain, with a
+/// held second one, and between a held grain and a mobile one whose other slots come before and after it)
+Bed with_fixed(Bed bed, Eigen::Index first, Eigen::Index every) {
+  for (Eigen::Index g = first; g < bed.n_grains(); g += every) {
+    bed.fixed[g] = 1;
+    bed.v.col(g).setZero(), bed.w.col(g).setZero();
+  }
+  return bed;
+}
+
 /// (e): the final state of kSteps Verlet steps with the vector kernels (contact pass, body forces, rebuild test,
 /// kicks: simd_width.hpp) limited to each width, against the scalar loops
 template <int D>
@@ -227,10 +238,9 @@ void check_vector_kernels() {
   const Bed bed = pile(D, 7);
   PhysicsParams p = pile_physics(D);
   check_vector_kernel<D>(p, bed, "SPEC forms");
-  Bed one_fixed = bed;
-  one_fixed.fixed[3] = 1;
-  one_fixed.v.col(3).setZero(), one_fixed.w.col(3).setZero();
+  const Bed one_fixed = with_fixed(bed, 3, bed.n_grains()), third_fixed = with_fixed(bed, 0, 3);
   check_vector_kernel<D>(p, one_fixed, "SPEC forms, a fixed grain");
+  check_vector_kernel<D>(p, third_fixed, "SPEC forms, every third grain fixed");
   PhysicsParams lammps = p;
   lammps.contact.convention = ContactConvention::Lammps;
   check_vector_kernel<D>(lammps, bed, "LAMMPS forms");
@@ -247,9 +257,10 @@ void check_vector_kernels() {
   flow.fluid.shields = 0.5;
   check_vector_kernel<D>(flow, bed, "Shields 0.5");  // (the packing fractions' pair terms in lanes too)
   check_vector_kernel<D>(flow, one_fixed, "Shields 0.5, a fixed grain");
+  check_vector_kernel<D>(flow, third_fixed, "Shields 0.5, every third grain fixed");
 }
 
-/// (f) the continuous rhs (rhs_terms: ERK, IMEX's implicit part) with its pairs of mobile grains in lanes
+/// (f) the continuous rhs (rhs_terms: ERK, IMEX's implicit part) with its grain–grain slots in lanes
 /// (contact_simd.hpp, rate_pairs) against the scalar loop, bit for bit: ydot at states of a Verlet run, the same
 /// states with ζ pushed beyond the Coulomb cap (E13b's sweep, outwards and inwards, and E11's slip branch), an
 /// ERK run's final state, and an overlap above the limit refused at every width.
@@ -332,10 +343,9 @@ void check_rate_kernels() {
   const Bed bed = pile(D, 7);
   PhysicsParams p = pile_physics(D);
   check_rate_kernel<D>(p, bed, "SPEC forms");
-  Bed one_fixed = bed;
-  one_fixed.fixed[3] = 1;
-  one_fixed.v.col(3).setZero(), one_fixed.w.col(3).setZero();
+  const Bed one_fixed = with_fixed(bed, 3, bed.n_grains()), third_fixed = with_fixed(bed, 0, 3);
   check_rate_kernel<D>(p, one_fixed, "SPEC forms, a fixed grain");
+  check_rate_kernel<D>(p, third_fixed, "SPEC forms, every third grain fixed");
   PhysicsParams wall_only = p;
   wall_only.contact.friction = 0.0;
   wall_only.contact.wall_friction = 0.5;
@@ -346,6 +356,7 @@ void check_rate_kernels() {
   PhysicsParams flow = p;
   flow.fluid.shields = 0.5;
   check_rate_kernel<D>(flow, one_fixed, "Shields 0.5, a fixed grain");
+  check_rate_kernel<D>(flow, third_fixed, "Shields 0.5, every third grain fixed");
 }
 
 }  // namespace
