@@ -39,7 +39,8 @@
 //
 // Protocol (one accepted step at a time, ARK_ONE_STEP with tstop = t_stop, until t ≥ t_check; SPEC §8.0):
 //   0. After every accepted step call system.delete_separated_history(t, y) (E14); if it changed y,
-//      Reset ARKODE there (counted as history_resets) unless the rebuild below restarts it anyway.
+//      Reset ARKODE there (counted as history_resets; its first step the one ARKODE chose next) unless the
+//      rebuild below restarts it anyway.
 //   1. After every accepted step call system.rebuild(t, y, force), force = (rebuild_every > 0 and
 //      rebuild_every steps since the last rebuild). If it rebuilt (or topology_version() moved):
 //      ERKStepResize/ARKStepResize(mem, y_new, 1, t, NULL, NULL) (ARKODE drops its cached derivatives),
@@ -596,7 +597,7 @@ void ArkodeIntegrator::restart_at(double t, double h_init) {
 }
 
 // E14 and the neighbour list between accepted steps. Returns true if ARKODE was restarted at (t_, y_), with
-// the initial step h_restart (0: the last step).
+// the initial step h_restart (0: the step ARKODE would have tried next).
 bool ArkodeIntegrator::after_accepted_step(double h_restart) {
   const bool history_changed = system_.delete_separated_history(t_, y_.data());
   if (history_changed) ++history_resets_;
@@ -607,9 +608,12 @@ bool ArkodeIntegrator::after_accepted_step(double h_restart) {
 }
 
 double ArkodeIntegrator::restart_step() const {
+  // the step ARKODE chose for its next attempt, not the last one: a pair that touches within a step and has
+  // separated at its end restarts every step, and a restart at the last step could never grow the step again
+  // (ERK BS3 in a 2D settle went down to ~1e-3 and stayed there)
   realtype h = 0;
-  if (choice_.method == Method::kMri) ERKStepGetLastStep(fast_mem(), &h);
-  else api_->get_last_step(mem(), &h);
+  if (choice_.method == Method::kMri) ERKStepGetCurrentStep(fast_mem(), &h);
+  else api_->get_current_step(mem(), &h);
   return h;
 }
 

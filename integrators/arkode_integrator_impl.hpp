@@ -129,7 +129,7 @@ class ArkodeIntegrator final : public Integrator {
   bool after_accepted_step(double h_restart = 0.0);
   bool maybe_rebuild();
   bool retry_mri_step(int flag);  ///< mri: restart a failed slow step with H/4 if the failure is recoverable
-  double restart_step() const;    ///< the step a restart begins with: the last (mri: fast) step
+  double restart_step() const;    ///< the step a restart begins with: the next one ARKODE chose (mri: fast)
   void reinitialize_after_rebuild();
   void restart_at(double t, double h_init);
   [[noreturn]] void fail(const std::string& call, int flag, const std::string& extra = "");
