@@ -610,7 +610,7 @@ bool ArkodeIntegrator::after_accepted_step(double h_restart) {
 double ArkodeIntegrator::restart_step() const {
   // the step ARKODE chose for its next attempt, not the last one: a pair that touches within a step and has
   // separated at its end restarts every step, and a restart at the last step could never grow the step again
-  // (ERK BS3 in a 2D settle went down to ~1e-3 and stayed there)
+  // (an ERK BS3 settle slowed to ~1 time unit per second that way)
   realtype h = 0;
   if (choice_.method == Method::kMri) ERKStepGetCurrentStep(fast_mem(), &h);
   else api_->get_current_step(mem(), &h);
