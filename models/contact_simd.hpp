@@ -62,14 +62,14 @@ struct TouchingPairs {
   void reset(std::size_t capacity);
 };
 
-/// The scalar code's result for a slot that is not in the table (the plate's), in contact: added into the grains
-/// at its place in slot order.
+/// The scalar code's result for a slot that is not in the table (a plate slot: one mobile grain), in contact:
+/// added into the grain at its place in slot order.
 template <int D>
 struct OtherSlotResult {
   static constexpr int kS = D == 3 ? 3 : 1;
   OtherSlotResult() {}  // (user-provided: emplace_back() does not zero the arrays, which are all written)
-  std::int32_t slot = 0, i = -1, j = -1;  ///< i, j: state index, −1 if not mobile
-  double f[D], t_i[kS], t_j[kS];
+  std::int32_t slot = 0, i = 0;  ///< i: the grain's state index
+  double f[D], t_i[kS];
 };
 
 /// What both passes read and write: the Verlet update (verlet_pairs) and the continuous rhs (rate_pairs).

@@ -106,16 +106,9 @@ struct Running {
 template <int D, bool kSpins = true>
 DEM_SIMD_INLINE void add_other(const OtherSlotResult<D>& o, double* f, double* t) {
   constexpr int kS = kSpins ? OtherSlotResult<D>::kS : 0;
-  if (o.i >= 0) {
-    const std::ptrdiff_t i = o.i;
-    for (int c = 0; c < D; ++c) f[D * i + c] += o.f[c];
-    for (int c = 0; c < kS; ++c) t[kS * i + c] += o.t_i[c];
-  }
-  if (o.j >= 0) {
-    const std::ptrdiff_t j = o.j;
-    for (int c = 0; c < D; ++c) f[D * j + c] -= o.f[c];
-    for (int c = 0; c < kS; ++c) t[kS * j + c] += o.t_j[c];
-  }
+  const std::ptrdiff_t i = o.i;
+  for (int c = 0; c < D; ++c) f[D * i + c] += o.f[c];
+  for (int c = 0; c < kS; ++c) t[kS * i + c] += o.t_i[c];
 }
 
 /// The passes of contact_simd.hpp. kContinuous: the continuous rhs (ζ read only, its rate u written to

@@ -171,9 +171,10 @@ DEM_FLATTEN int DemSystem<D>::contact_loop(const models::ContactContext<D>& cont
     }
     if constexpr (kDefer) {
       models::simd::OtherSlotResult<D>& o = other_results_.emplace_back();
-      o.slot = static_cast<std::int32_t>(k), o.i = mobile_i ? s.i : -1, o.j = mobile_j ? s.j : -1;
+      static_assert(!kDefer || kKind == kPlate, "only the plate's slots are deferred to the vector kernel");
+      o.slot = static_cast<std::int32_t>(k), o.i = s.i;
       Eigen::Map<Vec>(o.f) = out.force;
-      Eigen::Map<Spin>(o.t_i) = out.torque_i, Eigen::Map<Spin>(o.t_j) = out.torque_j;
+      Eigen::Map<Spin>(o.t_i) = out.torque_i;
       return true;
     }
     if (mobile_i) {
@@ -189,12 +190,8 @@ DEM_FLATTEN int DemSystem<D>::contact_loop(const models::ContactContext<D>& cont
   if constexpr (kOthers) {
     // the vector kernel's other slots (the plate's), their results kept for it (contact_simd.hpp)
     other_results_.clear();
-    for (const std::int32_t k : pair_table_.others) {
-      const Slot& s = slots[k];
-      const bool ok = s.plate ? slot(std::integral_constant<int, kPlate>(), k, s, std::true_type())
-                              : slot(std::integral_constant<int, kFixed>(), k, s, std::true_type());
-      if (!ok) return kRhsRecoverable;
-    }
+    for (const std::int32_t k : pair_table_.others)
+      if (!slot(std::integral_constant<int, kPlate>(), k, slots[k], std::true_type())) return kRhsRecoverable;
     return kRhsOk;
   }
   for (std::size_t k = 0; k < n_slots; ++k) {
