@@ -84,7 +84,8 @@ struct ContactSlot {
 template <int D>
 struct ContactContext {
   double k_n = 1.0;                                  ///< K
-  double z_b = 0.0, vz_b = 0.0;                      ///< plate height and velocity at t (E17)
+  double z_b = 0.0;                                  ///< plate height at t (E17)
+  Eigen::Matrix<double, D, 1> v_b = Eigen::Matrix<double, D, 1>::Zero();  ///< plate velocity (0, ż_b) at t (E17)
   bool weighted = true;                              ///< W_ij = (a_iω_i + a_jω_j)/σ (else ½(ω_i + ω_j))
   bool lammps = false;                               ///< contact.convention = "lammps" (MODEL.md §3a): Coulomb
                                                      ///< bound μ|F_n|, lever arms a_i, a_j (the dashpot is in c)
@@ -161,7 +162,6 @@ DEM_ALWAYS_INLINE void slot_forces(const ContactSlot<D>& s, const ContactContext
                         bool discrete = false) {
   using Vec = VecOf<D, T>;
   using Spin = SpinOf<D, T>;
-  constexpr int kUp = Dim<D>::kUp;
   static_assert(!kVerlet || std::is_same_v<T, double>, "the Verlet update is double only");
   const bool lammps = kConvention < 0 ? c.lammps : kConvention == 1;
   const bool plate = kPlate < 0 ? s.plate : kPlate == 1;
@@ -173,9 +173,9 @@ DEM_ALWAYS_INLINE void slot_forces(const ContactSlot<D>& s, const ContactContext
   const T& delta = g.delta;
   out.contact = true;
   out.delta = g.delta_value;
-  Vec v_ij = v_i;
-  if (plate) v_ij[kUp] -= c.vz_b;
-  else v_ij -= v_j;
+  // (the plate's v_b is a whole vector of the context: a vector rewritten in one component and reloaded at once
+  // stalls the load; x − 0 = x exactly, so the numbers are those of v_ij[up] −= ż_b)
+  const Vec v_ij = plate ? Vec(v_i - c.v_b.template cast<T>()) : Vec(v_i - v_j);
 
   // normal spring and dashpot (E8, E9)
   const T v_n = v_ij.dot(n);

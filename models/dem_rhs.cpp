@@ -24,7 +24,7 @@ template <int D>
 models::ContactContext<D> DemSystem<D>::contact_context(double t, TermMask mask) const {
   models::ContactContext<D> c;
   c.k_n = physics_.contact.stiffness;
-  c.z_b = physics_.plate.height(t), c.vz_b = physics_.plate.velocity(t);
+  c.z_b = physics_.plate.height(t), c.v_b[Dim<D>::kUp] = physics_.plate.velocity(t);
   c.weighted = physics_.contact.rolling_term == RollingTerm::Weighted;
   c.lammps = physics_.contact.convention == ContactConvention::Lammps;
   c.spring = mask & kTermNormalSpring, c.dashpot = mask & kTermNormalDashpot;
