@@ -153,6 +153,8 @@ std::vector<NeighborPair> DemSystem<D>::neighbor_pairs(const Eigen::MatrixXd& x_
 
 template <int D>
 void DemSystem<D>::build_slots(const Eigen::MatrixXd& x_all) {
+  search_valid_ = false;  // (x_at_build_ is now x_all's: the kept search no longer matches it)
+  ++n_searches_;
   build_slots(x_all, neighbor_pairs(x_all, held_));
 }
 
@@ -286,10 +288,16 @@ ContactHistory merged(const ContactHistory& a, const ContactHistory& b, int dim)
 // (flight_state()); it comes back at the first rebuild that finds a neighbour. Rebuilds are due once a flying
 // grain may have moved 0.4·skin, and stages beyond skin/2 are refused, as for the grains in the state. This is
 // no approximation: only rounding differs.
+// The neighbour search: rebuilds for freezing (classifications and thaws, most of them) keep the last search's pairs
+// while no grain has moved kSearchReuse·0.4·skin since it, and build the slots from the search's positions, so that
+// x_at_build_, hence the skin tests of rebuild() and stage_status(), measure from the search, as a Verlet list does.
+// The settle after P1 rebuilt ~3e4 times for freezing and 179 times for displacement.
 constexpr double kClassifyEvery = 20.0;  // [t_c]
 // Grains within this many neighbour layers of a grain that is not quiet stay in the state: with one layer the settle
 // after P1 woke frozen grains ~4e4 times (a rebuild each); two cost 52 s against 62 s, three and four the same.
 constexpr int kBufferLayers = 2;
+// (half the rebuild distance: a flying grain then has at least the other half left before its next rebuild)
+constexpr double kSearchReuse = 0.5;
 
 template <int D>
 RebuildResult DemSystem<D>::rebuild(double t, std::vector<double>& y, bool force) {
@@ -344,8 +352,19 @@ RebuildResult DemSystem<D>::rebuild(double t, std::vector<double>& y, bool force
   fixed_x_ = now.x;
   const Eigen::Index n = bed_.n_grains();
   std::vector<std::uint8_t> frozen(static_cast<std::size_t>(n), 0);
-  // one neighbour search: the pairs of every grain but the basal ones; each build below takes its subset
-  const std::vector<NeighborPair> pairs = neighbor_pairs(now.x, bed_.fixed);
+  // one neighbour search: the pairs of every grain but the basal ones, or the last one's (see "The neighbour
+  // search" above); each build below takes its subset
+  double moved2 = 0.0;  // the largest squared displacement since the search
+  if (search_valid_)
+    for (Eigen::Index g = 0; g < n; ++g) moved2 = std::max(moved2, (now.x.col(g) - x_search_.col(g)).squaredNorm());
+  if (!search_valid_ || moved2 > kSearchReuse * kSearchReuse * trigger * trigger) {
+    search_pairs_ = neighbor_pairs(now.x, bed_.fixed);
+    ++n_searches_;
+    x_search_ = now.x;
+    search_valid_ = true;
+    moved2 = 0.0;
+  }
+  const std::vector<NeighborPair>& pairs = search_pairs_;
   if (classify) {
     frozen = quiet_grains(t, now, now.contacts, pairs);
     // back off while classifications change little (≤ 1% of the grains), from every kClassifyEvery t_c up to 32×
@@ -360,7 +379,7 @@ RebuildResult DemSystem<D>::rebuild(double t, std::vector<double>& y, bool force
   for (;;) {  // build; thaw the frozen grains within the skin of a moving grain; again until none
     for (Eigen::Index g = 0; g < n; ++g) held_[g] = bed_.fixed[g] || frozen[g];
     index_mobile_grains();
-    build_slots(now.x, pairs);
+    build_slots(x_search_, pairs);
     bool thawed = false;
     for (const Slot& sl : slots_) {
       if (sl.plate) continue;
@@ -382,10 +401,11 @@ RebuildResult DemSystem<D>::rebuild(double t, std::vector<double>& y, bool force
     if (n_flying > 0) {
       for (Eigen::Index g = 0; g < n; ++g) held_[g] = held_[g] || flying_[g];
       index_mobile_grains();
-      build_slots(now.x, pairs);
+      build_slots(x_search_, pairs);
       flight_x0_ = now.x, flight_v0_ = now.v, flight_w0_ = now.w;
       flight_t0_ = t;
       // |x(s) − x0| ≤ (|v_T| + |v0 − v_T|)·s (flight_state()): the first time a flying grain may be 0.4·skin away
+      // from the search's position (it is up to √moved2 away now)
       double fastest = 0.0;
       for (Eigen::Index g = 0; g < n; ++g)
         if (flying_[g]) {
@@ -393,8 +413,8 @@ RebuildResult DemSystem<D>::rebuild(double t, std::vector<double>& y, bool force
           fastest = std::max(fastest, std::abs(v_terminal[kUp]) + (flight_v0_.col(g) - v_terminal).norm());
         }
       if (fastest > 0) {
-        flight_rebuild_at_ = t + trigger / fastest;
-        flight_refuse_after_ = t + 0.5 * options_.skin / fastest;
+        flight_rebuild_at_ = t + (trigger - std::sqrt(moved2)) / fastest;
+        flight_refuse_after_ = t + (0.5 * options_.skin - std::sqrt(moved2)) / fastest;
       }
     }
   }
@@ -470,7 +490,7 @@ std::vector<std::uint8_t> DemSystem<D>::quiet_grains(double t, const Bed& now, c
   std::vector<std::uint8_t> frozen(static_cast<std::size_t>(n), 0);
   held_.assign(bed_.fixed.begin(), bed_.fixed.end());  // every grain but the basal ones in the state
   index_mobile_grains();
-  build_slots(now.x, pairs);
+  build_slots(x_search_, pairs);
   const std::vector<double> y = state_of(now, history);
   std::vector<double> ydot(y.size(), 0.0);
   if (rhs_terms(t, y.data(), ydot.data(), kTermAll) != kRhsOk) return frozen;

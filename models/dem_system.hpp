@@ -106,6 +106,8 @@ class DemSystem final : public DemModel, public SecondOrderSystem {
   const std::vector<PairKey>& slot_keys() const { return slot_keys_; }
   /// Mobile index → grain (array index of the bed), for tests.
   const std::vector<std::int32_t>& mobile_grains() const { return mobile_grain_; }
+  /// Neighbour searches so far (a build without one reuses the last: rebuild(), "The neighbour search"), for tests.
+  std::uint64_t neighbor_searches() const { return n_searches_; }
   /// Branch of slot k at (t, y) for tests: −1 not in contact, else bit 0 = E11 slip branch, bit 1 = E13b sweep
   /// active (tangential term on).
   int slot_branch(Eigen::Index k, double t, const double* y) const;
@@ -168,7 +170,8 @@ class DemSystem final : public DemModel, public SecondOrderSystem {
   void index_mobile_grains();
   /// y for the current mobile grains and slots from a bed's x, v, ω and a contact history (0 for other slots).
   std::vector<double> state_of(const Bed& bed, const ContactHistory& history) const;
-  /// The grains to freeze at (t, y) (rebuild(), "Freezing"): the whole bed's rhs, with every grain in the state.
+  /// The grains to freeze at (t, y) (rebuild(), "Freezing"): the whole bed's rhs, with every grain in the state
+  /// (the slots from the pairs found at x_search_).
   std::vector<std::uint8_t> quiet_grains(double t, const Bed& now, const ContactHistory& history,
                                          const std::vector<NeighborPair>& pairs);
   /// A grain next to a frozen one moves faster than freeze_speed_.
@@ -242,6 +245,11 @@ class DemSystem final : public DemModel, public SecondOrderSystem {
   double flight_rebuild_at_ = std::numeric_limits<double>::infinity();    ///< a flying grain may be 0.4·skin away
   double flight_refuse_after_ = std::numeric_limits<double>::infinity();  ///< … skin/2: stages later are refused
   ContactHistory parked_;                     ///< ζ of the touching pairs of two held grains (one frozen)
+  // the last neighbour search of a rebuild with freezing, kept for the next ones (rebuild(), "The neighbour search")
+  std::vector<NeighborPair> search_pairs_;
+  Eigen::MatrixXd x_search_;                  ///< every grain's position at that search
+  bool search_valid_ = false;                 ///< the last build was from it
+  std::uint64_t n_searches_ = 0;
   std::vector<std::int32_t> boundary_;        ///< mobile indices with a slot to a frozen grain
 
   // per rhs scratch

@@ -4,12 +4,14 @@
 //  - a grain landing on a frozen pile thaws what it reaches, which freezes again once quiet; the positions stay
 //    within v_q·T of the unfrozen run's (what grains slower than v_q move in T), and a bed with frozen grains is
 //    never judged at rest;
+//  - the rebuilds that keep the last neighbour search miss no pair: every pair closer than σ + 0.2·skin has a slot;
 //  - free flight is the closed form;
 //  - a hand-over (here to Verlet) gives every grain back.
 #define BOOST_TEST_MODULE freezing
 #include <boost/test/unit_test.hpp>
 
 #include <map>
+#include <set>
 
 #include "dem_system.hpp"
 #include "test_support.hpp"
@@ -131,12 +133,37 @@ BOOST_AUTO_TEST_CASE(a_landing_grain_thaws_what_it_reaches) {
   const double t0 = bed.time, span = 400.0, vq = 1e-6;
 
   Run frozen = make_run(p, bed, erk(vq));
+  const auto& model = dynamic_cast<const DemSystem<2>&>(*frozen.model);
   const Eigen::Index n_start = frozen.model->n_frozen();
   Eigen::Index n_least = n_start;
+  const std::uint64_t builds0 = model.topology_version(), searches0 = model.neighbor_searches();
+  // the pairs that need a slot: a grain in the state, closer than σ + 0.2·skin (within σ + skin at the last
+  // search, as every grain is within 0.4·skin of its place then)
+  const double margin = 0.2 * NeighborSettings{}.skin * (1.0 - 1e-9);
+  Eigen::Index missed = 0, checked = 0;
   for (double t = t0 + 1.0; t <= t0 + span; t += 1.0) {
     frozen.integrator->advance_to(t);
     n_least = std::min(n_least, frozen.model->n_frozen());
+    const Bed now = frozen.bed();
+    std::vector<std::uint8_t> in_state(static_cast<std::size_t>(now.n_grains()), 0);
+    for (const std::int32_t g : model.mobile_grains()) in_state[g] = 1;
+    const std::set<PairKey> slots(model.slot_keys().begin(), model.slot_keys().end());
+    for (Eigen::Index i = 0; i < now.n_grains(); ++i)
+      for (Eigen::Index j = i + 1; j < now.n_grains(); ++j) {
+        if (!in_state[i] && !in_state[j]) continue;
+        Eigen::Vector2d r = now.x.col(i) - now.x.col(j);
+        r[0] -= p.box_length * std::round(r[0] / p.box_length);  // (periodic in x)
+        if (r.norm() >= now.radius[i] + now.radius[j] + margin) continue;
+        ++checked;
+        missed += slots.count(make_grain_pair_key(now.grain_id[i], now.grain_id[j])) == 0 ? 1 : 0;
+      }
   }
+  const std::uint64_t builds = model.topology_version() - builds0, searches = model.neighbor_searches() - searches0;
+  BOOST_TEST_MESSAGE("landing: " << builds << " builds, " << searches << " neighbour searches; " << checked
+                                 << " close pairs checked, " << missed << " without a slot");
+  BOOST_TEST(searches < builds / 2);  // most builds kept the search
+  BOOST_TEST(checked > 1000);
+  BOOST_TEST(missed == 0);
   // then until most of the pile is frozen again (the impact sets it creeping at 1e-6–1e-5 for ~2e4 time units)
   while (frozen.model->n_frozen() < 40 && frozen.integrator->time() < t0 + 100 * span)
     frozen.integrator->advance_to(frozen.integrator->time() + 50.0);
