@@ -381,9 +381,29 @@ def settle_seeds(d):
               "llrll")
 
 
+def settle_by_seed(d):
+    """The settle after P1 on three seeds' beds, Verlet against auto (landing_seeds.csv)."""
+    rows = rows_of(os.path.join(d, "landing_seeds.csv"))
+    walls = walls_by(rows, ("bed", "method"))
+    out = []
+    ratios = []
+    for bed in sorted({r["bed"] for r in rows}):
+        v = median(walls[(bed, "verlet")])
+        for r in [r for r in rows if r["bed"] == bed and r["repeat"] == "1"]:
+            w = median(walls[(bed, r["method"])])
+            if r["method"] != "verlet":
+                ratios.append(v / w)
+            out.append([bed, PHASE_METHODS[r["method"]], f"{w:.3g}", " / ".join(f"{x:.3g}" for x in walls[(bed, r["method"])]),
+                        f"{r['outcome']} after {fnum(r['duration']):,.0f}", f"{fnum(r['bed_height']):.4f}",
+                        f"{fnum(r['packing']):.4f}", r["contacts"], f"**{v / w:.3g}**"])
+    out.append(["mean of the seeds", "auto", "", "", "", "", "", "", f"**{sum(ratios) / len(ratios):.3g}**"])
+    return md(["bed", "method", "wall s (median)", "repeats", "outcome", "bed height", "packing fraction",
+               "contacts at the end", "Verlet wall / this wall"], out, "llrrlrrrr")
+
+
 FLOW_METHODS = {"verlet": "Verlet dt = t_c/50", "erk": "ERK BS3(2) rtol 1e-3",
                 "mri": "MRI MIS_KW3, H = 20; fast BS3(2) rtol 1e-3",
-                "auto": "auto (the MRI above, freezing at 1e-7; IMEX at rest)"}
+                "auto": "auto (the MRI above, freezing at 5e-7; IMEX at rest)"}
 
 
 def flow_table(d, name, bed):
@@ -459,6 +479,23 @@ def freeze_sweep(d):
                "Δf_p", "Δ⟨u_g⟩", "Δ bed height", "Δ packing fraction", "Δ contacts"], out, "llrrlrrrrrr")
 
 
+def freeze_seeds(d):
+    """auto's v_q under flow (5e-7) against others, on three seeds' control beds: medians over repeats."""
+    rows = rows_of(os.path.join(d, "freeze_seeds.csv"))
+    walls = walls_by(rows, ("bed", "scene", "freeze_speed"))
+    speeds = sorted({r["freeze_speed"] for r in rows}, key=float)
+    names = {"flow": "P7, Θ/Θ_c = 0.8", "theta": "P5, one Θ = 0.3 run"}
+    out = []
+    for bed, scene in sorted({(r["bed"], r["scene"]) for r in rows}, key=lambda k: (k[1], k[0])):
+        w = {v: median(walls[(bed, scene, v)]) for v in speeds if (bed, scene, v) in walls}
+        best = min(w.values())
+        out.append([names[scene], bed] + [f"{w[v]:.3g}" + (f" ({len(walls[(bed, scene, v)])})"
+                                                           if len(walls[(bed, scene, v)]) > 1 else "")
+                                          for v in speeds] + [f"**{w['5e-7'] / best:.2f}**"])
+    return md(["run", "bed"] + [f"wall s at v_q = {v}" for v in speeds] + ["auto (5e-7) / best"], out,
+              "ll" + "r" * (len(speeds) + 1))
+
+
 def evaluation_cost(d):
     rows = rows_of(os.path.join(d, "evaluation_cost.csv"))
     out = [[r["bed"], r["code"], r["pass"], r["ns"], r["instructions"], r["ratio_ns"], r["ratio_instructions"]]
@@ -476,6 +513,7 @@ TABLES = {
     "lammps": lammps, "verlet_scaling": verlet_scaling, "flow_methods": flow_methods,
     "phase_methods": phase_methods, "settle_seeds": settle_seeds, "flow_performance": flow_performance,
     "flow_performance_3d": flow_performance_3d, "flow_seeds": flow_seeds, "freeze_sweep": freeze_sweep,
+    "freeze_seeds": freeze_seeds, "settle_by_seed": settle_by_seed,
     "evaluation_cost": evaluation_cost,
 }
 

@@ -334,6 +334,11 @@ int DemSystem<D>::rhs_terms(double t, const double* y, double* ydot, TermMask ma
 template <int D>
 int DemSystem<D>::stage_status(const double* y) const {
   const double half_skin2 = 0.25 * options_.skin * options_.skin;
+  if (simd_width() >= 4)  // (body_simd.hpp: the same maximum)
+    return models::simd::max_displacement2_avx2<D>(y + layout_.x.offset, x_at_build_.data(), layout_.n_mobile) >
+                   half_skin2
+               ? kRhsRecoverable
+               : kRhsOk;
   for (Eigen::Index k = 0; k < layout_.n_mobile; ++k)
     if ((Eigen::Map<const Vec>(y + layout_.x.offset + D * k) - x_at_build_.col(k)).squaredNorm() > half_skin2)
       return kRhsRecoverable;

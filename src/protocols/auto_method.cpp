@@ -6,7 +6,7 @@ namespace dem::protocols {
 namespace {
 
 // the hand-over of rules 2 and 3: IMEX for the quiet end of a run (benchmarks/RESULTS.md "Workflow phases"); until
-// then quiet grains are frozen, at 1e-6 (rule 3) or 1e-7 (rule 2; benchmarks/RESULTS.md "Freezing quiet grains")
+// then quiet grains are frozen, at 1e-6 (rule 3) or 5e-7 (rule 2; benchmarks/RESULTS.md "Freezing quiet grains")
 void hand_over_to_imex(IntegratorSettings& s) {
   s.freeze_speed = 1e-6;
   s.handover_method = HandoverMethod::Imex;
@@ -39,10 +39,11 @@ std::string resolve_auto_method(SceneConfig& config) {
     s.method = IntegratorMethod::Mri;
     s.slow_step = 20.0;
     s.slow_table.clear();
-    // under flow at 1e-6 the surface stops early against frozen grains, and the hand-over comes before the bed
-    // has relaxed: IMEX then pays for it (benchmarks/RESULTS.md "Freezing quiet grains", the P5 run)
-    s.freeze_speed = 1e-7;
-    return "the fluid flows: mri (fast ERK BS3 rtol 1e-3; slow step 20; grains quiet at 1e-7 frozen) then imex at "
+    // under flow at 1e-6 the surface can stop early against frozen grains, and the hand-over come before the bed
+    // has relaxed: IMEX then pays for it (one of three seeds' P5 runs, 2.5x); 5e-7 was the cheapest over the
+    // P5 and P7 runs of three seeds (benchmarks/RESULTS.md "Freezing quiet grains")
+    s.freeze_speed = 5e-7;
+    return "the fluid flows: mri (fast ERK BS3 rtol 1e-3; slow step 20; grains quiet at 5e-7 frozen) then imex at "
            "|v|max < 1e-5";
   }
   if (p.dim == 3) {  // a 3D landing: ERK is slower than Verlet, freezing or not (benchmarks/RESULTS.md "Workflow phases")

@@ -403,7 +403,7 @@ BOOST_AUTO_TEST_CASE(auto_method_rules) {
   BOOST_TEST(flowing.integrator.slow_step == 20.0);
   BOOST_TEST(flowing.integrator.rtol == 1e-3);
   BOOST_TEST((flowing.integrator.handover_method == dem::HandoverMethod::Imex));
-  BOOST_TEST(flowing.integrator.freeze_speed == 1e-7);
+  BOOST_TEST(flowing.integrator.freeze_speed == 5e-7);
   BOOST_TEST(dem::handover_settings(flowing.integrator).freeze_speed == 0.0);  // the hand-over thaws
   for (const std::string& rest : {std::string(), std::string("[fluid]\nviscosity = 0.0\n")}) {
     dem::SceneConfig c = scene(rest);
