@@ -24,7 +24,7 @@ template <int D>
 models::ContactContext<D> DemSystem<D>::contact_context(double t, TermMask mask) const {
   models::ContactContext<D> c;
   c.k_n = physics_.contact.stiffness;
-  c.z_b = physics_.plate.height(t), c.v_b[Dim<D>::kUp] = physics_.plate.velocity(t);
+  c.z_b = physics_.plate.height(t), c.v_b[kUp] = physics_.plate.velocity(t);
   c.weighted = physics_.contact.rolling_term == RollingTerm::Weighted;
   c.lammps = physics_.contact.convention == ContactConvention::Lammps;
   c.spring = mask & kTermNormalSpring, c.dashpot = mask & kTermNormalDashpot;
@@ -170,8 +170,8 @@ DEM_FLATTEN int DemSystem<D>::contact_loop(const models::ContactContext<D>& cont
       else Eigen::Map<Vec>(zdot + D * k) = out.zeta_rate;
     }
     if constexpr (kDefer) {
+      static_assert(kKind == kPlate, "only the plate's slots are deferred to the vector kernel");
       models::simd::OtherSlotResult<D>& o = other_results_.emplace_back();
-      static_assert(!kDefer || kKind == kPlate, "only the plate's slots are deferred to the vector kernel");
       o.slot = static_cast<std::int32_t>(k), o.i = s.i;
       Eigen::Map<Vec>(o.f) = out.force;
       Eigen::Map<Spin>(o.t_i) = out.torque_i;
@@ -334,15 +334,7 @@ int DemSystem<D>::rhs_terms(double t, const double* y, double* ydot, TermMask ma
 template <int D>
 int DemSystem<D>::stage_status(const double* y) const {
   const double half_skin2 = 0.25 * options_.skin * options_.skin;
-  if (simd_width() >= 4)  // (body_simd.hpp: the same maximum)
-    return models::simd::max_displacement2_avx2<D>(y + layout_.x.offset, x_at_build_.data(), layout_.n_mobile) >
-                   half_skin2
-               ? kRhsRecoverable
-               : kRhsOk;
-  for (Eigen::Index k = 0; k < layout_.n_mobile; ++k)
-    if ((Eigen::Map<const Vec>(y + layout_.x.offset + D * k) - x_at_build_.col(k)).squaredNorm() > half_skin2)
-      return kRhsRecoverable;
-  return kRhsOk;
+  return max_displacement2(y) > half_skin2 ? kRhsRecoverable : kRhsOk;
 }
 
 template <int D>

@@ -300,17 +300,22 @@ constexpr int kBufferLayers = 2;
 constexpr double kSearchReuse = 0.5;
 
 template <int D>
+double DemSystem<D>::max_displacement2(const double* y) const {
+  const double* const x = y + layout_.x.offset;
+  if (simd_width() >= 4)  // (body_simd.hpp: the same maximum)
+    return models::simd::max_displacement2_avx2<D>(x, x_at_build_.data(), layout_.n_mobile);
+  double max_d2 = 0.0;
+  for (Eigen::Index k = 0; k < layout_.n_mobile; ++k)
+    max_d2 = std::max(max_d2, (Eigen::Map<const Vec>(x + D * k) - x_at_build_.col(k)).squaredNorm());
+  return max_d2;
+}
+
+template <int D>
 RebuildResult DemSystem<D>::rebuild(double t, std::vector<double>& y, bool force) {
   RebuildResult result;
   result.old_size = layout_.size();
   result.new_size = layout_.size();
-  const double* yx = y.data() + layout_.x.offset;
-  double max_d2 = 0.0;
-  if (simd_width() >= 4)  // (body_simd.hpp: the same maximum)
-    max_d2 = models::simd::max_displacement2_avx2<D>(yx, x_at_build_.data(), layout_.n_mobile);
-  else
-    for (Eigen::Index k = 0; k < layout_.n_mobile; ++k)
-      max_d2 = std::max(max_d2, (Eigen::Map<const Vec>(yx + D * k) - x_at_build_.col(k)).squaredNorm());
+  const double max_d2 = max_displacement2(y.data());
   const double trigger = kRebuildFraction * options_.skin;  // < skin/2, the stage limit (ode_system.hpp)
   const bool freezing = freeze_speed_ > 0 && !physics_.plate.active(t);
   const bool classify = freezing && (force || t >= next_classification_);
@@ -364,9 +369,8 @@ RebuildResult DemSystem<D>::rebuild(double t, std::vector<double>& y, bool force
     search_valid_ = true;
     moved2 = 0.0;
   }
-  const std::vector<NeighborPair>& pairs = search_pairs_;
   if (classify) {
-    frozen = quiet_grains(t, now, now.contacts, pairs);
+    frozen = quiet_grains(t, now, now.contacts);
     // back off while classifications change little (≤ 1% of the grains), from every kClassifyEvery t_c up to 32×
     Eigen::Index changed = 0;
     for (Eigen::Index g = 0; g < n; ++g) changed += frozen[g] != frozen_[g] ? 1 : 0;
@@ -379,7 +383,7 @@ RebuildResult DemSystem<D>::rebuild(double t, std::vector<double>& y, bool force
   for (;;) {  // build; thaw the frozen grains within the skin of a moving grain; again until none
     for (Eigen::Index g = 0; g < n; ++g) held_[g] = bed_.fixed[g] || frozen[g];
     index_mobile_grains();
-    build_slots(x_search_, pairs);
+    build_slots(x_search_, search_pairs_);
     bool thawed = false;
     for (const Slot& sl : slots_) {
       if (sl.plate) continue;
@@ -401,7 +405,7 @@ RebuildResult DemSystem<D>::rebuild(double t, std::vector<double>& y, bool force
     if (n_flying > 0) {
       for (Eigen::Index g = 0; g < n; ++g) held_[g] = held_[g] || flying_[g];
       index_mobile_grains();
-      build_slots(x_search_, pairs);
+      build_slots(x_search_, search_pairs_);
       flight_x0_ = now.x, flight_v0_ = now.v, flight_w0_ = now.w;
       flight_t0_ = t;
       // |x(s) − x0| ≤ (|v_T| + |v0 − v_T|)·s (flight_state()): the first time a flying grain may be 0.4·skin away
@@ -484,13 +488,12 @@ void DemSystem<D>::flight_state(Eigen::Index g, double t, Vec& x, Vec& v, Spin& 
 }
 
 template <int D>
-std::vector<std::uint8_t> DemSystem<D>::quiet_grains(double t, const Bed& now, const ContactHistory& history,
-                                                     const std::vector<NeighborPair>& pairs) {
+std::vector<std::uint8_t> DemSystem<D>::quiet_grains(double t, const Bed& now, const ContactHistory& history) {
   const Eigen::Index n = bed_.n_grains();
   std::vector<std::uint8_t> frozen(static_cast<std::size_t>(n), 0);
   held_.assign(bed_.fixed.begin(), bed_.fixed.end());  // every grain but the basal ones in the state
   index_mobile_grains();
-  build_slots(x_search_, pairs);
+  build_slots(x_search_, search_pairs_);
   const std::vector<double> y = state_of(now, history);
   std::vector<double> ydot(y.size(), 0.0);
   if (rhs_terms(t, y.data(), ydot.data(), kTermAll) != kRhsOk) return frozen;

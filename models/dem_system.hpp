@@ -171,9 +171,10 @@ class DemSystem final : public DemModel, public SecondOrderSystem {
   /// y for the current mobile grains and slots from a bed's x, v, ω and a contact history (0 for other slots).
   std::vector<double> state_of(const Bed& bed, const ContactHistory& history) const;
   /// The grains to freeze at (t, y) (rebuild(), "Freezing"): the whole bed's rhs, with every grain in the state
-  /// (the slots from the pairs found at x_search_).
-  std::vector<std::uint8_t> quiet_grains(double t, const Bed& now, const ContactHistory& history,
-                                         const std::vector<NeighborPair>& pairs);
+  /// (the slots from the kept search: search_pairs_ at x_search_).
+  std::vector<std::uint8_t> quiet_grains(double t, const Bed& now, const ContactHistory& history);
+  /// The largest squared displacement of a mobile grain at y since the last build (the skin tests).
+  double max_displacement2(const double* y) const;
   /// A grain next to a frozen one moves faster than freeze_speed_.
   bool boundary_woke(const double* y) const;
   /// |v| > freeze_speed_ or a|ω| > freeze_speed_: what thaws a frozen neighbour (rebuild(), "Freezing").
