@@ -117,7 +117,9 @@ def settle_label(r):
     def rt(x):
         m, e = f"{float(x):e}".split("e")
         return f"{float(m):g}e{int(e)}"
-    tail = (f"IMEX {kv.get('handover_table') or kv.get('table')} rtol {rt(kv.get('handover_rtol') or kv['rtol'])}"
+    # handover_table "" and handover_rtol 0 mean the run's own table and rtol (docs/config-keys.md)
+    handover_rtol = kv['rtol'] if float(kv.get('handover_rtol') or 0) == 0 else kv['handover_rtol']
+    tail = (f"IMEX {kv.get('handover_table') or kv.get('table')} rtol {rt(handover_rtol)}"
             if kv.get("handover_method", "none") != "none" else f"IMEX {kv.get('table')} rtol {rt(kv['rtol'])}")
     if kv.get("lsetup_frequency", "1") != "1":
         tail += f", lsetup_frequency {kv['lsetup_frequency']}"
