@@ -190,8 +190,10 @@ DEM_FLATTEN int DemSystem<D>::contact_loop(const models::ContactContext<D>& cont
   if constexpr (kOthers) {
     // the vector kernel's other slots (the plate's), their results kept for it (contact_simd.hpp)
     other_results_.clear();
-    for (const std::int32_t k : pair_table_.others)
-      if (!slot(std::integral_constant<int, kPlate>(), k, slots[k], std::true_type())) return kRhsRecoverable;
+    const std::int32_t* const others = pair_table_.others.data();
+    for (std::size_t q = 0; q < other_slots_.size(); ++q)
+      if (!slot(std::integral_constant<int, kPlate>(), others[q], other_slots_[q], std::true_type()))
+        return kRhsRecoverable;
     return kRhsOk;
   }
   for (std::size_t k = 0; k < n_slots; ++k) {

@@ -221,11 +221,13 @@ void DemSystem<D>::build_slots(const Eigen::MatrixXd& x_all, const std::vector<N
   slots_.swap(sorted);
   pair_table_.clear();
   pair_table_.n_mobile = static_cast<std::int32_t>(mobile_grain_.size());
+  other_slots_.clear();
   for (std::size_t k = 0; k < slots_.size(); ++k) {
     const Slot& s = slots_[k];
     const auto index = static_cast<std::int32_t>(k);
     if (s.plate) {
       pair_table_.others.push_back(index);
+      other_slots_.push_back(s);
       continue;
     }
     pair_table_.add(index, row_[s.gi], row_[s.gj], s.shift.data(), s.sigma2, s.sigma, s.a_i, s.a_j, s.arm_i,

@@ -227,6 +227,9 @@ class DemSystem final : public DemModel, public SecondOrderSystem {
                                                ///< the held ones' fixed x and v = ω = 0 (index_mobile_grains())
   std::vector<double> phi_term_[2];           ///< each φ pair's two terms
   models::simd::PairTable<D> pair_table_;      ///< the grain–grain slots for the vector kernel (rows of row_)
+  /// slots_[pair_table_.others[q]], contiguous: on a large bed the scattered reads of them from slots_ missed
+  /// the caches (RESULTS.md "Verlet cost against N")
+  std::vector<Slot> other_slots_;
   Eigen::Matrix<double, D, Eigen::Dynamic> x_at_build_;  ///< mobile positions at the last build (skin test)
   std::vector<double> initial_state_;
 
