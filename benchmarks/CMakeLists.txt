@@ -28,3 +28,6 @@ target_link_libraries(bench_vector_ops PRIVATE dem_integrators CLI11::CLI11 dem_
 # one force evaluation: Verlet's force pass against the continuous rhs of an ERK stage
 add_executable(bench_evaluation bench_evaluation.cpp)
 target_link_libraries(bench_evaluation PRIVATE dem_core dem_models dem_integrators CLI11::CLI11 dem_warnings)
+# the same bed in another grain order (grain_order.sh)
+add_executable(reorder_bed reorder_bed.cpp)
+target_link_libraries(reorder_bed PRIVATE dem_core dem_warnings)

@@ -317,6 +317,16 @@ def verlet_scaling(d):
               "lrrrrr")
 
 
+def grain_order(d):
+    rows = rows_of(os.path.join(d, "grain_order.csv"))
+    names = {"tiled": "tiled (each tile in its settled bed's order)", "morton": "Morton (Z-order of σ_s cells)",
+             "shuffle": "shuffled"}
+    tiled = {r["dim"]: fnum(r["ns_per_grain_step"]) for r in rows if r["order"] == "tiled"}
+    out = [[f"{r['dim']}D", names[r["order"]], r["ns_per_grain_step"],
+            f"{fnum(r['ns_per_grain_step']) / tiled[r['dim']]:.2f}"] for r in rows]
+    return md(["bed (N = 80,000)", "grain order", "ns per grain-step", "against tiled"], out, "llrr")
+
+
 def flow_methods(d):
     rows = rows_of(os.path.join(d, "flow_methods.csv"))
     verlet = {r["dim"]: fnum(r["wall_s"]) for r in rows if r["method"] == "Verlet"}
@@ -512,7 +522,7 @@ TABLES = {
     "long_settle_c": long_settle_c, "long_settle_a": long_settle_a, "long_settle_a_erk": long_settle_a_erk,
     "long_settle_imex_tables": imex_tables, "time_to_rest": time_to_rest,
     "implicit_scaling": implicit_scaling, "implicit_full_klu": implicit_full_klu,
-    "lammps": lammps, "verlet_scaling": verlet_scaling, "flow_methods": flow_methods,
+    "lammps": lammps, "verlet_scaling": verlet_scaling, "grain_order": grain_order, "flow_methods": flow_methods,
     "phase_methods": phase_methods, "settle_seeds": settle_seeds, "flow_performance": flow_performance,
     "flow_performance_3d": flow_performance_3d, "flow_seeds": flow_seeds, "freeze_sweep": freeze_sweep,
     "freeze_seeds": freeze_seeds, "settle_by_seed": settle_by_seed,
