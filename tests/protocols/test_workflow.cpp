@@ -236,8 +236,9 @@ BOOST_AUTO_TEST_CASE(kill_and_resume_inside_a_phase_and_across_phases) {
   // the wall time of the phase adds up over its three processes
   BOOST_TEST(std::strtod(dem::record_field(mb.protocol.back(), "wall_s").c_str(), nullptr) > 0.05);
 
-  // across a phase boundary: the chain stopped inside settle resumes there and skips vibrate
-  const std::string c = "chain --quiet '" + tmp.file("chain.toml") + "'";
+  // across a phase boundary: the chain stopped inside settle resumes there and skips vibrate (the settle made
+  // long by the larger cap, ~10× the wall limit: at the chain's own cap it once ended within the limit)
+  const std::string c = "chain --quiet '" + tmp.file("chain.toml") + "'" + set;
   BOOST_TEST_REQUIRE(demark(c + " --set run.wall_limit=0.05").status == 3);
   BOOST_TEST(std::filesystem::exists(dir + "/01_vibrate.h5"));
   BOOST_TEST(!std::filesystem::exists(dir + "/03_fix-base.h5"));
