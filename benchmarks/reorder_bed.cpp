@@ -1,7 +1,7 @@
 // reorder_bed.cpp — the same bed with its grains stored in another order, for the cost of grain order in the
 // Verlet pass (benchmarks/grain_order.sh). The state and its physics are unchanged: grain k of the output is
-// grain order[k] of the input, with id k (the stored contacts renumbered with it, ζ flipped where the pair's
-// canonical order swaps).
+// grain order[k] of the input (dem::grains_in_order), with id k (the stored contacts renumbered with it, ζ flipped
+// where the pair's canonical order swaps).
 //
 //   reorder_bed IN.h5 OUT.h5 ORDER
 // ORDER: `morton` (the Z-order curve of cells of side σ_s: x, y, z bits interleaved) or `shuffle` (a random
@@ -13,6 +13,7 @@
 #include <random>
 #include <stdexcept>
 #include <string>
+#include "bed.hpp"
 #include "contact_store.hpp"
 #include "state_file.hpp"
 
@@ -65,21 +66,10 @@ int main(int argc, char** argv) {
         }
       std::stable_sort(order.begin(), order.end(), [&](Eigen::Index a, Eigen::Index b) { return code[a] < code[b]; });
     }
-    dem::Bed t = bed;
+    dem::Bed t = dem::grains_in_order(bed, order);
+    // ids renumbered to the new order, so that the model's slots (sorted by id) follow it too
     std::map<std::int64_t, std::int64_t> new_id;
-    for (Eigen::Index k = 0; k < n; ++k) {
-      const Eigen::Index g = order[k];
-      new_id[bed.grain_id[g]] = k;
-      t.grain_id[k] = k;
-      t.species[k] = bed.species[g];
-      t.fixed[k] = bed.fixed[g];
-      t.radius[k] = bed.radius[g];
-      t.mass[k] = bed.mass[g];
-      t.inertia[k] = bed.inertia[g];
-      t.x.col(k) = bed.x.col(g);
-      t.v.col(k) = bed.v.col(g);
-      t.w.col(k) = bed.w.col(g);
-    }
+    for (Eigen::Index k = 0; k < n; ++k) new_id[t.grain_id[k]] = k, t.grain_id[k] = k;
     std::vector<std::pair<dem::PairKey, Eigen::VectorXd>> hist;
     for (Eigen::Index q = 0; q < bed.contacts.size(); ++q) {
       const dem::PairKey key = bed.contacts.keys[q];

@@ -341,6 +341,16 @@ def median(xs):
     return xs[n // 2] if n % 2 else 0.5 * (xs[n // 2 - 1] + xs[n // 2])
 
 
+def wall_cells(w):
+    """A run's wall times: their median, and each repeat"""
+    return [f"{median(w):.3g}", " / ".join(f"{x:.3g}" for x in w)]
+
+
+def end_state_cells(r):
+    """bed height, packing fraction and contacts at a run's end"""
+    return [f"{fnum(r['bed_height']):.4f}", f"{fnum(r['packing']):.4f}", r["contacts"]]
+
+
 def walls_by(rows, keys):
     """The wall_s of the rows grouped by their values of `keys` (the repeats or rounds of one run)."""
     walls = {}
@@ -367,9 +377,8 @@ def phase_methods(d):
             if r["repeat"] != "1":
                 continue
             w = walls[(r["phase"], r["method"])]
-            out.append([f"{dim} {names[r['phase']]}", PHASE_METHODS[r["method"]], f"{median(w):.3g}",
-                        " / ".join(f"{x:.3g}" for x in w), r["outcome"], f"{fnum(r['duration']):,.0f}",
-                        f"{fnum(r['bed_height']):.4f}", f"{fnum(r['packing']):.4f}", r["contacts"],
+            out.append([f"{dim} {names[r['phase']]}", PHASE_METHODS[r["method"]], *wall_cells(w), r["outcome"],
+                        f"{fnum(r['duration']):,.0f}", *end_state_cells(r),
                         f"**{median(walls[(r['phase'], 'verlet')]) / median(w):.3g}**"])
     return md(["phase", "method", "wall s (median)", "repeats", "outcome", "time units", "bed height",
                "packing fraction", "contacts at the end", "Verlet wall / this wall"], out, "llrrlrrrrr")
@@ -402,12 +411,11 @@ def settle_by_seed(d):
     for bed in sorted({r["bed"] for r in rows}):
         v = median(walls[(bed, "verlet")])
         for r in [r for r in rows if r["bed"] == bed and r["repeat"] == "1"]:
-            w = median(walls[(bed, r["method"])])
+            w = walls[(bed, r["method"])]
             if r["method"] != "verlet":
-                ratios.append(v / w)
-            out.append([bed, PHASE_METHODS[r["method"]], f"{w:.3g}", " / ".join(f"{x:.3g}" for x in walls[(bed, r["method"])]),
-                        f"{r['outcome']} after {fnum(r['duration']):,.0f}", f"{fnum(r['bed_height']):.4f}",
-                        f"{fnum(r['packing']):.4f}", r["contacts"], f"**{v / w:.3g}**"])
+                ratios.append(v / median(w))
+            out.append([bed, PHASE_METHODS[r["method"]], *wall_cells(w), f"{r['outcome']} after {fnum(r['duration']):,.0f}",
+                        *end_state_cells(r), f"**{v / median(w):.3g}**"])
     out.append(["mean of the seeds", "auto", "", "", "", "", "", "", f"**{sum(ratios) / len(ratios):.3g}**"])
     return md(["bed", "method", "wall s (median)", "repeats", "outcome", "bed height", "packing fraction",
                "contacts at the end", "Verlet wall / this wall"], out, "llrrlrrrr")
@@ -431,8 +439,7 @@ def flow_table(d, name, bed):
         evals = f"{int(r['rhs_evals']):,}" + (f" + {int(r['fast_rhs_evals']):,} fast" if int(r["fast_rhs_evals"]) else "")
         if r["method"] == "verlet":
             evals = f"{int(r['steps']):,} steps"
-        out.append([r["theta_ratio"], FLOW_METHODS[r["method"]], f"{median(w):.3g}",
-                    " / ".join(f"{x:.3g}" for x in w), evals,
+        out.append([r["theta_ratio"], FLOW_METHODS[r["method"]], *wall_cells(w), evals,
                     f"{r['outcome']} after {fnum(r['duration']):,.0f}", f"{fnum(r['f_p']):.4f}",
                     f"{fnum(r['u_g_mean']):.6g}", r["contacts"],
                     f"**{median(walls[(r['theta_ratio'], 'verlet')]) / median(w):.2f}**"])

@@ -40,4 +40,24 @@ struct Bed {
   }
 };
 
+/// The same grains stored in another order: grain k of the result is grain order[k] of b, every per-grain property
+/// (its id too) travelling with it. The contacts, keyed by id, are unchanged.
+inline Bed grains_in_order(const Bed& b, const std::vector<Eigen::Index>& order) {
+  Bed p = b;
+  for (std::size_t k = 0; k < order.size(); ++k) {
+    const Eigen::Index src = order[k], dst = static_cast<Eigen::Index>(k);
+    p.grain_id[k] = b.grain_id[src];
+    p.species[k] = b.species[src];
+    p.fixed[k] = b.fixed[src];
+    if (!b.surface.empty()) p.surface[k] = b.surface[src];
+    p.radius[dst] = b.radius[src];
+    p.mass[dst] = b.mass[src];
+    p.inertia[dst] = b.inertia[src];
+    p.x.col(dst) = b.x.col(src);
+    p.v.col(dst) = b.v.col(src);
+    p.w.col(dst) = b.w.col(src);
+  }
+  return p;
+}
+
 }  // namespace dem

@@ -40,8 +40,8 @@ std::string resolve_auto_method(SceneConfig& config) {
     s.slow_step = 20.0;
     s.slow_table.clear();
     // under flow at 1e-6 the surface can stop early against frozen grains, and the hand-over come before the bed
-    // has relaxed: IMEX then pays for it (one of three seeds' P5 runs, 2.5x); 5e-7 was the cheapest over the
-    // P5 and P7 runs of three seeds (benchmarks/RESULTS.md "Freezing quiet grains")
+    // has relaxed: IMEX then pays for it (one of three seeds' P5 runs, 2.9x); 5e-7 is within 12% of each P5 and
+    // P7 run's cheapest v_q on three seeds (benchmarks/RESULTS.md "Freezing quiet grains")
     s.freeze_speed = 5e-7;
     return "the fluid flows: mri (fast ERK BS3 rtol 1e-3; slow step 20; grains quiet at 5e-7 frozen) then imex at "
            "|v|max < 1e-5";

@@ -56,20 +56,7 @@ Bed permuted(const Bed& b, unsigned seed) {
   std::iota(order.begin(), order.end(), 0);
   std::mt19937 rng(seed);
   std::shuffle(order.begin(), order.end(), rng);
-  Bed p = b;
-  for (std::size_t k = 0; k < order.size(); ++k) {
-    const Eigen::Index src = order[k], dst = static_cast<Eigen::Index>(k);
-    p.grain_id[k] = b.grain_id[src];
-    p.species[k] = b.species[src];
-    p.fixed[k] = b.fixed[src];
-    p.radius[dst] = b.radius[src];
-    p.mass[dst] = b.mass[src];
-    p.inertia[dst] = b.inertia[src];
-    p.x.col(dst) = b.x.col(src);
-    p.v.col(dst) = b.v.col(src);
-    p.w.col(dst) = b.w.col(src);
-  }
-  return p;
+  return grains_in_order(b, order);
 }
 
 struct Trajectory {
