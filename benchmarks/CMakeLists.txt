@@ -31,3 +31,5 @@ target_link_libraries(bench_evaluation PRIVATE dem_core dem_models dem_integrato
 # the same bed in another grain order (grain_order.sh)
 add_executable(reorder_bed reorder_bed.cpp)
 target_link_libraries(reorder_bed PRIVATE dem_core dem_warnings)
+add_executable(bed_jacobian bed_jacobian.cpp)
+target_link_libraries(bed_jacobian PRIVATE dem_core dem_models dem_integrators CLI11::CLI11 dem_warnings)

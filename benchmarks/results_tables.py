@@ -423,10 +423,13 @@ def settle_by_seed(d):
 
 FLOW_METHODS = {"verlet": "Verlet dt = t_c/50", "erk": "ERK BS3(2) rtol 1e-3",
                 "mri": "MRI MIS_KW3, H = 20; fast BS3(2) rtol 1e-3",
+                "mri_freeze": "MRI MIS_KW3, H = 20; fast BS3(2) rtol 1e-3, freezing at 5e-7; IMEX at rest",
                 "auto": "auto (the MRI above, freezing at 5e-7; IMEX at rest)"}
+# in 3D auto's fast table is DEMARK_DAMPED_5_2_3
+FLOW_METHODS_3D = dict(FLOW_METHODS, auto="auto (the same MRI with the fast table DEMARK_DAMPED_5_2_3)")
 
 
-def flow_table(d, name, bed):
+def flow_table(d, name, bed, labels=FLOW_METHODS):
     """P7 on one control bed by each method: median wall time over the rounds, work and the observables (round 1)."""
     rows = [r for r in rows_of(os.path.join(d, name)) if r["bed"] == bed]
     walls = walls_by(rows, ("theta_ratio", "method"))
@@ -439,7 +442,7 @@ def flow_table(d, name, bed):
         evals = f"{int(r['rhs_evals']):,}" + (f" + {int(r['fast_rhs_evals']):,} fast" if int(r["fast_rhs_evals"]) else "")
         if r["method"] == "verlet":
             evals = f"{int(r['steps']):,} steps"
-        out.append([r["theta_ratio"], FLOW_METHODS[r["method"]], *wall_cells(w), evals,
+        out.append([r["theta_ratio"], labels[r["method"]], *wall_cells(w), evals,
                     f"{r['outcome']} after {fnum(r['duration']):,.0f}", f"{fnum(r['f_p']):.4f}",
                     f"{fnum(r['u_g_mean']):.6g}", r["contacts"],
                     f"**{median(walls[(r['theta_ratio'], 'verlet')]) / median(w):.2f}**"])
@@ -452,7 +455,7 @@ def flow_performance(d):
 
 
 def flow_performance_3d(d):
-    return flow_table(d, "flow_performance_3d.csv", "3d")
+    return flow_table(d, "flow_performance_3d.csv", "3d", FLOW_METHODS_3D)
 
 
 def flow_seeds(d):
@@ -523,6 +526,16 @@ def evaluation_cost(d):
                "rhs / Verlet (ns)", "rhs / Verlet (instructions)"], out, "lllrrrr")
 
 
+def erk_stability(d):
+    """Each table's largest stable step on the beds' Jacobian spectra (erk_stability.py)."""
+    rows = rows_of(os.path.join(d, "erk_stability.csv"))
+    out = [[r["bed"], f"{r['min_re']} / ±{r['max_abs_im']}i", r["table"], r["evals_per_step"], r["real_interval"],
+            r["imag_interval"], r["h_max"], f"**{fnum(r['h_per_eval']):.3f}**"] for r in rows]
+    return md(["bed", "spectrum: min Re λ / max \\|Im λ\\|", "table", "evaluations per step",
+               "real interval of R", "imaginary interval of R", "largest stable h", "h per evaluation"], out,
+              "lllrrrrr")
+
+
 TABLES = {
     "wp_summary": wp_summary, "wp_per_eval": wp_per_eval,
     "stability_r1": stability_r1, "stability_pile2d_mu1": stability_pile2d_mu1,
@@ -533,7 +546,7 @@ TABLES = {
     "phase_methods": phase_methods, "settle_seeds": settle_seeds, "flow_performance": flow_performance,
     "flow_performance_3d": flow_performance_3d, "flow_seeds": flow_seeds, "freeze_sweep": freeze_sweep,
     "freeze_seeds": freeze_seeds, "settle_by_seed": settle_by_seed,
-    "evaluation_cost": evaluation_cost,
+    "evaluation_cost": evaluation_cost, "erk_stability": erk_stability,
 }
 
 BLOCK = re.compile(r"(<!-- table:(\w+) -->\n)(.*?)(<!-- end -->)", re.S)

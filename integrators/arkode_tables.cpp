@@ -27,14 +27,28 @@ namespace {
 
 namespace sun = dem::sundials;
 
-// ---- table names (SUNDIALS 6.4.1 arkode_butcher_erk.h / arkode_butcher_dirk.h) ----
+// ---- table names (SUNDIALS 6.4.1 arkode_butcher_erk.h / arkode_butcher_dirk.h, and demark's own) ----
+
+/// demark's own ERK table for beds (docs/integrators.md "An ERK table for beds"). A bed's Jacobian has its largest
+/// eigenvalues on the negative real axis (the overdamped modes of the E9 dashpots: to −6.0 in the 2D benchmark
+/// bed, −6.8 in the 3D one) and a near-imaginary branch (the undamped tangential springs: to ±2.2i in 2D), and an
+/// explicit step on a bed is held by that spectrum, not by accuracy (benchmarks/erk_stability.py). The table is
+/// classical RK4 with its fourth stage moved to Y4 = y + h(13/25 k2 + 12/25 k3): every order-4 condition holds but
+/// b·A²c = 1/50 (not 1/24), which is the z⁴ coefficient of the stability polynomial R(z). That stretches R's
+/// interval on the negative real axis from RK4's 2.79 to 5.42 (BOGACKI_SHAMPINE: 2.51, for three evaluations) and
+/// leaves 2.13 on the imaginary axis (RK4 2.83, BOGACKI_SHAMPINE 1.73); for a z⁴ coefficient below ≈ 1/54.2 the
+/// real interval breaks in two. A fifth stage at y_{n+1} (FSAL: four evaluations per step) carries the
+/// second-order embedding b̂ = (1/4, 1/4, 1/4, 1/6, 1/12), whose defects in the order-3 conditions
+/// (b̂·c² − 1/3 = 1/24, b̂·Ac − 1/6 = 1/48) are those of BOGACKI_SHAMPINE's embedding.
+constexpr const char* kDampedErkTable = "DEMARK_DAMPED_5_2_3";
 
 constexpr const char* kErkTables[] = {
     "ARKODE_HEUN_EULER_2_1_2",     "ARKODE_BOGACKI_SHAMPINE_4_2_3", "ARKODE_ARK324L2SA_ERK_4_2_3",
     "ARKODE_ZONNEVELD_5_3_4",      "ARKODE_ARK436L2SA_ERK_6_3_4",   "ARKODE_SAYFY_ABURUB_6_3_4",
     "ARKODE_CASH_KARP_6_4_5",      "ARKODE_FEHLBERG_6_4_5",         "ARKODE_DORMAND_PRINCE_7_4_5",
     "ARKODE_ARK548L2SA_ERK_8_4_5", "ARKODE_VERNER_8_5_6",           "ARKODE_FEHLBERG_13_7_8",
-    "ARKODE_KNOTH_WOLKE_3_3",      "ARKODE_ARK437L2SA_ERK_7_3_4",   "ARKODE_ARK548L2SAb_ERK_8_4_5"};
+    "ARKODE_KNOTH_WOLKE_3_3",      "ARKODE_ARK437L2SA_ERK_7_3_4",   "ARKODE_ARK548L2SAb_ERK_8_4_5",
+    kDampedErkTable};
 
 constexpr const char* kDirkTables[] = {
     "ARKODE_SDIRK_2_1_2",          "ARKODE_BILLINGTON_3_3_2",       "ARKODE_TRBDF2_3_3_2",
@@ -154,9 +168,26 @@ sun::MriCoupling load_coupling(const std::string& name) {
   return c;
 }
 
+namespace {
+
+/// An ERK table by name: SUNDIALS's, or demark's own (kDampedErkTable).
+ARKodeButcherTable load_erk_table(const std::string& name) {
+  if (name != kDampedErkTable) return ARKodeButcherTable_LoadERKByName(name.c_str());
+  realtype c[5] = {0.0, 0.5, 0.5, 1.0, 1.0};
+  realtype A[25] = {0.0,       0.0,       0.0,       0.0,       0.0,  //
+                    0.5,       0.0,       0.0,       0.0,       0.0,  //
+                    0.0,       0.5,       0.0,       0.0,       0.0,  //
+                    0.0,       13.0 / 25, 12.0 / 25, 0.0,       0.0,  //
+                    1.0 / 6,   1.0 / 3,   1.0 / 3,   1.0 / 6,   0.0};
+  realtype b[5] = {1.0 / 6, 1.0 / 3, 1.0 / 3, 1.0 / 6, 0.0};
+  realtype d[5] = {0.25, 0.25, 0.25, 1.0 / 6, 1.0 / 12};
+  return ARKodeButcherTable_Create(5, 3, 2, c, A, b, d);
+}
+
+}  // namespace
+
 sun::ButcherTable load_table(const std::string& name, bool erk) {
-  sun::ButcherTable b(erk ? ARKodeButcherTable_LoadERKByName(name.c_str())
-                          : ARKodeButcherTable_LoadDIRKByName(name.c_str()));
+  sun::ButcherTable b(erk ? load_erk_table(name) : ARKodeButcherTable_LoadDIRKByName(name.c_str()));
   if (!b) throw table_error(name, "SUNDIALS cannot load this table");
   ARKodeButcherTable t = b.get();
   const int last = t->stages - 1;
@@ -177,7 +208,7 @@ MethodChoice choose_method(const IntegratorSettings& s) {
       throw table_error(t, "unknown ERK table for integrator.method = \"erk\" (known: " + join(kErkTables) + ")",
                         s.table_key);
     if (!s.fixed_step)
-      require_embedding(ARKodeButcherTable_LoadERKByName(c.explicit_table.c_str()), c.explicit_table, s.table_key);
+      require_embedding(load_erk_table(c.explicit_table), c.explicit_table, s.table_key);
     c.label = "erk:" + c.explicit_table;
   } else if (s.method == IntegratorMethod::Imex) {
     c.method = Method::kImex;
@@ -225,7 +256,7 @@ MethodChoice choose_method(const IntegratorSettings& s) {
     if (!in_list(c.explicit_table, kErkTables))
       throw table_error(t, "unknown ERK table for the fast stepper of integrator.method = \"mri\" (known: " +
                                join(kErkTables) + ")", s.table_key);
-    require_embedding(ARKodeButcherTable_LoadERKByName(c.explicit_table.c_str()), c.explicit_table, s.table_key,
+    require_embedding(load_erk_table(c.explicit_table), c.explicit_table, s.table_key,
                       "and the fast steps of integrator.method = \"mri\" are adaptive");
     c.slow_table = s.slow_table.empty() ? kDefaultMriCoupling : s.slow_table;
     c.slow_order = require_coupling(c.slow_table).order;

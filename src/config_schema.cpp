@@ -206,7 +206,7 @@ std::vector<ConfigKey> make_schema() {
       key("integrator.dt", "time", kNonNegative, "", "fixed step; 0 = t_c,ss/50 ≈ 0.044 (Verlet)",
           DEM_FIELD(integrator.dt)),
       key("integrator.table", "–", kAny, "",
-          "ARKODE Butcher table name (`mri`: the fast stepper's ERK table); \"\" = the method's default",
+          "ARKODE Butcher table name, or demark's `DEMARK_DAMPED_5_2_3` (docs/integrators.md) (`mri`: the fast stepper's ERK table); \"\" = the method's default",
           DEM_FIELD(integrator.table)),
       key("integrator.rtol", "–", kPositive, "", "ARKODE relative tolerance", DEM_FIELD(integrator.rtol)),
       key("integrator.atol_x", "σ_s", kPositive, "", "absolute tolerance of positions", DEM_FIELD(integrator.atol_x)),

@@ -43,6 +43,13 @@ std::string resolve_auto_method(SceneConfig& config) {
     // has relaxed: IMEX then pays for it (one of three seeds' P5 runs, 2.9x); 5e-7 is within 12% of each P5 and
     // P7 run's cheapest v_q on three seeds (benchmarks/RESULTS.md "Freezing quiet grains")
     s.freeze_speed = 5e-7;
+    if (p.dim == 3) {
+      // a 3D bed under flow creeps and nothing freezes: the fast steps are held by the dashpots' real eigenvalues,
+      // where DEMARK_DAMPED_5_2_3 steps twice as far for four evaluations (benchmarks/RESULTS.md "Flow response")
+      s.table = "DEMARK_DAMPED_5_2_3";
+      return "the fluid flows 3D: mri (fast ERK DEMARK_DAMPED_5_2_3 rtol 1e-3; slow step 20; grains quiet at 5e-7 "
+             "frozen) then imex at |v|max < 1e-5";
+    }
     return "the fluid flows: mri (fast ERK BS3 rtol 1e-3; slow step 20; grains quiet at 5e-7 frozen) then imex at "
            "|v|max < 1e-5";
   }
@@ -51,8 +58,12 @@ std::string resolve_auto_method(SceneConfig& config) {
     s.freeze_speed = 0.0;
     return "the fluid is at rest, 3D: verlet then imex at |v|max < 1e-5";
   }
+  // a 2D settle: its end state is one draw from the seeds' spread, and its steps are held by the contacts that open
+  // and close, so rtol 1e-2 takes fewer of them than 1e-3 and still ends within that spread (benchmarks/RESULTS.md
+  // "Workflow phases")
   s.method = IntegratorMethod::Erk;
-  return "the fluid is at rest: erk BS3 rtol 1e-3 (grains quiet at 1e-6 frozen) then imex at |v|max < 1e-5";
+  s.rtol = 1e-2;
+  return "the fluid is at rest: erk BS3 rtol 1e-2 (grains quiet at 1e-6 frozen) then imex at |v|max < 1e-5";
 }
 
 }  // namespace dem::protocols

@@ -477,11 +477,12 @@ double r2_fixed(const std::string& table, double h) {
 // sizes h = 2/n keep every sample on the step grid, and each range is where the local slopes have settled
 // (Cash–Karp from h = 0.5 gave 4.50, pre-asymptotic; Dormand–Prince from h = 0.5 gave 5.47), with the
 // smallest error ≥ 1.9e-12, ~75× the floor. Least-squares slope of log err vs log h within ±0.5 of the design
-// order. Measured: 2.02, 3.08, 4.07, 4.84, 5.28, 5.82, 8.29.
+// order. Measured: 2.02, 3.08, 3.06 (DEMARK_DAMPED_5_2_3), 4.07, 4.84, 5.28, 5.82, 8.29.
 BOOST_AUTO_TEST_CASE(erk_orders) {
   struct T { const char* name; int order; std::vector<int> n; };
   const T tables[] = {{"ARKODE_HEUN_EULER_2_1_2", 2, {16, 20, 32, 64, 128}},
                       {"ARKODE_BOGACKI_SHAMPINE_4_2_3", 3, {16, 20, 32, 64, 128}},
+                      {"DEMARK_DAMPED_5_2_3", 3, {16, 20, 32, 64, 128}},
                       {"ARKODE_ARK436L2SA_ERK_6_3_4", 4, {8, 10, 12, 16, 20, 32}},
                       {"ARKODE_CASH_KARP_6_4_5", 5, {8, 10, 12, 16, 20}},
                       {"ARKODE_DORMAND_PRINCE_7_4_5", 5, {8, 10, 12, 16, 20, 24}},

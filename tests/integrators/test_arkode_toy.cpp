@@ -549,6 +549,7 @@ BOOST_AUTO_TEST_CASE(erk_tables_observed_order_fixed_step) {
   const std::vector<Case> cases = {
       {"ARKODE_HEUN_EULER_2_1_2", 2, {200, 283, 400, 566, 800}},
       {"ARKODE_BOGACKI_SHAMPINE_4_2_3", 3, {80, 113, 160, 226, 320}},
+      {"DEMARK_DAMPED_5_2_3", 3, {80, 113, 160, 226, 320}},
       {"ARKODE_ARK436L2SA_ERK_6_3_4", 4, {40, 57, 80, 113, 160}},
       {"ARKODE_CASH_KARP_6_4_5", 5, {20, 28, 40, 57, 80}},
       {"ARKODE_DORMAND_PRINCE_7_4_5", 5, {20, 28, 40, 57, 80}},
@@ -571,6 +572,43 @@ BOOST_AUTO_TEST_CASE(erk_tables_observed_order_fixed_step) {
       const double p = fitted_order(hs, errs);
       BOOST_TEST_MESSAGE(c.table << ": errors " << errs.front() << " … " << errs.back() << ", order " << p);
       BOOST_TEST(std::fabs(p - c.order) <= 0.5, c.table << " fitted order " << p << " vs " << c.order);
+    }
+  }
+}
+
+BOOST_AUTO_TEST_CASE(erk_stability_interval_on_the_negative_real_axis) {
+  // one grain between two dashpots (SpringChain of one mass, no spring, no gravity): v' = −2c v, an eigenvalue
+  // λ = −2 on the negative real axis, as the overdamped contact modes of a bed. 30 fixed steps with hλ just inside
+  // and just outside each table's interval: |R(hλ)|³⁰ decays or grows by orders of magnitude. R(z) = 1 + z + z²/2
+  // + z³/6 + z⁴/50 for DEMARK_DAMPED_5_2_3 (interval 5.42: R(−5.3) = 0.71, R(−5.6) = 1.48), without the z⁴ term
+  // for BOGACKI_SHAMPINE_4_2_3 (interval 2.51: R(−2.4) = −0.82, R(−2.6) = −1.15). Both are FSAL: 4 and 3
+  // evaluations per step, and one at the start.
+  SpringChain grain(1, 0.0, 1.0, 0.0);
+  const std::vector<double> y0 = grain.initial_state();
+  struct Case {
+    const char* table;
+    double h_lambda;
+    bool stable;
+    int evals_per_step;
+  };
+  for (const Case& c : {Case{"DEMARK_DAMPED_5_2_3", -5.3, true, 4}, Case{"DEMARK_DAMPED_5_2_3", -5.6, false, 4},
+                        Case{"ARKODE_BOGACKI_SHAMPINE_4_2_3", -2.4, true, 3},
+                        Case{"ARKODE_BOGACKI_SHAMPINE_4_2_3", -2.6, false, 3}}) {
+    BOOST_TEST_CONTEXT("table " << c.table << ", hλ = " << c.h_lambda) {
+      IntegratorSettings s = settings_for("erk", 1e-6);
+      s.table = c.table;
+      s.fixed_step = true;
+      s.dt = c.h_lambda / -2.0;
+      RunStats st;
+      const std::vector<double> y = run(grain, s, y0, 30 * s.dt, &st);
+      const double speed = std::fabs(y[2]);  // v_x (x components first); |v_x(0)| = 0.2
+      if (c.stable) {
+        BOOST_TEST(speed < 0.2 * 1e-2);  // measured: 7.9e-6 and 6.0e-4
+      } else {
+        BOOST_TEST(speed > 0.2 * 1e1);  // measured: 2.5e4 and 13
+      }
+      BOOST_TEST(st.get("steps") == 30);
+      BOOST_TEST(st.get("rhs_evals_explicit") == 30 * c.evals_per_step + 1);
     }
   }
 }

@@ -411,6 +411,7 @@ BOOST_AUTO_TEST_CASE(auto_method_rules) {
     BOOST_TEST(dem::protocols::resolve_auto_method(c).find("erk") != std::string::npos, rest);
     BOOST_TEST((c.integrator.method == dem::IntegratorMethod::Erk));
     BOOST_TEST(c.integrator.table == "ARKODE_BOGACKI_SHAMPINE_4_2_3");
+    BOOST_TEST(c.integrator.rtol == 1e-2);
     BOOST_TEST(c.integrator.handover_table == "ARK548L2SAb");
     BOOST_TEST(c.integrator.freeze_speed == 1e-6);
   }
@@ -422,6 +423,8 @@ BOOST_AUTO_TEST_CASE(auto_method_rules) {
   dem::SceneConfig flowing_3d = scene("[scene]\ndim = 3\n[fluid]\nshields = 0.3\n");
   dem::protocols::resolve_auto_method(flowing_3d);
   BOOST_TEST((flowing_3d.integrator.method == dem::IntegratorMethod::Mri));
+  BOOST_TEST(flowing_3d.integrator.table == "DEMARK_DAMPED_5_2_3");
+  BOOST_TEST(flowing.integrator.table == "ARKODE_BOGACKI_SHAMPINE_4_2_3");
   dem::SceneConfig fixed = scene("");
   fixed.integrator.method = dem::IntegratorMethod::Erk;
   BOOST_TEST(dem::protocols::resolve_auto_method(fixed).empty());  // a named method is left alone
