@@ -37,9 +37,12 @@ namespace sun = dem::sundials;
 /// b·A²c = 1/50 (not 1/24), which is the z⁴ coefficient of the stability polynomial R(z). That stretches R's
 /// interval on the negative real axis from RK4's 2.79 to 5.42 (BOGACKI_SHAMPINE: 2.51, for three evaluations) and
 /// leaves 2.13 on the imaginary axis (RK4 2.83, BOGACKI_SHAMPINE 1.73); for a z⁴ coefficient below ≈ 1/54.2 the
-/// real interval breaks in two. A fifth stage at y_{n+1} (FSAL: four evaluations per step) carries the
-/// second-order embedding b̂ = (1/4, 1/4, 1/4, 1/6, 1/12), whose defects in the order-3 conditions
-/// (b̂·c² − 1/3 = 1/24, b̂·Ac − 1/6 = 1/48) are those of BOGACKI_SHAMPINE's embedding.
+/// real interval breaks in two. A fifth stage at y_{n+1} makes it FSAL (four evaluations per step). The
+/// second-order embedding b̂ = (1/6, 5/12, 1/4, 1/6, 0) misses one order-3 condition, b̂·Ac = 1/6 − 1/48
+/// (BOGACKI_SHAMPINE's embedding misses it by as much), so on y' = λy its error estimate is (hλ)³/48 exactly:
+/// it grows steadily along the real axis, through the end of the interval. The embedding
+/// (1/4, 1/4, 1/4, 1/6, 1/12), with BOGACKI_SHAMPINE's two defects, took 9–16% more fast evaluations on the 3D
+/// bed under flow.
 constexpr const char* kDampedErkTable = "DEMARK_DAMPED_5_2_3";
 
 constexpr const char* kErkTables[] = {
@@ -180,7 +183,7 @@ ARKodeButcherTable load_erk_table(const std::string& name) {
                     0.0,       13.0 / 25, 12.0 / 25, 0.0,       0.0,  //
                     1.0 / 6,   1.0 / 3,   1.0 / 3,   1.0 / 6,   0.0};
   realtype b[5] = {1.0 / 6, 1.0 / 3, 1.0 / 3, 1.0 / 6, 0.0};
-  realtype d[5] = {0.25, 0.25, 0.25, 1.0 / 6, 1.0 / 12};
+  realtype d[5] = {1.0 / 6, 5.0 / 12, 0.25, 1.0 / 6, 0.0};
   return ARKodeButcherTable_Create(5, 3, 2, c, A, b, d);
 }
 

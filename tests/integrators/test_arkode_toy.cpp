@@ -26,6 +26,7 @@
 #include <vector>
 
 #include "arkode_integrator.hpp"
+#include "arkode_tables.hpp"
 #include "config.hpp"
 #include "errors.hpp"
 #include "integrator.hpp"
@@ -574,6 +575,33 @@ BOOST_AUTO_TEST_CASE(erk_tables_observed_order_fixed_step) {
       BOOST_TEST(std::fabs(p - c.order) <= 0.5, c.table << " fitted order " << p << " vs " << c.order);
     }
   }
+}
+
+BOOST_AUTO_TEST_CASE(damped_table_coefficients) {
+  // DEMARK_DAMPED_5_2_3 (arkode_tables.cpp): ARKODE's own order check (q = 3, embedding p = 2), FSAL, R(z)'s z⁴
+  // coefficient b·A²c = 1/50, and the embedding's one order-3 defect b̂·Ac = 1/6 − 1/48 with b̂·c² = 1/3 exact
+  const dem::sundials::ButcherTable table = dem::arkode::load_table("DEMARK_DAMPED_5_2_3", true);
+  ARKodeButcherTable t = table.get();
+  int q = 0, p = 0;
+  ARKodeButcherTable_CheckOrder(t, &q, &p, nullptr);
+  BOOST_TEST(q == 3);
+  BOOST_TEST(p == 2);
+  BOOST_TEST(t->stages == 5);
+  const int s = t->stages;
+  std::vector<double> ac(s, 0.0), a2c(s, 0.0);
+  for (int i = 0; i < s; ++i)
+    for (int j = 0; j < s; ++j) ac[i] += t->A[i][j] * t->c[j];
+  for (int i = 0; i < s; ++i)
+    for (int j = 0; j < s; ++j) a2c[i] += t->A[i][j] * ac[j];
+  double b_a2c = 0, d_ac = 0, d_c2 = 0;
+  for (int i = 0; i < s; ++i) {
+    BOOST_TEST(t->A[s - 1][i] == t->b[i]);  // FSAL: the last stage is the solution
+    b_a2c += t->b[i] * a2c[i], d_ac += t->d[i] * ac[i], d_c2 += t->d[i] * t->c[i] * t->c[i];
+  }
+  BOOST_TEST(t->c[s - 1] == 1.0);
+  BOOST_TEST(b_a2c == 1.0 / 50, tt::tolerance(1e-15));
+  BOOST_TEST(d_ac == 1.0 / 6 - 1.0 / 48, tt::tolerance(1e-15));
+  BOOST_TEST(d_c2 == 1.0 / 3, tt::tolerance(1e-15));
 }
 
 BOOST_AUTO_TEST_CASE(erk_stability_interval_on_the_negative_real_axis) {
