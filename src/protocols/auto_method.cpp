@@ -53,16 +53,18 @@ std::string resolve_auto_method(SceneConfig& config) {
     return "the fluid flows: mri (fast ERK BS3 rtol 1e-3; slow step 20; grains quiet at 5e-7 frozen) then imex at "
            "|v|max < 1e-5";
   }
-  if (p.dim == 3) {  // a 3D landing: ERK is slower than Verlet, freezing or not (benchmarks/RESULTS.md "Workflow phases")
-    s.method = IntegratorMethod::Verlet;
-    s.freeze_speed = 0.0;
-    return "the fluid is at rest, 3D: verlet then imex at |v|max < 1e-5";
-  }
-  // a 2D settle: its end state is one draw from the seeds' spread, and its steps are held by the contacts that open
+  // a settle: its end state is one draw from the seeds' spread, and its steps are held by the contacts that open
   // and close, so rtol 1e-2 takes fewer of them than 1e-3 and still ends within that spread (benchmarks/RESULTS.md
   // "Workflow phases")
   s.method = IntegratorMethod::Erk;
   s.rtol = 1e-2;
+  if (p.dim == 3) {
+    // a 3D settle: nothing is quiet enough to freeze (and the quadratic drag has no closed-form flight), so every
+    // grain is stepped, at steps held by the dashpots' real eigenvalues: DEMARK_DAMPED_5_2_3, without freezing
+    s.table = "DEMARK_DAMPED_5_2_3";
+    s.freeze_speed = 0.0;
+    return "the fluid is at rest, 3D: erk DEMARK_DAMPED_5_2_3 rtol 1e-2 then imex at |v|max < 1e-5";
+  }
   return "the fluid is at rest: erk BS3 rtol 1e-2 (grains quiet at 1e-6 frozen) then imex at |v|max < 1e-5";
 }
 

@@ -416,8 +416,10 @@ BOOST_AUTO_TEST_CASE(auto_method_rules) {
     BOOST_TEST(c.integrator.freeze_speed == 1e-6);
   }
   dem::SceneConfig landing_3d = scene("[scene]\ndim = 3\n");
-  BOOST_TEST(dem::protocols::resolve_auto_method(landing_3d).find("verlet") != std::string::npos);
-  BOOST_TEST((landing_3d.integrator.method == dem::IntegratorMethod::Verlet));
+  BOOST_TEST(dem::protocols::resolve_auto_method(landing_3d).find("erk") != std::string::npos);
+  BOOST_TEST((landing_3d.integrator.method == dem::IntegratorMethod::Erk));
+  BOOST_TEST(landing_3d.integrator.table == "DEMARK_DAMPED_5_2_3");
+  BOOST_TEST(landing_3d.integrator.rtol == 1e-2);
   BOOST_TEST((landing_3d.integrator.handover_method == dem::HandoverMethod::Imex));
   BOOST_TEST(landing_3d.integrator.freeze_speed == 0.0);
   dem::SceneConfig flowing_3d = scene("[scene]\ndim = 3\n[fluid]\nshields = 0.3\n");
