@@ -41,7 +41,7 @@ namespace sun = dem::sundials;
 /// second-order embedding b̂ = (1/6, 5/12, 1/4, 1/6, 0) misses one order-3 condition, b̂·Ac = 1/6 − 1/48
 /// (BOGACKI_SHAMPINE's embedding misses it by as much), so on y' = λy its error estimate is (hλ)³/48 exactly:
 /// it grows steadily along the real axis, through the end of the interval. The embedding
-/// (1/4, 1/4, 1/4, 1/6, 1/12), with BOGACKI_SHAMPINE's two defects, took 9–16% more fast evaluations on the 3D
+/// (1/4, 1/4, 1/4, 1/6, 1/12), with BOGACKI_SHAMPINE's two defects, took 10–19% more fast evaluations on the 3D
 /// bed under flow.
 constexpr const char* kDampedErkTable = "DEMARK_DAMPED_5_2_3";
 
