@@ -10,8 +10,7 @@
 #include "errors.hpp"
 #include "float_env.hpp"
 #include "ode_system.hpp"
-#include "scene.hpp"
-#include "state_file.hpp"
+#include "saved_bed.hpp"
 
 int main(int argc, char** argv) {
   dem::flush_subnormals_to_zero();  // as demark does
@@ -23,11 +22,7 @@ int main(int argc, char** argv) {
   app.add_option("--set", overrides, "config override key=value (TOML value), applied to the file's /config");
   CLI11_PARSE(app, argc, argv);
   try {
-    dem::StateFileMeta meta;
-    const dem::Bed bed = dem::read_state_file(path, &meta);
-    dem::SceneConfig config =
-        dem::parse_config(dem::apply_overrides(meta.config_text, overrides, path + ":/config"), path + ":/config");
-    config.physics.box_length = dem::resolve_box_length(config, &meta);
+    const auto [bed, config, meta] = dem::benchmarks::read_saved_bed(path, overrides);
     auto model = dem::make_model(config, bed);
     const std::vector<double> y = model->initial_state();
     const dem::CscPattern& pattern = model->jacobian_pattern(dem::kTermAll);

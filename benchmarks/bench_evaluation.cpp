@@ -17,6 +17,7 @@
 #include "errors.hpp"
 #include "float_env.hpp"
 #include "ode_system.hpp"
+#include "saved_bed.hpp"
 #include "scene.hpp"
 #include "simd_width.hpp"
 #include "state_file.hpp"
@@ -38,11 +39,7 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
   dem::set_max_simd_width(vector_width);
   try {
-    dem::StateFileMeta meta;
-    const dem::Bed bed = dem::read_state_file(path, &meta);
-    dem::SceneConfig config =
-        dem::parse_config(dem::apply_overrides(meta.config_text, overrides, path + ":/config"), path + ":/config");
-    config.physics.box_length = dem::resolve_box_length(config, &meta);
+    const auto [bed, config, meta] = dem::benchmarks::read_saved_bed(path, overrides);
     auto model = dem::make_model(config, bed);
     auto* second_order = dynamic_cast<dem::SecondOrderSystem*>(model.get());
     if (second_order == nullptr) throw std::runtime_error("the model has no Verlet force pass");

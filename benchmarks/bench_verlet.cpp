@@ -16,6 +16,7 @@
 #include "errors.hpp"
 #include "float_env.hpp"
 #include "integrator.hpp"
+#include "saved_bed.hpp"
 #include "scene.hpp"
 #include "simd_width.hpp"
 #include "state_file.hpp"
@@ -42,15 +43,11 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
   dem::set_max_simd_width(vector_width);
   try {
-    dem::StateFileMeta meta;
-    dem::Bed bed = dem::read_state_file(path, &meta);
+    auto [bed, config, meta] = dem::benchmarks::read_saved_bed(path, overrides);
     if (zero_history) {
       bed.contacts.keys.clear();
       bed.contacts.xi.resize(bed.dim, 0);
     }
-    dem::SceneConfig config =
-        dem::parse_config(dem::apply_overrides(meta.config_text, overrides, path + ":/config"), path + ":/config");
-    config.physics.box_length = dem::resolve_box_length(config, &meta);
     config.integrator.method = dem::method_named(method);
     config.integrator.dt = dem::default_time_step(config.physics);
     std::vector<double> ns_per_grain_step;

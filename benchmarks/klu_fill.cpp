@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include "dem_model.hpp"
+#include "saved_bed.hpp"
 #include "scene.hpp"
 #include "state_file.hpp"
 #include "float_env.hpp"
@@ -17,10 +18,7 @@ int main(int argc, char** argv) {
   setvbuf(stdout, nullptr, _IONBF, 0);
   std::string path = argv[1];
   double gamma = argc > 2 ? atof(argv[2]) : 10.0;
-  dem::StateFileMeta meta;
-  const dem::Bed bed = dem::read_state_file(path, &meta);
-  dem::SceneConfig config = dem::parse_config(meta.config_text, path + ":/config");
-  config.physics.box_length = dem::resolve_box_length(config, &meta);
+  const auto [bed, config, meta] = dem::benchmarks::read_saved_bed(path);
   auto model = dem::make_model(config, bed);
   auto y = model->initial_state();
   const dem::TermMask mask = dem::kDefaultImplicitTerms;

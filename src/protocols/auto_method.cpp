@@ -5,7 +5,7 @@ namespace dem::protocols {
 
 namespace {
 
-// the hand-over of rules 2 and 3: IMEX for the quiet end of a run (benchmarks/RESULTS.md "Workflow phases"); until
+// the hand-over of rules 2 and 3 (auto_method.hpp): IMEX for the quiet end of a run (benchmarks/RESULTS.md "Workflow phases"); until
 // then quiet grains are frozen, at 1e-6 (rule 3) or 5e-7 (rule 2; benchmarks/RESULTS.md "Freezing quiet grains")
 void hand_over_to_imex(IntegratorSettings& s) {
   s.freeze_speed = 1e-6;
@@ -32,7 +32,11 @@ std::string resolve_auto_method(SceneConfig& config) {
     s.table.clear();
     return "the plate vibrates: verlet";
   }
-  s.table = "ARKODE_BOGACKI_SHAMPINE_4_2_3";
+  // in 3D nothing is quiet enough to freeze (and the quadratic drag has no closed-form flight), so every grain is
+  // stepped, at steps held by the dashpots' real eigenvalues, where DEMARK_DAMPED_5_2_3 steps twice as far for four
+  // evaluations (benchmarks/RESULTS.md "An ERK table for the bed's spectrum"; BS3 is faster in 2D)
+  const bool three_d = p.dim == 3;
+  s.table = three_d ? "DEMARK_DAMPED_5_2_3" : "ARKODE_BOGACKI_SHAMPINE_4_2_3";
   s.rtol = 1e-3;
   hand_over_to_imex(s);
   if (p.fluid.shields > 0 && p.fluid.viscosity > 0) {
@@ -43,26 +47,17 @@ std::string resolve_auto_method(SceneConfig& config) {
     // has relaxed: IMEX then pays for it (one of three seeds' P5 runs, 2.9x); 5e-7 is within 12% of each P5 and
     // P7 run's cheapest v_q on three seeds (benchmarks/RESULTS.md "Freezing quiet grains")
     s.freeze_speed = 5e-7;
-    if (p.dim == 3) {
-      // a 3D bed under flow creeps and nothing freezes: the fast steps are held by the dashpots' real eigenvalues,
-      // where DEMARK_DAMPED_5_2_3 steps twice as far for four evaluations (benchmarks/RESULTS.md "Flow response")
-      s.table = "DEMARK_DAMPED_5_2_3";
-      return "the fluid flows 3D: mri (fast ERK DEMARK_DAMPED_5_2_3 rtol 1e-3; slow step 20; grains quiet at 5e-7 "
-             "frozen) then imex at |v|max < 1e-5";
-    }
-    return "the fluid flows: mri (fast ERK BS3 rtol 1e-3; slow step 20; grains quiet at 5e-7 frozen) then imex at "
-           "|v|max < 1e-5";
+    return std::string(three_d ? "the fluid flows 3D: mri (fast ERK DEMARK_DAMPED_5_2_3"
+                               : "the fluid flows: mri (fast ERK BS3") +
+           " rtol 1e-3; slow step 20; grains quiet at 5e-7 frozen) then imex at |v|max < 1e-5";
   }
   // a settle: its end state is one draw from the seeds' spread, and its steps are held by the contacts that open
   // and close, so rtol 1e-2 takes fewer of them than 1e-3 and still ends within that spread (benchmarks/RESULTS.md
   // "Workflow phases")
   s.method = IntegratorMethod::Erk;
   s.rtol = 1e-2;
-  if (p.dim == 3) {
-    // a 3D settle: nothing is quiet enough to freeze (and the quadratic drag has no closed-form flight), so every
-    // grain is stepped, at steps held by the dashpots' real eigenvalues: DEMARK_DAMPED_5_2_3, without freezing
-    s.table = "DEMARK_DAMPED_5_2_3";
-    s.freeze_speed = 0.0;
+  if (three_d) {
+    s.freeze_speed = 0.0;  // (freezing only costs there: benchmarks/RESULTS.md "Workflow phases")
     return "the fluid is at rest, 3D: erk DEMARK_DAMPED_5_2_3 rtol 1e-2 then imex at |v|max < 1e-5";
   }
   return "the fluid is at rest: erk BS3 rtol 1e-2 (grains quiet at 1e-6 frozen) then imex at |v|max < 1e-5";
