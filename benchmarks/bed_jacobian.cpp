@@ -2,7 +2,9 @@
 // triplet list for a spectral analysis of the explicit step's stability limit (benchmarks/erk_stability.py).
 //
 //   bed_jacobian STATE.h5 OUT.txt [--set key=value]...
-// OUT.txt: a first line "n nnz", then one "row col value" line per stored entry (0-based).
+// OUT.txt: a first line "n nnz", then one "row col value" line per stored entry (0-based). It also prints the
+// power-iteration estimate of the spectral radius that integrator.stability_bound uses (stability_bound.hpp), from
+// scratch and after more products, to compare with the eigenvalues erk_stability.py finds.
 #include <CLI/CLI.hpp>
 #include <cstdio>
 
@@ -11,6 +13,7 @@
 #include "float_env.hpp"
 #include "ode_system.hpp"
 #include "saved_bed.hpp"
+#include "stability_bound.hpp"
 
 int main(int argc, char** argv) {
   dem::flush_subnormals_to_zero();  // as demark does
@@ -40,6 +43,13 @@ int main(int argc, char** argv) {
     std::printf("%dD, %lld mobile grains, %lld contacts in %lld slots, n = %lld\n", bed.dim,
                 static_cast<long long>(bed.n_mobile()), static_cast<long long>(model->active_contacts(bed.time, y.data())),
                 static_cast<long long>(model->layout().n_slots), static_cast<long long>(pattern.n));
+    // (interval 1: ρ itself; a negative value is an estimate the bound would not trust)
+    dem::arkode::SpectralStepBound bound(*model, dem::kTermAll & ~dem::kTermFluidForcing, 1.0);
+    for (int k = 0; k < 20; ++k) {
+      if (bound.estimate(bed.time, y.data(), pattern.n) != 0) throw std::runtime_error("J·v refused the saved state");
+      if (k == 0 || k == 1 || k == 3 || k == 9 || k == 19)
+        std::printf("power iteration: rho = %.4f after %ld products\n", bound.spectral_radius(), bound.products());
+    }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "bed_jacobian: %s\n", e.what());
     return 1;

@@ -6,7 +6,7 @@
 # `rest`: S(1e-10) first) and the time units run. Run it on a quiet machine.
 #   bash benchmarks/flow_performance.sh BUILD OUT THETA_C BED.h5... 
 # Environment: RATIOS (default "0.5 0.8 1.0"), SPAN (default 1e5), METHODS (default "verlet erk mri auto"; also
-# "mri_freeze"), ROUNDS (default 1), FAST_TABLE (mri_freeze's fast ERK table).
+# "mri_freeze" and "mri_damped"), ROUNDS (default 1), FAST_TABLE (mri_freeze's fast ERK table).
 set -euo pipefail
 build=$1 out=$2 theta_c=$3
 shift 3
@@ -20,12 +20,14 @@ erk=(--set 'integrator.method="erk"' --set 'integrator.table="ARKODE_BOGACKI_SHA
 mri=(--set 'integrator.method="mri"' --set 'integrator.table="ARKODE_BOGACKI_SHAMPINE_4_2_3"' --set integrator.rtol=1e-3
      --set integrator.slow_step=20.0 "${none[@]}")
 auto=(--set 'integrator.method="auto"' --set 'integrator.table=""' --set integrator.rtol=1e-6 "${none[@]}")
-# auto's rule 2 by hand, with the fast table FAST_TABLE (default BS3, auto's in 2D; auto takes DEMARK_DAMPED_5_2_3 in 3D)
-mri_freeze=(--set 'integrator.method="mri"' --set "integrator.table=\"${FAST_TABLE:-ARKODE_BOGACKI_SHAMPINE_4_2_3}\""
-            --set integrator.rtol=1e-3 --set integrator.slow_step=20.0 --set integrator.freeze_speed=5e-7
-            --set 'integrator.handover_method="imex"' --set integrator.handover_speed=1e-5
-            --set 'integrator.handover_table="ARK548L2SAb"' --set integrator.handover_rtol=1e-5
-            --set 'integrator.linear_solver="klu_reduced"' --set integrator.lsetup_frequency=20)
+# auto's rule 2 by hand, with the fast table FAST_TABLE (default BS3, auto's in 2D)
+rule2=(--set 'integrator.method="mri"' --set integrator.rtol=1e-3 --set integrator.slow_step=20.0
+       --set integrator.freeze_speed=5e-7 --set 'integrator.handover_method="imex"' --set integrator.handover_speed=1e-5
+       --set 'integrator.handover_table="ARK548L2SAb"' --set integrator.handover_rtol=1e-5
+       --set 'integrator.linear_solver="klu_reduced"' --set integrator.lsetup_frequency=20)
+mri_freeze=("${rule2[@]}" --set "integrator.table=\"${FAST_TABLE:-ARKODE_BOGACKI_SHAMPINE_4_2_3}\"")
+# the same with auto's 3D fast table DEMARK_DAMPED_5_2_3 but without the stability bound auto adds in 3D
+mri_damped=("${rule2[@]}" --set 'integrator.table="DEMARK_DAMPED_5_2_3"')
 csv="$out/flow_performance.csv"
 header="bed,theta_ratio,span,method,round,wall_s,steps,rhs_evals,fast_rhs_evals,f_p,u_g_mean,contacts,outcome,duration"
 [ -f "$csv" ] || echo "$header" > "$csv"

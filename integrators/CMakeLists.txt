@@ -12,6 +12,7 @@ add_library(dem_integrators
   serial_vector_ops.cpp     # SUNDIALS' serial vector operations compiled here (Debian's are built at -O0)
   serial_vector_ops_avx2.cpp  # N_VLinearCombination's loop in AVX2 lanes
   sparse_matrix_ops.cpp     # the sparse-matrix operations ARKODE applies to the Newton matrix, likewise
+  stability_bound.cpp       # integrator.stability_bound: the step bound from a power-iteration spectral radius
   integrator_factory.cpp
 )
 # the lanes perform the scalar loops' operations exactly: no a·b + c fused into one rounding

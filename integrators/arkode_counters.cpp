@@ -64,6 +64,7 @@ RunStats ArkodeIntegrator::stats() const {
     note_klu_fill();
     s.set("lu_nnz_max", static_cast<double>(klu_lu_nnz_max_));
   }
+  if (step_bound_) s.set("stability_jtimes_evals", static_cast<double>(step_bound_->products()));
   s.set("resizes", resizes_);
   s.set("history_resets", history_resets_);
   s.set("root_events", root_events_);

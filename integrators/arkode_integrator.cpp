@@ -259,6 +259,14 @@ ArkodeIntegrator::ArkodeIntegrator(OdeSystem& system, const IntegratorSettings& 
       }
     }
   }
+  if (settings_.stability_bound && (choice_.method == Method::kErk || choice_.method == Method::kMri)) {
+    std::vector<double> v(y_.size(), 0.0), jv(y_.size());
+    try {
+      system_.jacobian_times(t_, y_.data(), v.data(), kTermAll & ~kTermFluidForcing, jv.data());
+    } catch (const std::logic_error& e) {
+      throw ConfigError(error_message("key 'integrator.stability_bound' = true: ", e.what()));
+    }
+  }
   if (settings_.root_events && system_.n_root_functions() > 0) {
     std::vector<double> g(system_.n_root_functions());
     try {
@@ -299,6 +307,7 @@ void ArkodeIntegrator::create_stepper(double t0) {
   if (choice_.method == Method::kErk) {
     const sun::ButcherTable be = load_table(choice_.explicit_table, true);
     sun::check(ERKStepSetTable(mem(), be.get()), "ERKStepSetTable");
+    set_stability_bound(mem(), kTermAll, be.get());
   } else if (implicit()) {  // (mri: create_fast_stepper and create_slow_stepper)
     const sun::ButcherTable bi = load_table(choice_.implicit_table, false);
     const sun::ButcherTable be =
@@ -433,6 +442,20 @@ void ArkodeIntegrator::create_fast_stepper(double t0) {
   sun::check(ERKStepSetErrHandlerFn(fast_mem(), err_fn, this), "ERKStepSetErrHandlerFn (fast)");
   const sun::ButcherTable be = load_table(choice_.explicit_table, true);
   sun::check(ERKStepSetTable(fast_mem(), be.get()), "ERKStepSetTable (fast)");
+  set_stability_bound(fast_mem(), fast_mask_, be.get());
+}
+
+// integrator.stability_bound (stability_bound.hpp): the ERKStep's explicit stability function, on the terms of its
+// rhs that have a Jacobian (the fluid forcing has none; MRIStep's forcing of the fast stepper depends on t only)
+void ArkodeIntegrator::set_stability_bound(void* erk_mem, TermMask mask, ARKodeButcherTable table) {
+  if (!settings_.stability_bound) return;
+  step_bound_ = std::make_unique<SpectralStepBound>(system_, mask & kSpectralTerms, real_stability_interval(table));
+  sun::check(ERKStepSetStabilityFn(erk_mem, SpectralStepBound::stability_fn, step_bound_.get()),
+             "ERKStepSetStabilityFn");
+  sun::check(ERKStepSetCFLFraction(erk_mem, SpectralStepBound::kFraction), "ERKStepSetCFLFraction");
+  // ARKODE keeps h when the new step is 1–1.5× the current one (default bounds, for implicit methods' matrix reuse):
+  // under the cap that would hold a step below it for good once the controller asks for more than the cap
+  sun::check(ERKStepSetFixedStepBounds(erk_mem, 1.0, 1.0), "ERKStepSetFixedStepBounds");
 }
 
 // mri: MRIStep at (t0, y0) around the fast stepper, through a new MRIStepInnerStepper wrapper (whose forcing vectors

@@ -14,6 +14,7 @@
 
 #include "arkode_tables.hpp"
 #include "reduced_klu.hpp"
+#include "stability_bound.hpp"
 #include "errors.hpp"
 #include "integrator.hpp"
 #include "sundials_handles.hpp"
@@ -121,6 +122,7 @@ class ArkodeIntegrator final : public Integrator {
   void note_klu_fill() const;
   void create_fast_stepper(double t0);               ///< mri: the inner ARKStep
   void create_slow_stepper(double t0, N_Vector y0);  ///< mri: a new MRIStep (and wrapper) around it
+  void set_stability_bound(void* erk_mem, TermMask mask, ARKodeButcherTable table);  ///< integrator.stability_bound
   void setup_roots();
   void enable_roots();
   void step_exactly_to_root(double t_root);
@@ -178,6 +180,7 @@ class ArkodeIntegrator final : public Integrator {
   TermMask slow_mask_ = 0;      ///< mri: terms of the slow part (MRIStep)
   TermMask fast_mask_ = 0;      ///< mri: terms of the fast part (the inner ARKStep)
   bool has_preconditioner_ = false;  ///< spgmr: the model has a Jacobian pattern
+  std::unique_ptr<SpectralStepBound> step_bound_;  ///< integrator.stability_bound: the ERKStep's stability function
 
   // SUNDIALS objects, destroyed in reverse order: stepper memory first, then the linear solver and
   // matrix it used, the context last

@@ -331,6 +331,11 @@ SceneConfig parse_config(const std::string& text, const std::string& origin) {
     if (!it.slow_table.empty()) r.fail_key("integrator.slow_table", r.shown("integrator.slow_table", ""), why);
     if (it.freeze_speed != 0.0)
       r.fail_key("integrator.freeze_speed", r.shown("integrator.freeze_speed", ""), why);
+    if (it.stability_bound) r.fail_key("integrator.stability_bound", r.shown("integrator.stability_bound", ""), why);
+  } else if (it.stability_bound && !from_erk && it.handover_method != HandoverMethod::Erk) {
+    r.fail_key("integrator.stability_bound", r.shown("integrator.stability_bound", ""),
+               error_message("bounds explicit steps: integrator.method = \"erk\" or \"mri\" (or a hand-over to "
+                             "\"erk\"), not \"", method_name(it.method), "\""));
   }
   if (it.freeze_speed > 0 && it.method != IntegratorMethod::Auto) {
     if (is_verlet(it.method))

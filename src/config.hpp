@@ -63,6 +63,9 @@ struct IntegratorSettings {
   double atol_xi = 1e-8;
   double h_init = 0.0;             ///< 0 = ARKODE's estimate
   double h_max = 0.0;              ///< 0 = no limit
+  /// erk, mri's fast ERK: each step ≤ the table's real stability interval over the spectral radius of ∂f/∂y,
+  /// estimated by power iteration (integrators/stability_bound.hpp)
+  bool stability_bound = false;
   long max_steps = 100000000;      ///< per advance call
   bool fixed_step = false;         ///< ARKODE fixed-step mode with step dt
   bool root_events = false;        ///< locate contact onset/release (δ = 0) with root finding

@@ -219,6 +219,12 @@ std::vector<ConfigKey> make_schema() {
           DEM_FIELD(integrator.h_init)),
       key("integrator.h_max", "time", kNonNegative, "", "largest ARKODE step; 0 = no limit",
           DEM_FIELD(integrator.h_max)),
+      key("integrator.stability_bound", "–", kAny, "",
+          "`erk` and `mri`'s fast steps: no step longer than the table's real stability interval over the spectral "
+          "radius of ∂f/∂y, estimated by power iteration every 128 attempted steps (integrators/stability_bound.hpp): the "
+          "steps on a stiff bed stop overshooting the dashpots' stability limit and failing the error test; `auto` "
+          "sets it under flow in 3D",
+          DEM_FIELD(integrator.stability_bound)),
       key("integrator.max_steps", "–", kAtLeastOne, "", "steps allowed per advance call",
           DEM_FIELD(integrator.max_steps)),
       key("integrator.fixed_step", "–", kAny, "", "ARKODE fixed-step mode with step `dt`",
@@ -258,8 +264,8 @@ std::vector<ConfigKey> make_schema() {
           "ARKODE methods, until the hand-over (which thaws every grain): grains with |v|, |F|/m·t_c, a|ω| and "
           "a|T|/I·t_c all below this speed, with two neighbour layers of such grains around them, are held in place "
           "out of the state until a grain near them moves faster, and in 2D grains without a neighbour fly in "
-          "closed form (an integrator's approximation, MODEL.md §11); 0 = off; `auto` sets 1e-7 under flow, 1e-6 "
-          "otherwise",
+          "closed form (an integrator's approximation, MODEL.md §11); 0 = off; `auto` sets 5e-7 under flow, 1e-6 "
+          "at rest in 2D, 0 at rest in 3D",
           DEM_FIELD(integrator.freeze_speed)),
       choice("integrator.handover_method",
              "hand a Verlet run over to this ARKODE method, or an ERK run to `imex` or `dirk` (with the "

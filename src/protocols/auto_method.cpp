@@ -27,6 +27,7 @@ std::string resolve_auto_method(SceneConfig& config) {
   s.handover_method = HandoverMethod::None;
   s.handover_table.clear(), s.handover_rtol = 0.0;
   s.freeze_speed = 0.0;
+  s.stability_bound = false;
   if (p.plate.vibrate) {
     s.method = IntegratorMethod::Verlet;
     s.table.clear();
@@ -47,9 +48,14 @@ std::string resolve_auto_method(SceneConfig& config) {
     // has relaxed: IMEX then pays for it (one of three seeds' P5 runs, 2.9x); 5e-7 is within 12% of each P5 and
     // P7 run's cheapest v_q on three seeds (benchmarks/RESULTS.md "Freezing quiet grains")
     s.freeze_speed = 5e-7;
-    return std::string(three_d ? "the fluid flows 3D: mri (fast ERK DEMARK_DAMPED_5_2_3"
-                               : "the fluid flows: mri (fast ERK BS3") +
-           " rtol 1e-3; slow step 20; grains quiet at 5e-7 frozen) then imex at |v|max < 1e-5";
+    // in 3D the fast steps sit at the dashpots' stability limit, and without the bound one in five overshot it and
+    // failed the error test (benchmarks/RESULTS.md "Flow response"); in 2D the frozen grains change the state at
+    // most rebuilds, and the estimates from scratch cost more than the failed steps they save
+    s.stability_bound = three_d;
+    return std::string(three_d
+                           ? "the fluid flows 3D: mri (fast ERK DEMARK_DAMPED_5_2_3 rtol 1e-3 under the stability bound;"
+                           : "the fluid flows: mri (fast ERK BS3 rtol 1e-3;") +
+           " slow step 20; grains quiet at 5e-7 frozen) then imex at |v|max < 1e-5";
   }
   // a settle: its end state is one draw from the seeds' spread, and its steps are held by the contacts that open
   // and close, so rtol 1e-2 takes fewer of them than 1e-3 and still ends within that spread (benchmarks/RESULTS.md

@@ -31,6 +31,7 @@
 #include "errors.hpp"
 #include "integrator.hpp"
 #include "ode_system.hpp"
+#include "stability_bound.hpp"
 #include "test_support.hpp"
 
 namespace tt = boost::test_tools;
@@ -641,6 +642,86 @@ BOOST_AUTO_TEST_CASE(erk_stability_interval_on_the_negative_real_axis) {
   }
 }
 
+BOOST_AUTO_TEST_CASE(real_stability_intervals_of_the_tables) {
+  // the first s > 0 with |R(−s)| = 1, the roots of R(−s) = ±1 by numpy: R = 1 + z + z²/2 (Heun–Euler), + z³/6
+  // (BS3), + z⁴/50 (DEMARK_DAMPED_5_2_3)
+  struct Case {
+    const char* table;
+    double interval;
+  };
+  for (const Case& c : {Case{"ARKODE_HEUN_EULER_2_1_2", 2.0}, Case{"ARKODE_BOGACKI_SHAMPINE_4_2_3", 2.5127453266183313},
+                        Case{"DEMARK_DAMPED_5_2_3", 5.423647145691733}}) {
+    const dem::sundials::ButcherTable t = dem::arkode::load_table(c.table, true);
+    BOOST_TEST(dem::arkode::real_stability_interval(t.get()) == c.interval, tt::tolerance(1e-12));
+  }
+}
+
+/// The overdamped chain's fastest mode (SpringChain, unit masses, walls at both ends): per axis M x'' = −kLx − cLẋ
+/// with L = tridiag(−1, 2, −1), so each eigenvalue μ = 2 − 2cos(jπ/(n+1)) of L gives λ² + cμλ + kμ = 0, and
+/// ρ = (cμ + √(c²μ² − 4kμ))/2 at the largest μ.
+static double chain_spectral_radius(int n, double k, double c) {
+  const double mu = 2.0 - 2.0 * std::cos(n * M_PI / (n + 1));
+  return 0.5 * (c * mu + std::sqrt(c * c * mu * mu - 4.0 * k * mu));
+}
+
+BOOST_AUTO_TEST_CASE(power_iteration_finds_the_chain_spectral_radius) {
+  // 10 masses, k = 1, c = 5: ρ = 19.39 and the next mode at 18.2, so the vector converges as 0.94^k and the norm
+  // faster; the first estimate (30 products) and the warm ones after it approach ρ from below
+  SpringChain chain(10, 1.0, 5.0, 0.0);
+  const std::vector<double> y = chain.initial_state();
+  const double rho = chain_spectral_radius(10, 1.0, 5.0);
+  dem::arkode::SpectralStepBound bound(chain, kTermAll, 2.0);
+  BOOST_TEST_REQUIRE(bound.estimate(0.0, y.data(), chain.size()) == 0);
+  BOOST_TEST(bound.products() == dem::arkode::SpectralStepBound::kColdIterations);
+  const double first = bound.spectral_radius();
+  for (int i = 0; i < 40; ++i) BOOST_TEST_REQUIRE(bound.estimate(0.0, y.data(), chain.size()) == 0);
+  BOOST_TEST(bound.products() == 30 + 40 * dem::arkode::SpectralStepBound::kWarmIterations);
+  const double later = bound.spectral_radius();
+  BOOST_TEST_MESSAGE("ρ = " << rho << ": " << first << " after 30 products, " << later << " after 110");
+  BOOST_TEST(first / rho > 0.98);
+  BOOST_TEST(later / rho > 0.999);
+  BOOST_TEST(later / rho < 1.0 + 1e-9);
+}
+
+BOOST_AUTO_TEST_CASE(stability_bound_holds_erk_steps_at_the_limit) {
+  // the same chain at rtol 1e-2 to t = 50: its slow modes (λ ≈ −k/c = −0.2) allow long steps, its fast one
+  // (−19.39) holds them at β/ρ. Without the bound the controller overshoots β/ρ again and again and fails the
+  // error test; with it the step is capped there (no fewer steps than t/(0.99 β/ρ)) and the failures go
+  SpringChain chain(10, 1.0, 5.0, 0.0);
+  const std::vector<double> y0 = chain.initial_state();
+  const double t_end = 50.0;
+  const std::vector<double> exact = chain.exact(y0, t_end);
+  const double rho = chain_spectral_radius(10, 1.0, 5.0);
+  for (const char* table : {"ARKODE_BOGACKI_SHAMPINE_4_2_3", "DEMARK_DAMPED_5_2_3"}) {
+    BOOST_TEST_CONTEXT("table " << table) {
+      const dem::sundials::ButcherTable t = dem::arkode::load_table(table, true);
+      const double h_stable = dem::arkode::real_stability_interval(t.get()) / rho;
+      IntegratorSettings s = settings_for("erk", 1e-2);
+      s.table = table;
+      RunStats free, bounded;
+      const std::vector<double> y_free = run(chain, s, y0, t_end, &free);
+      s.stability_bound = true;
+      const std::vector<double> y_bounded = run(chain, s, y0, t_end, &bounded);
+      BOOST_TEST_MESSAGE(table << ": without the bound " << free.format() << "with it " << bounded.format()
+                                << "t/(β/ρ) = " << t_end / h_stable);
+      BOOST_TEST(bounded.get("steps") >= t_end / (dem::arkode::SpectralStepBound::kFraction * h_stable) - 1);
+      BOOST_TEST(bounded.get("steps") <= 1.1 * t_end / (dem::arkode::SpectralStepBound::kFraction * h_stable));
+      BOOST_TEST(bounded.get("error_test_failures") <= 0.25 * free.get("error_test_failures"));
+      BOOST_TEST(bounded.get("rhs_evals_explicit") < free.get("rhs_evals_explicit"));
+      BOOST_TEST(bounded.get("stability_jtimes_evals") > 0);
+      // at t = 50 the state has decayed to |y| ~ 7e-7, below atol = 1e-5: without the bound the overshooting steps
+      // leave the stiff mode there at the absolute tolerance (measured: 26% and 18% of |y|); with it, 3e-5 and 1.4e-4
+      const double scale = *std::max_element(exact.begin(), exact.end(), [](double a, double b) {
+        return std::fabs(a) < std::fabs(b);
+      });
+      BOOST_TEST_MESSAGE("errors relative to max|y|: " << max_abs_diff(y_free, exact) / std::fabs(scale) << " and "
+                                                       << max_abs_diff(y_bounded, exact) / std::fabs(scale));
+      BOOST_TEST(max_abs_diff(y_bounded, exact) < 1e-3 * std::fabs(scale));
+      BOOST_TEST(max_abs_diff(y_free, exact) < 10 * s.atol_x);
+    }
+  }
+}
+
 BOOST_AUTO_TEST_CASE(klu_and_spgmr_agree) {
   SpringChain chain(6, 400.0, 2.0, 1.0, 0.2);
   const std::vector<double> y0 = chain.initial_state();
@@ -950,6 +1031,14 @@ BOOST_AUTO_TEST_CASE(missing_model_capabilities_fail_at_setup) {
                     ConfigError);
   BOOST_CHECK_THROW(make_integrator(sys, settings_for("dirk", 1e-6, "lu"), NeighborSettings{}, 0.0, {1.0, 0.0}),
                     ConfigError);
+  IntegratorSettings bounded = settings_for("erk", 1e-6);
+  bounded.stability_bound = true;  // (needs jacobian_times)
+  try {
+    make_integrator(sys, bounded, NeighborSettings{}, 0.0, {1.0, 0.0});
+    BOOST_ERROR("stability_bound without a Jacobian-vector product was accepted");
+  } catch (const ConfigError& e) {
+    BOOST_TEST(std::string(e.what()).find("'integrator.stability_bound'") != std::string::npos, e.what());
+  }
   IntegratorSettings s = settings_for("erk", 1e-6);
   s.root_events = true;  // no root functions: n_root_functions() = 0, nothing to locate
   RunStats st;

@@ -365,6 +365,12 @@ BOOST_AUTO_TEST_CASE(config_errors_name_the_key) {
   // the same through a config, and at integrator construction
   BOOST_CHECK_EXCEPTION(parse_config("[integrator]\nmethod = \"mri\"\nslow_step = 0.0\n"), ConfigError,
                         NamesKey{"integrator.slow_step"});
+  // the spectral step bound is for explicit steps (erk, mri's fast ones, a hand-over to erk)
+  BOOST_CHECK_EXCEPTION(parse_config("[integrator]\nmethod = \"imex\"\nstability_bound = true\n"), ConfigError,
+                        NamesKey{"integrator.stability_bound"});
+  BOOST_CHECK_NO_THROW(parse_config("[integrator]\nmethod = \"mri\"\nstability_bound = true\n"));
+  BOOST_CHECK_NO_THROW(parse_config("[integrator]\nmethod = \"verlet\"\nhandover_method = \"erk\"\n"
+                                    "handover_table = \"ARKODE_BOGACKI_SHAMPINE_4_2_3\"\nstability_bound = true\n"));
   const SceneConfig c = parse_config("[integrator]\nmethod = \"mri\"\nslow_table = \"ARKODE_MRI_GARK_ERK45a\"\n"
                                      "slow_terms = [\"fluid_forcing\"]\nslow_step = 1.5\n");
   BOOST_TEST(c.integrator.method == IntegratorMethod::Mri);

@@ -426,13 +426,17 @@ BOOST_AUTO_TEST_CASE(auto_method_rules) {
   dem::protocols::resolve_auto_method(flowing_3d);
   BOOST_TEST((flowing_3d.integrator.method == dem::IntegratorMethod::Mri));
   BOOST_TEST(flowing_3d.integrator.table == "DEMARK_DAMPED_5_2_3");
+  BOOST_TEST(flowing_3d.integrator.stability_bound);
   BOOST_TEST(flowing.integrator.table == "ARKODE_BOGACKI_SHAMPINE_4_2_3");
+  BOOST_TEST(!flowing.integrator.stability_bound);
+  BOOST_TEST(!landing_3d.integrator.stability_bound);
   dem::SceneConfig fixed = scene("");
   fixed.integrator.method = dem::IntegratorMethod::Erk;
   BOOST_TEST(dem::protocols::resolve_auto_method(fixed).empty());  // a named method is left alone
   BOOST_TEST((dem::SceneConfig().integrator.method == dem::IntegratorMethod::Auto));  // the default
   for (const char* key_text : {"table = \"ARKODE_HEUN_EULER_2_1_2\"", "rtol = 1e-4", "handover_method = \"imex\"",
-                                 "slow_step = 5.0", "slow_table = \"ARKODE_MIS_KW3\"", "freeze_speed = 1e-7"}) {
+                                 "slow_step = 5.0", "slow_table = \"ARKODE_MIS_KW3\"", "freeze_speed = 1e-7",
+                                 "stability_bound = true"}) {
     const std::string key = key_text;
     const std::string name = "integrator." + key.substr(0, key.find(' '));
     try {
