@@ -3,6 +3,7 @@
 
 #include <nvector/nvector_serial.h>
 
+#include <algorithm>
 #include <cmath>
 
 namespace dem::arkode {
@@ -49,7 +50,9 @@ SpectralStepBound::SpectralStepBound(OdeSystem& system, TermMask mask, double in
 int SpectralStepBound::estimate(double t, const double* y, Eigen::Index n) {
   const auto size = static_cast<std::size_t>(n);
   // J of kSpectralTerms maps the x and v blocks into themselves and ignores the rest, so the iterate lives there: a
-  // rebuild that changes only the slots (the xi block) keeps it; one that changes the mobile grains starts afresh
+  // rebuild that changes only the slots (the xi block) keeps it; one that changes the mobile grains (freezing)
+  // restarts it, and until it has had kColdIterations products the last trusted ρ stands as a floor (a few grains
+  // frozen or thawed barely move ρ, and 30 products at every such rebuild cost more than the bound saves)
   const auto grains = static_cast<std::size_t>(system_.layout().w.offset);
   int iterations = kWarmIterations;
   if (x_.size() != size || grains != grain_extent_ || !(norm2(x_) > 0.0)) {
@@ -59,7 +62,9 @@ int SpectralStepBound::estimate(double t, const double* y, Eigen::Index n) {
     } else {  // a fixed start with every component (a state-independent start keeps runs reproducible)
       x_.assign(size, 0.0);
       for (std::size_t k = 0; k < size; ++k) x_[k] = 1.0 + 0.5 * std::sin(1.0 + static_cast<double>(k));
-      iterations = kColdIterations;
+      floor_ = std::max(floor_, rho_);  // (0 before the first estimate, negative if untrusted: no floor)
+      fresh_products_ = 0;
+      if (floor_ <= 0.0) iterations = kColdIterations;
     }
     jx_.assign(size, 0.0);
     grain_extent_ = grains;
@@ -71,7 +76,7 @@ int SpectralStepBound::estimate(double t, const double* y, Eigen::Index n) {
     if (!(nx > 0.0)) break;  // (J nilpotent on it, e.g. grains in free flight without linear drag: no bound)
     for (double& e : x_) e /= nx;
     const int status = system_.jacobian_times(t, y, x_.data(), mask_, jx_.data());
-    ++products_;
+    ++products_, ++fresh_products_;
     if (status != 0) {
       rho_ = -1.0, h_stab_ = 0.0;
       x_.clear();  // (a refused stage: start afresh next time)
@@ -85,7 +90,9 @@ int SpectralStepBound::estimate(double t, const double* y, Eigen::Index n) {
   // trusted only on a negative real eigenvalue (see the header)
   const bool real_negative = rho > 0.0 && rayleigh < -0.95 * rho;
   rho_ = real_negative ? rho : -rho;
-  h_stab_ = real_negative ? interval_ / rho : 0.0;
+  if (fresh_products_ >= kColdIterations) floor_ = 0.0;
+  const double rho_used = std::max(real_negative ? rho : 0.0, floor_);
+  h_stab_ = rho_used > 0.0 ? interval_ / rho_used : 0.0;
   return 0;
 }
 

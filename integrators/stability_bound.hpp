@@ -10,8 +10,8 @@
 //
 // How. ρ is |λ| of the dominant eigenvalue of J = ∂f_mask/∂y (OdeSystem::jacobian_times), by power iteration:
 // x ← Jx/‖Jx‖. The estimate is refreshed every kRefreshCalls calls of the stability function (once per attempted
-// step), warm-started from the last vector (kWarmIterations products), or from scratch (kColdIterations) when the
-// state's size changed at a rebuild. It is trusted only when the iterate has settled on a negative real eigenvalue
+// step), warm-started from the last vector (kWarmIterations products); from scratch with kColdIterations at the
+// start, and with kWarmIterations per estimate and the last ρ as a floor when a rebuild changed the mobile grains. It is trusted only when the iterate has settled on a negative real eigenvalue
 // (the Rayleigh quotient xᵀJx/xᵀx ≈ −‖Jx‖): a dominant complex pair (undamped springs) or a positive eigenvalue
 // give no bound, and ARKODE's error test alone holds the step, as without the setting.
 #pragma once
@@ -44,7 +44,7 @@ class SpectralStepBound {
  public:
   static constexpr long kRefreshCalls = 128;   ///< calls of the stability function between estimates
   static constexpr int kWarmIterations = 2;   ///< products per estimate from the last vector
-  static constexpr int kColdIterations = 30;  ///< products per estimate from scratch (at the start, after a resize)
+  static constexpr int kColdIterations = 30;  ///< products of the first estimate, from scratch
   /// ARKODE's CFL fraction (h ≤ fraction · β/ρ; it must be < 1): the power iteration approaches ρ from below,
   /// and 3D flow runs took the fewest evaluations with caps from 0.98 to 1.03 of β/ρ (benchmarks/RESULTS.md)
   static constexpr double kFraction = 0.99;
@@ -75,6 +75,8 @@ class SpectralStepBound {
   double h_stab_ = 0.0;
   long calls_ = 0;
   std::size_t grain_extent_ = 0;  ///< the x and v blocks' extent at the last estimate
+  double floor_ = 0.0;            ///< the last trusted ρ while a restarted iterate converges (0: none)
+  long fresh_products_ = 0;       ///< products since the iterate last restarted
   long products_ = 0, estimates_ = 0;
 };
 
