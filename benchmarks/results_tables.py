@@ -424,9 +424,10 @@ def settle_by_seed(d):
 FLOW_METHODS = {"verlet": "Verlet dt = t_c/50", "erk": "ERK BS3(2) rtol 1e-3",
                 "mri": "MRI MIS_KW3, H = 20; fast BS3(2) rtol 1e-3",
                 "mri_freeze": "MRI MIS_KW3, H = 20; fast BS3(2) rtol 1e-3, freezing at 5e-7; IMEX at rest",
+                "mri_damped": "the same MRI with the fast table DEMARK_DAMPED_5_2_3",
                 "auto": "auto (the MRI above, freezing at 5e-7; IMEX at rest)"}
-# in 3D auto's fast table is DEMARK_DAMPED_5_2_3
-FLOW_METHODS_3D = dict(FLOW_METHODS, auto="auto (the same MRI with the fast table DEMARK_DAMPED_5_2_3)")
+# in 3D auto's fast table is DEMARK_DAMPED_5_2_3, under the stability bound
+FLOW_METHODS_3D = dict(FLOW_METHODS, auto="auto (the same with the stability bound)")
 
 
 def flow_table(d, name, bed, labels=FLOW_METHODS):
@@ -536,6 +537,29 @@ def erk_stability(d):
               "lllrrrrr")
 
 
+STABILITY_CASES = {"flow3d_0.8_5e3": "3D P7 at Θ/Θ_c = 0.8, 5e3 time units (MRI, fast DEMARK_DAMPED_5_2_3)",
+                   "flow2d_0.8_rest": "2D P7 at Θ/Θ_c = 0.8 to rest, seed 1 (MRI, fast BS3(2))",
+                   "settle3d_5e4": "3D settle after P1 to t ≈ 5e4 (ERK DEMARK_DAMPED_5_2_3 rtol 1e-2)"}
+
+
+def stability_bound(d):
+    """integrator.stability_bound off and on, and fixed caps h_max (stability_bound.sh)."""
+    rows = rows_of(os.path.join(d, "stability_bound.csv"))
+    walls = walls_by(rows, ("case", "setting"))
+    out = []
+    cases = list(STABILITY_CASES)
+    order = lambda r: (cases.index(r["case"]), {"none": 0, "bound": 1}.get(r["setting"], 2), r["setting"])
+    for r in sorted([r for r in rows if r["round"] == "1"], key=order):
+        w = walls[(r["case"], r["setting"])]
+        setting = {"none": "none", "bound": "**stability_bound**"}.get(r["setting"], f"h_max = {r['setting']}")
+        attempted, fails = int(r["attempted_steps"]), int(r["error_test_failures"])
+        out.append([STABILITY_CASES[r["case"]], setting, *wall_cells(w), f"{int(r['steps']):,}",
+                    f"{fails:,} ({100 * fails / attempted:.0f}%)", f"{int(r['rhs_evals']):,}", f"{int(r['jtimes']):,}",
+                    f"**{median(walls[(r['case'], 'none')]) / median(w):.2f}**"])
+    return md(["window", "step bound", "wall s (median)", "rounds", "steps", "error-test failures (of attempts)",
+               "evaluations", "J·v products", "wall without / this wall"], out, "llrrrrrrr")
+
+
 TABLES = {
     "wp_summary": wp_summary, "wp_per_eval": wp_per_eval,
     "stability_r1": stability_r1, "stability_pile2d_mu1": stability_pile2d_mu1,
@@ -546,7 +570,7 @@ TABLES = {
     "phase_methods": phase_methods, "settle_seeds": settle_seeds, "flow_performance": flow_performance,
     "flow_performance_3d": flow_performance_3d, "flow_seeds": flow_seeds, "freeze_sweep": freeze_sweep,
     "freeze_seeds": freeze_seeds, "settle_by_seed": settle_by_seed,
-    "evaluation_cost": evaluation_cost, "erk_stability": erk_stability,
+    "evaluation_cost": evaluation_cost, "erk_stability": erk_stability, "stability_bound": stability_bound,
 }
 
 BLOCK = re.compile(r"(<!-- table:(\w+) -->\n)(.*?)(<!-- end -->)", re.S)

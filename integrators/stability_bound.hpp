@@ -36,8 +36,8 @@ double real_stability_interval(ARKodeButcherTable table);
 /// drag. The dashpots make the negative real arm that holds the step. The tangential terms are left out: the
 /// undamped E11 springs add a near-imaginary branch (±1.48i on the 3D control bed, ±2.16i in 2D), inside the tables'
 /// imaginary intervals at the steps the real arm allows, and a slipping contact whose ζ has just formed has a
-/// linearised E13b sweep rate −|u|/|ζ| that reached −59 under flow, though the sweep's projection onto the cap keeps
-/// ζ bounded at any step (bounding by it cost 5% more fast steps than a fixed cap at β/6.8).
+/// linearised E13b sweep rate −|u|/|ζ| (it reached −59 under flow) though the sweep's projection onto the cap keeps
+/// ζ bounded at any step. With them the 3D flow window took the same steps, and their products cost more.
 constexpr TermMask kSpectralTerms = kTermKinematics | kTermNormalSpring | kTermNormalDashpot | kTermDragLinear;
 
 class SpectralStepBound {
