@@ -6,7 +6,7 @@
 # `rest`: S(1e-10) first) and the time units run. Run it on a quiet machine.
 #   bash benchmarks/flow_performance.sh BUILD OUT THETA_C BED.h5... 
 # Environment: RATIOS (default "0.5 0.8 1.0"), SPAN (default 1e5), METHODS (default "verlet erk mri auto"; also
-# "mri_freeze" and "mri_damped"), ROUNDS (default 1), FAST_TABLE (mri_freeze's fast ERK table).
+# "mri_freeze", "mri_damped" and "mri_bounded"), ROUNDS (default 1), FAST_TABLE (mri_freeze's fast ERK table).
 set -euo pipefail
 build=$1 out=$2 theta_c=$3
 shift 3
@@ -26,8 +26,10 @@ rule2=(--set 'integrator.method="mri"' --set integrator.rtol=1e-3 --set integrat
        --set 'integrator.handover_table="ARK548L2SAb"' --set integrator.handover_rtol=1e-5
        --set 'integrator.linear_solver="klu_reduced"' --set integrator.lsetup_frequency=20)
 mri_freeze=("${rule2[@]}" --set "integrator.table=\"${FAST_TABLE:-ARKODE_BOGACKI_SHAMPINE_4_2_3}\"")
-# the same with auto's 3D fast table DEMARK_DAMPED_5_2_3 but without the stability bound auto adds in 3D
+# the same with auto's 3D fast table DEMARK_DAMPED_5_2_3 but without the stability bound auto adds in 3D, and
+# with both but the slow step 20 (auto's is 40 in 3D)
 mri_damped=("${rule2[@]}" --set 'integrator.table="DEMARK_DAMPED_5_2_3"')
+mri_bounded=("${mri_damped[@]}" --set integrator.stability_bound=true)
 csv="$out/flow_performance.csv"
 header="bed,theta_ratio,span,method,round,wall_s,steps,rhs_evals,fast_rhs_evals,f_p,u_g_mean,contacts,outcome,duration"
 [ -f "$csv" ] || echo "$header" > "$csv"

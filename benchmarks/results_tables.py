@@ -425,9 +425,10 @@ FLOW_METHODS = {"verlet": "Verlet dt = t_c/50", "erk": "ERK BS3(2) rtol 1e-3",
                 "mri": "MRI MIS_KW3, H = 20; fast BS3(2) rtol 1e-3",
                 "mri_freeze": "MRI MIS_KW3, H = 20; fast BS3(2) rtol 1e-3, freezing at 5e-7; IMEX at rest",
                 "mri_damped": "the same MRI with the fast table DEMARK_DAMPED_5_2_3",
+                "mri_bounded": "the same with the stability bound",
                 "auto": "auto (the MRI above, freezing at 5e-7; IMEX at rest)"}
-# in 3D auto's fast table is DEMARK_DAMPED_5_2_3, under the stability bound
-FLOW_METHODS_3D = dict(FLOW_METHODS, auto="auto (the same with the stability bound)")
+# in 3D auto's fast table is DEMARK_DAMPED_5_2_3, under the stability bound, and its slow step 40
+FLOW_METHODS_3D = dict(FLOW_METHODS, auto="auto (the same with H = 40)")
 
 
 def flow_table(d, name, bed, labels=FLOW_METHODS):
@@ -560,6 +561,24 @@ def stability_bound(d):
                "evaluations", "J·v products", "wall without / this wall"], out, "llrrrrrrr")
 
 
+def slow_step(d):
+    """auto's rule 2 at several slow steps H (slow_step.sh)."""
+    rows = rows_of(os.path.join(d, "slow_step.csv"))
+    walls = walls_by(rows, ("case", "theta_ratio", "slow_step"))
+    out = []
+    label = {"3d": "3D, 5e3 time units", "2d": "2D seed 1, to rest"}
+    for r in sorted([r for r in rows if r["round"] == "1"],
+                    key=lambda r: (r["case"] != "3d", fnum(r["theta_ratio"]), fnum(r["slow_step"]))):
+        w = walls[(r["case"], r["theta_ratio"], r["slow_step"])]
+        base = walls[(r["case"], r["theta_ratio"], "20")]
+        out.append([label[r["case"]], r["theta_ratio"], r["slow_step"], *wall_cells(w),
+                    f"{int(r['slow_evals']):,} + {int(r['fast_evals']):,} fast", f"{fnum(r['u_g_mean']):.6g}",
+                    f"{fnum(r['f_p']):.4f}", f"{r['outcome']} after {fnum(r['duration']):,.0f}",
+                    f"**{median(base) / median(w):.2f}**"])
+    return md(["bed", "Θ/Θ_c", "H", "wall s (median)", "rounds", "evaluations", "⟨u_g⟩", "f_p", "outcome",
+               "wall at H = 20 / this wall"], out, "lrrrrrrrlr")
+
+
 TABLES = {
     "wp_summary": wp_summary, "wp_per_eval": wp_per_eval,
     "stability_r1": stability_r1, "stability_pile2d_mu1": stability_pile2d_mu1,
@@ -571,6 +590,7 @@ TABLES = {
     "flow_performance_3d": flow_performance_3d, "flow_seeds": flow_seeds, "freeze_sweep": freeze_sweep,
     "freeze_seeds": freeze_seeds, "settle_by_seed": settle_by_seed,
     "evaluation_cost": evaluation_cost, "erk_stability": erk_stability, "stability_bound": stability_bound,
+    "slow_step": slow_step,
 }
 
 BLOCK = re.compile(r"(<!-- table:(\w+) -->\n)(.*?)(<!-- end -->)", re.S)

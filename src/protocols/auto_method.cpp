@@ -42,20 +42,24 @@ std::string resolve_auto_method(SceneConfig& config) {
   hand_over_to_imex(s);
   if (p.fluid.shields > 0 && p.fluid.viscosity > 0) {
     s.method = IntegratorMethod::Mri;
-    s.slow_step = 20.0;
+    // in 3D the slow part costs more (φ_i of 3D neighbourhoods) and the bed creeps at 1e-5: H = 40 took 2-8% less
+    // time than 20 over 2e4 time units (80 took 7-15% less on 5e3 windows, 40 3-14%, but a grain rolling at 1e-3
+    // would move 2/3 of the rebuild trigger 0.4·skin in one slow step of 80); in 2D 40 and 80 were slower
+    // (benchmarks/RESULTS.md "The slow step in 3D")
+    s.slow_step = three_d ? 40.0 : 20.0;
     s.slow_table.clear();
     // under flow at 1e-6 the surface can stop early against frozen grains, and the hand-over come before the bed
     // has relaxed: IMEX then pays for it (one of three seeds' P5 runs, 2.9x); 5e-7 is within 12% of each P5 and
     // P7 run's cheapest v_q on three seeds (benchmarks/RESULTS.md "Freezing quiet grains")
     s.freeze_speed = 5e-7;
     // in 3D the fast steps sit at the dashpots' stability limit, and without the bound one in five overshot it and
-    // failed the error test (benchmarks/RESULTS.md "Flow response"); in 2D the frozen grains change the state at
-    // most rebuilds, and the estimates from scratch cost more than the failed steps they save
+    // failed the error test; in 2D, where freezing changes the mobile grains at most rebuilds, it gained nothing
+    // (benchmarks/RESULTS.md "The stability bound")
     s.stability_bound = three_d;
     return std::string(three_d
                            ? "the fluid flows 3D: mri (fast ERK DEMARK_DAMPED_5_2_3 rtol 1e-3 under the stability bound;"
                            : "the fluid flows: mri (fast ERK BS3 rtol 1e-3;") +
-           " slow step 20; grains quiet at 5e-7 frozen) then imex at |v|max < 1e-5";
+           (three_d ? " slow step 40;" : " slow step 20;") + " grains quiet at 5e-7 frozen) then imex at |v|max < 1e-5";
   }
   // a settle: its end state is one draw from the seeds' spread, and its steps are held by the contacts that open
   // and close, so rtol 1e-2 takes fewer of them than 1e-3 and still ends within that spread (benchmarks/RESULTS.md

@@ -427,6 +427,7 @@ BOOST_AUTO_TEST_CASE(auto_method_rules) {
   BOOST_TEST((flowing_3d.integrator.method == dem::IntegratorMethod::Mri));
   BOOST_TEST(flowing_3d.integrator.table == "DEMARK_DAMPED_5_2_3");
   BOOST_TEST(flowing_3d.integrator.stability_bound);
+  BOOST_TEST(flowing_3d.integrator.slow_step == 40.0);
   BOOST_TEST(flowing.integrator.table == "ARKODE_BOGACKI_SHAMPINE_4_2_3");
   BOOST_TEST(!flowing.integrator.stability_bound);
   BOOST_TEST(!landing_3d.integrator.stability_bound);
