@@ -438,6 +438,9 @@ void ArkodeIntegrator::set_tolerances() {
 // measured on the 2D N = 800 control bed under flow, 4.02 fast evaluations per attempted step against 3.00.
 void ArkodeIntegrator::create_fast_stepper(double t0) {
   fast_mem_.reset(sun::check_ptr(ERKStepCreate(rhs_fast, t0, y_nv(), ctx_.get()), "ERKStepCreate (fast)"));
+  // its interpolant is never evaluated (each inner integration ends at its stop time, and mri has no root events),
+  // and 6.4.1 cannot switch it off: Lagrange's update copies one vector per step where Hermite's copies two
+  sun::check(ERKStepSetInterpolantType(fast_mem(), ARK_INTERP_LAGRANGE), "ERKStepSetInterpolantType (fast)");
   sun::check(ERKStepSetUserData(fast_mem(), this), "ERKStepSetUserData (fast)");
   sun::check(ERKStepSetErrHandlerFn(fast_mem(), err_fn, this), "ERKStepSetErrHandlerFn (fast)");
   const sun::ButcherTable be = load_table(choice_.explicit_table, true);
