@@ -262,7 +262,7 @@ ArkodeIntegrator::ArkodeIntegrator(OdeSystem& system, const IntegratorSettings& 
   if (settings_.stability_bound && (choice_.method == Method::kErk || choice_.method == Method::kMri)) {
     std::vector<double> v(y_.size(), 0.0), jv(y_.size());
     try {
-      system_.jacobian_times(t_, y_.data(), v.data(), kTermAll & ~kTermFluidForcing, jv.data());
+      system_.jacobian_times(t_, y_.data(), v.data(), kSpectralTerms, jv.data());
     } catch (const std::logic_error& e) {
       throw ConfigError(error_message("key 'integrator.stability_bound' = true: ", e.what()));
     }
@@ -448,8 +448,8 @@ void ArkodeIntegrator::create_fast_stepper(double t0) {
   set_stability_bound(fast_mem(), fast_mask_, be.get());
 }
 
-// integrator.stability_bound (stability_bound.hpp): the ERKStep's explicit stability function, on the terms of its
-// rhs that have a Jacobian (the fluid forcing has none; MRIStep's forcing of the fast stepper depends on t only)
+// integrator.stability_bound (stability_bound.hpp): the ERKStep's explicit stability function, on its rhs terms
+// within kSpectralTerms (MRIStep's forcing of the fast stepper depends on t only)
 void ArkodeIntegrator::set_stability_bound(void* erk_mem, TermMask mask, ARKodeButcherTable table) {
   if (!settings_.stability_bound) return;
   step_bound_ = std::make_unique<SpectralStepBound>(system_, mask & kSpectralTerms, real_stability_interval(table));

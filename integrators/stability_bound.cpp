@@ -69,7 +69,6 @@ int SpectralStepBound::estimate(double t, const double* y, Eigen::Index n) {
     jx_.assign(size, 0.0);
     grain_extent_ = grains;
   }
-  ++estimates_;
   double rho = 0.0, rayleigh = 0.0;
   for (int it = 0; it < iterations; ++it) {
     const double nx = norm2(x_);

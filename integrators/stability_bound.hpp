@@ -10,10 +10,11 @@
 //
 // How. ρ is |λ| of the dominant eigenvalue of J = ∂f_mask/∂y (OdeSystem::jacobian_times), by power iteration:
 // x ← Jx/‖Jx‖. The estimate is refreshed every kRefreshCalls calls of the stability function (once per attempted
-// step), warm-started from the last vector (kWarmIterations products); from scratch with kColdIterations at the
-// start, and with kWarmIterations per estimate and the last ρ as a floor when a rebuild changed the mobile grains. It is trusted only when the iterate has settled on a negative real eigenvalue
-// (the Rayleigh quotient xᵀJx/xᵀx ≈ −‖Jx‖): a dominant complex pair (undamped springs) or a positive eigenvalue
-// give no bound, and ARKODE's error test alone holds the step, as without the setting.
+// step), warm-started from the last vector (kWarmIterations products). It starts from scratch with kColdIterations
+// products, and restarts when a rebuild changes the mobile grains, then with kWarmIterations per estimate and the
+// last ρ as a floor. It is trusted only when the iterate has settled on a negative real eigenvalue (the Rayleigh
+// quotient xᵀJx/xᵀx ≈ −‖Jx‖): a dominant complex pair (undamped springs) or a positive eigenvalue give no bound,
+// and ARKODE's error test alone holds the step, as without the setting.
 #pragma once
 
 #include <cstdio>  // (arkode_butcher.h uses FILE)
@@ -42,25 +43,23 @@ constexpr TermMask kSpectralTerms = kTermKinematics | kTermNormalSpring | kTermN
 
 class SpectralStepBound {
  public:
-  static constexpr long kRefreshCalls = 128;   ///< calls of the stability function between estimates
+  static constexpr long kRefreshCalls = 128;  ///< calls of the stability function between estimates
   static constexpr int kWarmIterations = 2;   ///< products per estimate from the last vector
   static constexpr int kColdIterations = 30;  ///< products of the first estimate, from scratch
-  /// ARKODE's CFL fraction (h ≤ fraction · β/ρ; it must be < 1): the power iteration approaches ρ from below,
-  /// and 3D flow runs took the fewest evaluations with caps from 0.98 to 1.03 of β/ρ (benchmarks/RESULTS.md)
+  /// ARKODE's CFL fraction (h ≤ fraction · β/ρ; it must be < 1): the power iteration approaches ρ from below (6.77
+  /// after 30 products on the 3D control bed, against 6.84 from its dense spectrum), so this lands on the limit
   static constexpr double kFraction = 0.99;
 
-  /// mask: the terms of the stepper's rhs that have a Jacobian (the fluid forcing has none, and it changes
-  /// slowly); interval: the table's real_stability_interval().
+  /// mask: the terms whose Jacobian the estimate takes (the stepper's rhs terms within kSpectralTerms); interval:
+  /// the table's real_stability_interval().
   SpectralStepBound(OdeSystem& system, TermMask mask, double interval);
 
   /// ARKExpStabFn: *h_stab = β/ρ at (t, y), or 0 (no bound) when the estimate is not a negative real eigenvalue.
   static int stability_fn(N_Vector y, realtype t, realtype* h_stab, void* data);
 
-  double interval() const { return interval_; }
   /// The last estimate of ρ (0 before the first; negative if it was not trusted).
   double spectral_radius() const { return rho_; }
   long products() const { return products_; }  ///< Jacobian-vector products so far
-  long estimates() const { return estimates_; }
 
   /// A fresh estimate of ρ at (t, y), from the last vector if its size matches; 0 ok, else the status of the
   /// Jacobian-vector product (then no bound until the next estimate).
@@ -77,7 +76,7 @@ class SpectralStepBound {
   std::size_t grain_extent_ = 0;  ///< the x and v blocks' extent at the last estimate
   double floor_ = 0.0;            ///< the last trusted ρ while a restarted iterate converges (0: none)
   long fresh_products_ = 0;       ///< products since the iterate last restarted
-  long products_ = 0, estimates_ = 0;
+  long products_ = 0;
 };
 
 }  // namespace dem::arkode

@@ -221,9 +221,9 @@ std::vector<ConfigKey> make_schema() {
           DEM_FIELD(integrator.h_max)),
       key("integrator.stability_bound", "–", kAny, "",
           "`erk` and `mri`'s fast steps: no step longer than the table's real stability interval over the spectral "
-          "radius of ∂f/∂y, estimated by power iteration every 128 attempted steps (integrators/stability_bound.hpp): the "
-          "steps on a stiff bed stop overshooting the dashpots' stability limit and failing the error test; `auto` "
-          "sets it under flow in 3D",
+          "radius of ∂f/∂y, estimated by power iteration every 128 attempted steps "
+          "(integrators/stability_bound.hpp): the steps on a stiff bed stop overshooting the dashpots' stability "
+          "limit and failing the error test; `auto` sets it under flow in 3D",
           DEM_FIELD(integrator.stability_bound)),
       key("integrator.max_steps", "–", kAtLeastOne, "", "steps allowed per advance call",
           DEM_FIELD(integrator.max_steps)),
