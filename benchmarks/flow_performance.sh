@@ -20,15 +20,13 @@ erk=(--set 'integrator.method="erk"' --set 'integrator.table="ARKODE_BOGACKI_SHA
 mri=(--set 'integrator.method="mri"' --set 'integrator.table="ARKODE_BOGACKI_SHAMPINE_4_2_3"' --set integrator.rtol=1e-3
      --set integrator.slow_step=20.0 "${none[@]}")
 auto=(--set 'integrator.method="auto"' --set 'integrator.table=""' --set integrator.rtol=1e-6 "${none[@]}")
-# auto's rule 2 by hand, with the fast table FAST_TABLE (default BS3, auto's in 2D)
-rule2=(--set 'integrator.method="mri"' --set integrator.rtol=1e-3 --set integrator.slow_step=20.0
-       --set integrator.freeze_speed=5e-7 --set 'integrator.handover_method="imex"' --set integrator.handover_speed=1e-5
-       --set 'integrator.handover_table="ARK548L2SAb"' --set integrator.handover_rtol=1e-5
-       --set 'integrator.linear_solver="klu_reduced"' --set integrator.lsetup_frequency=20)
-mri_freeze=("${rule2[@]}" --set "integrator.table=\"${FAST_TABLE:-ARKODE_BOGACKI_SHAMPINE_4_2_3}\"")
+# auto's rule 2 by hand at the slow step 20, with the fast table FAST_TABLE (default BS3, auto's in 2D)
+source "$(dirname "$0")/auto_settings.sh"
+mri_freeze=("${rule2[@]}" --set integrator.slow_step=20.0
+            --set "integrator.table=\"${FAST_TABLE:-ARKODE_BOGACKI_SHAMPINE_4_2_3}\"")
 # the same with auto's 3D fast table DEMARK_DAMPED_5_2_3 but without the stability bound auto adds in 3D, and
 # with both but the slow step 20 (auto's is 40 in 3D)
-mri_damped=("${rule2[@]}" --set 'integrator.table="DEMARK_DAMPED_5_2_3"')
+mri_damped=("${rule2[@]}" --set integrator.slow_step=20.0 --set 'integrator.table="DEMARK_DAMPED_5_2_3"')
 mri_bounded=("${mri_damped[@]}" --set integrator.stability_bound=true)
 csv="$out/flow_performance.csv"
 header="bed,theta_ratio,span,method,round,wall_s,steps,rhs_evals,fast_rhs_evals,f_p,u_g_mean,contacts,outcome,duration"

@@ -12,9 +12,8 @@ set -euo pipefail
 build=$1 out=$2 vibrated=$3 control=$4 theta_c=$5
 demark="$build/src/app/demark"
 mkdir -p "$out"
-imex=(--set 'integrator.handover_method="imex"' --set 'integrator.handover_table="ARK548L2SAb"'
-      --set integrator.handover_rtol=1e-5 --set integrator.handover_speed=1e-5
-      --set 'integrator.linear_solver="klu_reduced"' --set integrator.lsetup_frequency=20)
+source "$(dirname "$0")/auto_settings.sh"
+imex=("${imex_handover[@]}")
 flow=(--set 'integrator.method="mri"' --set 'integrator.table="ARKODE_BOGACKI_SHAMPINE_4_2_3"' --set integrator.rtol=1e-3
       --set integrator.slow_step=20.0 "${imex[@]}" --set protocol.theta_c="$theta_c"
       --set protocol.theta_ratio="${RATIO:-0.8}" --set protocol.window=1e5)

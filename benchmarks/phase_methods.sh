@@ -14,10 +14,9 @@ demark="$build/src/app/demark"
 mkdir -p "$out"
 verlet=(--set 'integrator.method="verlet"' --set 'integrator.handover_method="none"' --set 'integrator.handover_table=""'
         --set integrator.handover_rtol=0.0)
+source "$(dirname "$0")/auto_settings.sh"
 erk_imex=(--set 'integrator.method="erk"' --set 'integrator.table="ARKODE_BOGACKI_SHAMPINE_4_2_3"'
-          --set integrator.rtol=1e-3 --set 'integrator.handover_method="imex"' --set integrator.handover_speed=1e-5
-          --set 'integrator.handover_table="ARK548L2SAb"' --set integrator.handover_rtol=1e-5
-          --set 'integrator.linear_solver="klu_reduced"' --set integrator.lsetup_frequency=20)
+          --set integrator.rtol=1e-3 "${imex_handover[@]}")
 # the same, freezing quiet grains at 1e-6 (as auto's rule 3 in 2D)
 erk_imex_freeze=("${erk_imex[@]}" --set integrator.freeze_speed=1e-6)
 # integrator.method = "auto" (the keys it chooses reset to their defaults: a bed's /config may carry a method's)

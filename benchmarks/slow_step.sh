@@ -11,10 +11,7 @@ set -euo pipefail
 build=$1 out=$2 theta_c=$3 flow3d=$4 flow2d=$5
 demark="$build/src/app/demark"
 mkdir -p "$out"
-rule2=(--set 'integrator.method="mri"' --set integrator.rtol=1e-3 --set integrator.freeze_speed=5e-7
-       --set 'integrator.handover_method="imex"' --set integrator.handover_speed=1e-5
-       --set 'integrator.handover_table="ARK548L2SAb"' --set integrator.handover_rtol=1e-5
-       --set 'integrator.linear_solver="klu_reduced"' --set integrator.lsetup_frequency=20)
+source "$(dirname "$0")/auto_settings.sh"
 fast3d=(--set 'integrator.table="DEMARK_DAMPED_5_2_3"' --set integrator.stability_bound=true)
 fast2d=(--set 'integrator.table="ARKODE_BOGACKI_SHAMPINE_4_2_3"')
 csv="$out/slow_step.csv"

@@ -12,14 +12,8 @@ set -euo pipefail
 build=$1 out=$2 theta_c=$3 flow3d=$4 flow2d=$5 vibrated3d=$6
 demark="$build/src/app/demark"
 mkdir -p "$out"
-rule2=(--set 'integrator.method="mri"' --set integrator.rtol=1e-3 --set integrator.slow_step=20.0
-       --set integrator.freeze_speed=5e-7 --set 'integrator.handover_method="imex"' --set integrator.handover_speed=1e-5
-       --set 'integrator.handover_table="ARK548L2SAb"' --set integrator.handover_rtol=1e-5
-       --set 'integrator.linear_solver="klu_reduced"' --set integrator.lsetup_frequency=20)
-rule4=(--set 'integrator.method="erk"' --set 'integrator.table="DEMARK_DAMPED_5_2_3"' --set integrator.rtol=1e-2
-       --set 'integrator.handover_method="imex"' --set integrator.handover_speed=1e-5
-       --set 'integrator.handover_table="ARK548L2SAb"' --set integrator.handover_rtol=1e-5
-       --set 'integrator.linear_solver="klu_reduced"' --set integrator.lsetup_frequency=20)
+source "$(dirname "$0")/auto_settings.sh"
+rule2+=(--set integrator.slow_step=20.0)
 csv="$out/stability_bound.csv"
 [ -f "$csv" ] || echo "case,setting,round,wall_s,steps,attempted_steps,error_test_failures,rhs_evals,jtimes,u_g_mean,duration" > "$csv"
 record() {  # the last /protocol record: the fast stepper's counters for mri (stats.mri_* after a hand-over)

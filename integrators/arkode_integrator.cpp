@@ -242,6 +242,14 @@ ArkodeIntegrator::ArkodeIntegrator(OdeSystem& system, const IntegratorSettings& 
   api_ = choice_.method == Method::kErk ? &kErkApi : choice_.method == Method::kMri ? &kMriApi : &kArkApi;
 
   // optional model capabilities fail at setup, not in the first step
+  auto require_jacobian_times = [&](TermMask mask, const std::string& key) {
+    std::vector<double> v(y_.size(), 0.0), jv(y_.size());
+    try {
+      system_.jacobian_times(t_, y_.data(), v.data(), mask, jv.data());
+    } catch (const std::logic_error& e) {
+      throw ConfigError(error_message(key, ": ", e.what()));
+    }
+  };
   if (implicit()) {
     try {
       system_.jacobian_pattern(implicit_mask_);
@@ -250,23 +258,11 @@ ArkodeIntegrator::ArkodeIntegrator(OdeSystem& system, const IntegratorSettings& 
       if (choice_.linear_solver == LinearSolverKind::kKlu)
         throw ConfigError(error_message("key 'integrator.linear_solver' = \"klu\": ", e.what()));
     }
-    if (choice_.linear_solver == LinearSolverKind::kSpgmr) {
-      std::vector<double> v(y_.size(), 0.0), jv(y_.size());
-      try {
-        system_.jacobian_times(t_, y_.data(), v.data(), implicit_mask_, jv.data());
-      } catch (const std::logic_error& e) {
-        throw ConfigError(error_message("key 'integrator.linear_solver' = \"spgmr\": ", e.what()));
-      }
-    }
+    if (choice_.linear_solver == LinearSolverKind::kSpgmr)
+      require_jacobian_times(implicit_mask_, "key 'integrator.linear_solver' = \"spgmr\"");
   }
-  if (settings_.stability_bound && (choice_.method == Method::kErk || choice_.method == Method::kMri)) {
-    std::vector<double> v(y_.size(), 0.0), jv(y_.size());
-    try {
-      system_.jacobian_times(t_, y_.data(), v.data(), kSpectralTerms, jv.data());
-    } catch (const std::logic_error& e) {
-      throw ConfigError(error_message("key 'integrator.stability_bound' = true: ", e.what()));
-    }
-  }
+  if (settings_.stability_bound && (choice_.method == Method::kErk || choice_.method == Method::kMri))
+    require_jacobian_times(kSpectralTerms, "key 'integrator.stability_bound' = true");
   if (settings_.root_events && system_.n_root_functions() > 0) {
     std::vector<double> g(system_.n_root_functions());
     try {

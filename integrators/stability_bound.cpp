@@ -55,21 +55,20 @@ int SpectralStepBound::estimate(double t, const double* y, Eigen::Index n) {
   // frozen or thawed barely move ρ, and 30 products at every such rebuild cost more than the bound saves)
   const auto grains = static_cast<std::size_t>(system_.layout().w.offset);
   int iterations = kWarmIterations;
-  if (x_.size() != size || grains != grain_extent_ || !(norm2(x_) > 0.0)) {
-    if (grains == grain_extent_ && x_.size() >= grains && norm2(x_) > 0.0) {
-      x_.resize(grains);
-      x_.resize(size, 0.0);
-    } else {  // a fixed start with every component (a state-independent start keeps runs reproducible)
-      x_.assign(size, 0.0);
-      for (std::size_t k = 0; k < size; ++k) x_[k] = 1.0 + 0.5 * std::sin(1.0 + static_cast<double>(k));
-      floor_ = std::max(floor_, rho_);  // (0 before the first estimate, negative if untrusted: no floor)
-      fresh_products_ = 0;
-      if (floor_ <= 0.0) iterations = kColdIterations;
-    }
-    jx_.assign(size, 0.0);
+  if (grains != grain_extent_ || x_.size() < grains || !(norm2(x_) > 0.0)) {
+    // a fixed start with every component (a state-independent start keeps runs reproducible)
+    x_.assign(size, 0.0);
+    for (std::size_t k = 0; k < size; ++k) x_[k] = 1.0 + 0.5 * std::sin(1.0 + static_cast<double>(k));
+    floor_ = std::max(floor_, rho_);  // (0 before the first estimate, negative if untrusted: no floor)
+    fresh_products_ = 0;
+    if (floor_ <= 0.0) iterations = kColdIterations;
     grain_extent_ = grains;
+  } else if (x_.size() != size) {  // the slots changed: keep the x and v blocks
+    x_.resize(grains);
+    x_.resize(size, 0.0);
   }
-  double rho = 0.0, rayleigh = 0.0;
+  jx_.resize(size);
+  // x ← Jx/‖Jx‖; after the loop x_ = J x̂ and jx_ = x̂, the last normalised iterate
   for (int it = 0; it < iterations; ++it) {
     const double nx = norm2(x_);
     if (!(nx > 0.0)) break;  // (J nilpotent on it, e.g. grains in free flight without linear drag: no bound)
@@ -81,11 +80,11 @@ int SpectralStepBound::estimate(double t, const double* y, Eigen::Index n) {
       x_.clear();  // (a refused stage: start afresh next time)
       return status;
     }
-    rho = norm2(jx_);
-    rayleigh = 0.0;
-    for (std::size_t k = 0; k < size; ++k) rayleigh += x_[k] * jx_[k];
     x_.swap(jx_);
   }
+  const double rho = norm2(x_);
+  double rayleigh = 0.0;  // x̂ᵀJx̂
+  for (std::size_t k = 0; k < size; ++k) rayleigh += jx_[k] * x_[k];
   // trusted only on a negative real eigenvalue (see the header)
   const bool real_negative = rho > 0.0 && rayleigh < -0.95 * rho;
   rho_ = real_negative ? rho : -rho;
